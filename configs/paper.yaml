@@ -1,0 +1,69 @@
+# The paper's setup (Hamze et al.): fixed layout of 4 obstacles, world-frame
+# obstacle and destination positions in the observation, 2 x 256 ReLU actor
+# and critic with tanh actions, 400-step episodes, 96 M env steps.
+# Values not given by the paper are ours and marked "chosen".
+env:
+  episode_length: 400
+  obs_mode: paper
+  init_joint_noise: 0.02
+  sim:
+    physics_dt: 0.005        # chosen: 5 substeps per 25 ms control step (reference: 1 ms)
+    control_dt: 0.025        # 40 Hz policy
+    solver_iterations: 4     # chosen for MJX speed (Newton)
+    ls_iterations: 8
+    integrator: implicitfast
+    kp: [200, 200, 200, 250, 80, 80]
+    kd: [20, 20, 20, 25, 8, 8]
+    target_smoothing: 0.5
+  clock:
+    swing_s: 0.75
+    stance_s: 0.35
+    shrink: 0.1
+  reward:
+    w_locomotion: 1.0
+    w_distance: 1.0
+    foot_force: 0.15
+    foot_velocity: 0.15
+    orientation: 0.05
+    height: 0.05
+    upper_body: 0.05
+    goal_weight: 0.95
+    obstacle_weight: -0.2
+    start_weight: -0.5
+    goal_k: 0.5              # chosen: the goal pull is felt across the whole 3 m
+    obstacle_k: 4.0          # chosen: obstacle push is local (e^-1 at 0.25 m)
+    start_k: 1.5             # chosen: leaving the start pays within ~1 m
+  scenario:
+    kind: paper
+    max_obstacles: 4
+    # chosen layout: the straight start-goal line hits obstacle 0
+    paper_obstacles: [[1.5, 0.0], [1.0, -0.7], [2.3, 0.5], [2.3, -0.6]]
+    paper_destination: [3.0, 0.0]
+    obstacle_radius: 0.1
+    success_radius: 0.3
+  termination:
+    min_height: 0.6
+    max_height: 1.4
+    self_collision: true
+    obstacle_contact: true   # chosen: touching an obstacle ends a training episode
+ppo:
+  policy_hidden: [256, 256]
+  value_hidden: [256, 256]
+  activation: relu
+  learning_rate: 0.0003
+  entropy_cost: 0.001
+  discounting: 0.99
+  gae_lambda: 0.95
+  clipping_epsilon: 0.2
+  unroll_length: 20
+  batch_size: 256
+  num_minibatches: 32
+  num_updates_per_batch: 4
+  normalize_observations: true
+train:
+  num_envs: 2048
+  num_timesteps: 96000000
+  seed: 0
+  log_every_steps: 2000000
+  checkpoint_every_steps: 10000000
+  keep_checkpoints: 3

@@ -1,0 +1,104 @@
+"""Full training-state checkpoints with orbax.
+
+Brax's own checkpoints hold only (normalizer, policy, value); a real resume
+also needs the optimizer state, the env-step counter and the RNG. Each
+checkpoint here is one orbax step directory holding:
+
+- ``state``: the pytree {params, normalizer, optimizer, env_steps, rng};
+- ``meta``: JSON with the format version, the config it was trained with,
+  observation/action sizes and the network layout.
+
+Saves are synchronous and atomic (orbax writes a temporary directory and
+renames it), so a run killed at any moment leaves only complete checkpoints.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import jax
+import numpy as np
+
+FORMAT_VERSION = 1
+
+
+class CheckpointError(RuntimeError):
+    """A checkpoint that is missing, corrupted or does not fit this run."""
+
+
+def _ocp():
+    import orbax.checkpoint as ocp
+
+    return ocp
+
+
+def manager(directory: str | Path, keep: int = 3, read_only: bool = False):
+    ocp = _ocp()
+    options = ocp.CheckpointManagerOptions(
+        max_to_keep=keep,
+        create=not read_only,
+        read_only=read_only,
+        enable_async_checkpointing=False,
+    )
+    return ocp.CheckpointManager(Path(directory).resolve(), options=options)
+
+
+def save(mngr, step: int, state: Any, meta: dict) -> None:
+    ocp = _ocp()
+    meta = dict(meta, format_version=FORMAT_VERSION)
+    state = jax.tree.map(np.asarray, state)
+    mngr.save(step, args=ocp.args.Composite(state=ocp.args.StandardSave(state), meta=ocp.args.JsonSave(meta)))
+    mngr.wait_until_finished()
+
+
+def checkpoint_dirs(directory: str | Path) -> list[int]:
+    d = Path(directory)
+    if not d.is_dir():
+        return []
+    return sorted(int(p.name) for p in d.iterdir() if p.is_dir() and p.name.isdigit())
+
+
+def read_meta(directory: str | Path, step: int | None = None) -> tuple[int, dict]:
+    """(step, meta) of the latest (or given) checkpoint, without loading arrays."""
+    ocp = _ocp()
+    directory = Path(directory)
+    steps = checkpoint_dirs(directory)
+    if not steps:
+        raise CheckpointError(f"no checkpoint found in {directory}")
+    step = steps[-1] if step is None else step
+    if step not in steps:
+        raise CheckpointError(f"no checkpoint for step {step} in {directory} (have {steps})")
+    mngr = manager(directory, read_only=True)
+    try:
+        restored = mngr.restore(step, args=ocp.args.Composite(meta=ocp.args.JsonRestore()))
+    except Exception as e:  # orbax raises many types; the user needs one message
+        raise CheckpointError(f"cannot read checkpoint {directory / str(step)}: {type(e).__name__}: {e}") from None
+    meta = restored["meta"]
+    if not isinstance(meta, dict) or meta.get("format_version") != FORMAT_VERSION:
+        raise CheckpointError(
+            f"{directory / str(step)} has format {meta.get('format_version') if isinstance(meta, dict) else '?'}, "
+            f"this version reads format {FORMAT_VERSION}"
+        )
+    return step, meta
+
+
+def restore(directory: str | Path, target: Any, step: int | None = None) -> tuple[Any, dict]:
+    """Restore the pytree shaped like ``target`` (arrays or ShapeDtypeStructs) and the meta."""
+    ocp = _ocp()
+    step, meta = read_meta(directory, step)
+    abstract = jax.tree.map(lambda x: jax.ShapeDtypeStruct(np.shape(x), np.asarray(x).dtype), target)
+    mngr = manager(directory, read_only=True)
+    try:
+        restored = mngr.restore(step, args=ocp.args.Composite(state=ocp.args.StandardRestore(abstract)))
+    except Exception as e:
+        raise CheckpointError(
+            f"checkpoint {Path(directory) / str(step)} does not match this run's networks or is corrupted "
+            f"({type(e).__name__}: {str(e).splitlines()[0][:300]})"
+        ) from None
+    state = restored["state"]
+    want = jax.tree.map(np.shape, target)
+    got = jax.tree.map(np.shape, state)
+    if jax.tree.structure(want) != jax.tree.structure(got) or want != got:
+        raise CheckpointError(f"checkpoint {Path(directory) / str(step)} has other shapes than this run's networks")
+    return state, meta

@@ -1,0 +1,91 @@
+"""``python train.py``: the training command line (a thin layer over :mod:`mjx_biped.training`)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from mjx_biped.config import ConfigError, load_config
+
+EPILOG = """examples:
+  python train.py                                   # paper config, 2048 envs, 96 M steps
+  python train.py --config configs/smoke.yaml --output runs/smoke
+  python train.py --num-envs 4096 --set ppo.learning_rate=1e-4 --set env.obs_mode=relative
+  python train.py --resume runs/paper               # continue a killed run
+
+Any config field can be overridden with --set SECTION.FIELD=VALUE (YAML syntax
+for the value, e.g. env.sim.kp=[200,200,200,250,80,80])."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="train.py",
+        description="Train the JVRC-1 obstacle-walking policy with Brax PPO on MJX.",
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("--config", default="paper", help="config name in configs/ or a YAML path (default: paper)")
+    p.add_argument("--num-envs", type=int, help="parallel environments (train.num_envs)")
+    p.add_argument("--num-timesteps", type=int, help="total env steps (train.num_timesteps)")
+    p.add_argument("--seed", type=int, help="random seed (train.seed)")
+    p.add_argument("--output", type=Path, help="run directory for checkpoints, logs and plots (default: runs/CONFIG)")
+    p.add_argument("--resume", type=Path, metavar="DIR", help="continue the run in DIR from its latest checkpoint")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a config field")
+    p.add_argument("--no-export", action="store_true", help="do not export policy.npz at the end")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    return p
+
+
+def _cli_overrides(args) -> list:
+    ov = list(args.set)
+    for flag, key in (("num_envs", "train.num_envs"), ("num_timesteps", "train.num_timesteps"), ("seed", "train.seed")):
+        value = getattr(args, flag)
+        if value is not None:
+            ov.append((key, value))
+    return ov
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        if args.resume is not None:
+            run_dir = args.resume
+            saved = run_dir / "config.yaml"
+            if not saved.exists():
+                raise ConfigError("--resume", f"{run_dir} is not a run directory (no config.yaml)")
+            cfg = load_config(saved, _cli_overrides(args))
+            output, resume = run_dir, True
+        else:
+            cfg = load_config(args.config, _cli_overrides(args))
+            output, resume = args.output or Path("runs") / cfg.name, False
+            if (output / "checkpoints").is_dir() and any((output / "checkpoints").iterdir()):
+                raise ConfigError("--output", f"{output} already holds checkpoints: use --resume {output} or another --output")
+    except ConfigError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+
+    from mjx_biped.checkpoint import CheckpointError
+    from mjx_biped.training import Trainer
+
+    try:
+        trainer = Trainer(cfg, output, resume=resume, verbose=not args.quiet)
+        result = trainer.run()
+    except (ConfigError, CheckpointError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+    if not args.no_export:
+        from mjx_biped.export import export_policy
+
+        result.policy_path = export_policy(result.params, cfg, output / "policy.npz")
+    print(f"done: {result.env_steps:,} env steps in {result.wall_time_s:.1f} s "
+          f"(first step after {result.time_to_first_step_s:.1f} s); outputs in {output}")  # fmt: skip
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

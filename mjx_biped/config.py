@@ -1,0 +1,444 @@
+"""Typed, frozen configuration loaded from YAML and validated.
+
+A config is data: nested frozen dataclasses built from a YAML mapping, with
+dotted overrides (``ppo.learning_rate=1e-4``) applied before construction.
+Every problem (unknown key, wrong type, impossible value) raises
+:class:`ConfigError` naming the field, in one line.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import types
+import typing
+from pathlib import Path
+from typing import Any, Literal, Mapping, Sequence
+
+import yaml
+
+CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs"
+
+
+class ConfigError(ValueError):
+    """A config problem, reported as ``field.path: message``."""
+
+    def __init__(self, field: str, message: str):
+        self.field = field
+        self.message = message
+        super().__init__(f"{field}: {message}" if field else message)
+
+
+def _require(cond: bool, field: str, message: str) -> None:
+    if not cond:
+        raise ConfigError(field, message)
+
+
+@dataclasses.dataclass(frozen=True)
+class SimConfig:
+    """Physics and control timing, PD law (SPEC section 2)."""
+
+    physics_dt: float = 0.005
+    control_dt: float = 0.025
+    solver_iterations: int = 4
+    ls_iterations: int = 8
+    integrator: Literal["implicitfast", "euler"] = "implicitfast"
+    # per leg: hip pitch, roll, yaw, knee, ankle roll, ankle pitch
+    kp: tuple[float, ...] = (200.0, 200.0, 200.0, 250.0, 80.0, 80.0)
+    kd: tuple[float, ...] = (20.0, 20.0, 20.0, 25.0, 8.0, 8.0)
+    action_scale: float = 1.0
+    # target = smoothing * action + (1 - smoothing) * previous action
+    target_smoothing: float = 0.5
+
+    @property
+    def substeps(self) -> int:
+        return int(round(self.control_dt / self.physics_dt))
+
+    def validate(self) -> None:
+        _require(self.physics_dt > 0, "physics_dt", f"must be > 0, got {self.physics_dt}")
+        _require(self.control_dt > 0, "control_dt", f"must be > 0, got {self.control_dt}")
+        ratio = self.control_dt / self.physics_dt
+        _require(
+            abs(ratio - round(ratio)) < 1e-6 and round(ratio) >= 1,
+            "control_dt",
+            f"must be a whole multiple of physics_dt ({self.control_dt} / {self.physics_dt} = {ratio:g})",
+        )
+        _require(self.solver_iterations >= 1, "solver_iterations", "must be >= 1")
+        _require(self.ls_iterations >= 1, "ls_iterations", "must be >= 1")
+        _require(len(self.kp) == 6, "kp", f"needs 6 gains per leg, got {len(self.kp)}")
+        _require(len(self.kd) == 6, "kd", f"needs 6 gains per leg, got {len(self.kd)}")
+        _require(all(k >= 0 for k in self.kp + self.kd), "kp", "gains must be >= 0")
+        _require(self.action_scale > 0, "action_scale", "must be > 0")
+        _require(0 < self.target_smoothing <= 1, "target_smoothing", "must be in (0, 1]")
+
+
+@dataclasses.dataclass(frozen=True)
+class ClockConfig:
+    """Gait clock (SPEC section 5)."""
+
+    swing_s: float = 0.75
+    stance_s: float = 0.35
+    # each interval shrinks by this fraction at both ends before interpolation
+    shrink: float = 0.1
+
+    def validate(self) -> None:
+        _require(self.swing_s > 0, "swing_s", "must be > 0")
+        _require(self.stance_s > 0, "stance_s", "must be > 0")
+        _require(0 <= self.shrink < 0.5, "shrink", "must be in [0, 0.5)")
+
+
+@dataclasses.dataclass(frozen=True)
+class RewardConfig:
+    """Weights and constants of r = W1 r_locomotion + W2 r_distance (SPEC section 4)."""
+
+    w_locomotion: float = 1.0
+    w_distance: float = 1.0
+    foot_force: float = 0.15
+    foot_velocity: float = 0.15
+    orientation: float = 0.05
+    height: float = 0.05
+    upper_body: float = 0.05
+    # optional smoothing terms (Singh et al. offer them; off in the paper config)
+    action_rate: float = 0.0
+    torque: float = 0.0
+    base_acceleration: float = 0.0
+    # distance terms: w * exp(-k * |p_base - p|)
+    goal_weight: float = 0.95
+    obstacle_weight: float = -0.2
+    start_weight: float = -0.5
+    goal_k: float = 0.5
+    obstacle_k: float = 4.0
+    start_k: float = 1.5
+    # penalty added once when the episode ends early (fall, collision)
+    termination_penalty: float = 0.0
+    target_height: float = 0.80
+    # commanded speed for the height dead zone (0.01 + 0.05 * speed)
+    nominal_speed: float = 0.3
+    max_foot_speed: float = 0.2
+
+    def validate(self) -> None:
+        for name in ("goal_k", "obstacle_k", "start_k"):
+            _require(getattr(self, name) >= 0, name, "must be >= 0")
+        _require(self.target_height > 0, "target_height", "must be > 0")
+        _require(self.max_foot_speed > 0, "max_foot_speed", "must be > 0")
+        _require(self.nominal_speed >= 0, "nominal_speed", "must be >= 0")
+
+
+@dataclasses.dataclass(frozen=True)
+class ScenarioConfig:
+    """Obstacle layout (SPEC section 6)."""
+
+    kind: Literal["paper", "random"] = "paper"
+    # obstacle slots in the model; random layouts use 0..max_obstacles of them
+    max_obstacles: int = 4
+    min_obstacles: int = 0
+    # paper layout (x, y) per obstacle, destination, obstacle radius
+    paper_obstacles: tuple[tuple[float, float], ...] = ((1.5, 0.0), (1.0, -0.7), (2.3, 0.5), (2.3, -0.6))
+    paper_destination: tuple[float, float] = (3.0, 0.0)
+    obstacle_radius: float = 0.1
+    # random layouts
+    goal_distance: tuple[float, float] = (2.5, 3.5)
+    goal_bearing_deg: float = 25.0
+    radius_range: tuple[float, float] = (0.08, 0.14)
+    lateral_range: float = 0.8
+    clearance_start: float = 0.8
+    clearance_goal: float = 0.5
+    min_gap: float = 0.55
+    success_radius: float = 0.3
+
+    def validate(self) -> None:
+        _require(self.max_obstacles >= 0, "max_obstacles", "must be >= 0")
+        _require(
+            0 <= self.min_obstacles <= self.max_obstacles,
+            "min_obstacles",
+            f"must be in [0, max_obstacles={self.max_obstacles}]",
+        )
+        if self.kind == "paper":
+            _require(
+                len(self.paper_obstacles) == self.max_obstacles,
+                "paper_obstacles",
+                f"paper layout has {len(self.paper_obstacles)} obstacles but max_obstacles={self.max_obstacles}",
+            )
+        for i, p in enumerate(self.paper_obstacles):
+            _require(len(p) == 2, f"paper_obstacles[{i}]", "must be an (x, y) pair")
+        _require(len(self.paper_destination) == 2, "paper_destination", "must be an (x, y) pair")
+        _require(self.obstacle_radius > 0, "obstacle_radius", "must be > 0")
+        lo, hi = self.goal_distance
+        _require(0 < lo <= hi, "goal_distance", "must be (low, high) with 0 < low <= high")
+        rlo, rhi = self.radius_range
+        _require(0 < rlo <= rhi, "radius_range", "must be (low, high) with 0 < low <= high")
+        _require(self.success_radius > 0, "success_radius", "must be > 0")
+        _require(self.min_gap >= 0, "min_gap", "must be >= 0")
+
+
+@dataclasses.dataclass(frozen=True)
+class TerminationConfig:
+    """When an episode ends early (SPEC section 6)."""
+
+    min_height: float = 0.6
+    max_height: float = 1.4
+    self_collision: bool = True
+    # obstacle contact ends a training episode: a collision is a failure in
+    # evaluation, and ending it makes the lost future reward the penalty
+    obstacle_contact: bool = True
+    # stop the episode once the destination is reached (evaluation style)
+    on_success: bool = False
+
+    def validate(self) -> None:
+        _require(
+            0 < self.min_height < self.max_height,
+            "min_height",
+            f"need 0 < min_height < max_height, got {self.min_height}, {self.max_height}",
+        )
+
+
+@dataclasses.dataclass(frozen=True)
+class EnvConfig:
+    episode_length: int = 400
+    obs_mode: Literal["paper", "relative"] = "paper"
+    # uniform noise on the initial joint angles (rad) and base yaw (rad)
+    init_joint_noise: float = 0.02
+    init_yaw_noise: float = 0.0
+    sim: SimConfig = SimConfig()
+    clock: ClockConfig = ClockConfig()
+    reward: RewardConfig = RewardConfig()
+    scenario: ScenarioConfig = ScenarioConfig()
+    termination: TerminationConfig = TerminationConfig()
+
+    def validate(self) -> None:
+        _require(self.episode_length >= 1, "episode_length", f"must be >= 1, got {self.episode_length}")
+        _require(self.init_joint_noise >= 0, "init_joint_noise", "must be >= 0")
+        _require(self.init_yaw_noise >= 0, "init_yaw_noise", "must be >= 0")
+
+
+@dataclasses.dataclass(frozen=True)
+class PPOConfig:
+    """Brax PPO hyper-parameters (SPEC section 7: 2 x 256 ReLU, tanh actions)."""
+
+    policy_hidden: tuple[int, ...] = (256, 256)
+    value_hidden: tuple[int, ...] = (256, 256)
+    activation: Literal["relu", "swish", "tanh", "elu"] = "relu"
+    learning_rate: float = 3e-4
+    entropy_cost: float = 1e-3
+    discounting: float = 0.99
+    gae_lambda: float = 0.95
+    clipping_epsilon: float = 0.2
+    unroll_length: int = 20
+    batch_size: int = 256
+    num_minibatches: int = 32
+    num_updates_per_batch: int = 4
+    reward_scaling: float = 1.0
+    normalize_observations: bool = True
+    max_grad_norm: float = 1.0
+
+    def validate(self) -> None:
+        _require(len(self.policy_hidden) >= 1, "policy_hidden", "needs at least one layer")
+        _require(all(h > 0 for h in self.policy_hidden), "policy_hidden", "layer sizes must be > 0")
+        _require(all(h > 0 for h in self.value_hidden), "value_hidden", "layer sizes must be > 0")
+        _require(self.learning_rate > 0, "learning_rate", f"must be > 0, got {self.learning_rate}")
+        _require(0 < self.discounting <= 1, "discounting", "must be in (0, 1]")
+        _require(0 <= self.gae_lambda <= 1, "gae_lambda", "must be in [0, 1]")
+        _require(self.clipping_epsilon > 0, "clipping_epsilon", "must be > 0")
+        _require(self.unroll_length >= 1, "unroll_length", "must be >= 1")
+        _require(self.batch_size >= 1, "batch_size", "must be >= 1")
+        _require(self.num_minibatches >= 1, "num_minibatches", "must be >= 1")
+        _require(self.num_updates_per_batch >= 1, "num_updates_per_batch", "must be >= 1")
+        _require(self.entropy_cost >= 0, "entropy_cost", "must be >= 0")
+        _require(self.max_grad_norm > 0, "max_grad_norm", "must be > 0")
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainConfig:
+    num_envs: int = 2048
+    num_timesteps: int = 96_000_000
+    seed: int = 0
+    # how often (env steps) to log, evaluate-by-training-metrics and checkpoint
+    log_every_steps: int = 1_000_000
+    checkpoint_every_steps: int = 5_000_000
+    keep_checkpoints: int = 3
+    # training iterations fused into one compiled call (fewer host round trips)
+    iterations_per_call: int = 0  # 0: chosen from log_every_steps
+    # deterministic-policy evaluation in MJX on fixed episodes (0: off)
+    eval_every_steps: int = 0
+    eval_episodes: int = 64
+
+    def validate(self) -> None:
+        _require(self.num_envs >= 1, "num_envs", f"must be >= 1, got {self.num_envs}")
+        _require(self.num_timesteps >= 0, "num_timesteps", "must be >= 0")
+        _require(self.log_every_steps >= 1, "log_every_steps", "must be >= 1")
+        _require(self.checkpoint_every_steps >= 1, "checkpoint_every_steps", "must be >= 1")
+        _require(self.keep_checkpoints >= 1, "keep_checkpoints", "must be >= 1")
+        _require(self.iterations_per_call >= 0, "iterations_per_call", "must be >= 0")
+        _require(self.eval_every_steps >= 0, "eval_every_steps", "must be >= 0")
+        _require(self.eval_episodes >= 1, "eval_episodes", "must be >= 1")
+
+
+@dataclasses.dataclass(frozen=True)
+class Config:
+    env: EnvConfig = EnvConfig()
+    ppo: PPOConfig = PPOConfig()
+    train: TrainConfig = TrainConfig()
+    name: str = "custom"
+
+    def validate(self) -> None:
+        p, t = self.ppo, self.train
+        _require(
+            (p.batch_size * p.num_minibatches) % t.num_envs == 0,
+            "train.num_envs",
+            f"ppo.batch_size * ppo.num_minibatches = {p.batch_size * p.num_minibatches} "
+            f"must be a multiple of num_envs = {t.num_envs}",
+        )
+
+
+# ---------------------------------------------------------------- building
+
+
+def _type_name(tp: Any) -> str:
+    return getattr(tp, "__name__", None) or str(tp).replace("typing.", "")
+
+
+def _coerce(value: Any, tp: Any, field: str) -> Any:
+    """Check ``value`` against the annotation ``tp`` and convert YAML lists to tuples."""
+    origin = typing.get_origin(tp)
+    if dataclasses.is_dataclass(tp):
+        if not isinstance(value, Mapping):
+            raise ConfigError(field, f"expected a mapping, got {type(value).__name__}")
+        return _build(tp, value, field)
+    if origin is Literal:
+        choices = typing.get_args(tp)
+        if value not in choices:
+            raise ConfigError(field, f"must be one of {list(choices)}, got {value!r}")
+        return value
+    if origin in (tuple, Sequence):
+        args = typing.get_args(tp)
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(field, f"expected a list, got {type(value).__name__} {value!r}")
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_coerce(v, args[0], f"{field}[{i}]") for i, v in enumerate(value))
+        if len(args) != len(value):
+            raise ConfigError(field, f"expected {len(args)} values, got {len(value)}")
+        return tuple(_coerce(v, a, f"{field}[{i}]") for i, (a, v) in enumerate(zip(args, value)))
+    if origin in (typing.Union, types.UnionType):
+        raise ConfigError(field, "union types are not supported in configs")
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(field, f"expected true/false, got {value!r}")
+        return value
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            if isinstance(value, float) and value.is_integer():
+                return int(value)
+            raise ConfigError(field, f"expected an integer, got {value!r}")
+        return value
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(field, f"expected a number, got {value!r}")
+        if not math.isfinite(value):
+            raise ConfigError(field, f"must be finite, got {value!r}")
+        return float(value)
+    if tp is str:
+        if not isinstance(value, str):
+            raise ConfigError(field, f"expected a string, got {value!r}")
+        return value
+    raise ConfigError(field, f"unsupported field type {_type_name(tp)}")
+
+
+def _build(cls: type, data: Mapping[str, Any], prefix: str = "") -> Any:
+    hints = typing.get_type_hints(cls)
+    names = {f.name for f in dataclasses.fields(cls)}
+    kwargs = {}
+    for key, value in data.items():
+        path = f"{prefix}.{key}" if prefix else str(key)
+        if key not in names:
+            raise ConfigError(path, f"unknown key (known: {', '.join(sorted(names))})")
+        kwargs[key] = _coerce(value, hints[key], path)
+    obj = cls(**kwargs)
+    try:
+        obj.validate()
+    except ConfigError as e:
+        if prefix:
+            raise ConfigError(f"{prefix}.{e.field}", e.message) from None
+        raise
+    return obj
+
+
+def _set_dotted(data: dict, dotted: str, value: Any) -> None:
+    keys = dotted.split(".")
+    node = data
+    for k in keys[:-1]:
+        child = node.setdefault(k, {})
+        if not isinstance(child, dict):
+            raise ConfigError(dotted, f"'{k}' is not a section")
+        node = child
+    node[keys[-1]] = value
+
+
+def parse_override(text: str) -> tuple[str, Any]:
+    """Split ``a.b=value`` and parse the value as YAML (``1e-4`` -> float)."""
+    if "=" not in text:
+        raise ConfigError(text, "override must look like section.field=value")
+    key, raw = text.split("=", 1)
+    key = key.strip()
+    if not key:
+        raise ConfigError(text, "override has an empty field name")
+    try:
+        value = yaml.safe_load(raw) if raw.strip() else ""
+    except yaml.YAMLError as e:
+        raise ConfigError(key, f"cannot parse value {raw!r}: {e}") from None
+    # YAML 1.1 reads 1e-4 as a string; numbers are what people mean
+    if isinstance(value, str):
+        try:
+            value = float(value) if any(c in value for c in ".eE") else int(value)
+        except ValueError:
+            pass
+    return key, value
+
+
+def resolve_config_path(path_or_name: str | Path) -> Path:
+    p = Path(path_or_name)
+    if p.suffix in (".yaml", ".yml") or p.exists():
+        if not p.exists():
+            raise ConfigError("", f"config file not found: {p}")
+        return p
+    candidate = CONFIG_DIR / f"{path_or_name}.yaml"
+    if not candidate.exists():
+        known = sorted(f.stem for f in CONFIG_DIR.glob("*.yaml"))
+        raise ConfigError("", f"no config named {path_or_name!r} (known: {', '.join(known)})")
+    return candidate
+
+
+def config_from_dict(data: Mapping[str, Any], overrides: Sequence[str | tuple[str, Any]] = ()) -> Config:
+    """Build a validated :class:`Config` from a mapping plus dotted overrides."""
+    import copy
+
+    data = copy.deepcopy(dict(data))
+    for ov in overrides:
+        key, value = parse_override(ov) if isinstance(ov, str) else ov
+        _set_dotted(data, key, value)
+    return _build(Config, data)
+
+
+def load_config(path_or_name: str | Path = "paper", overrides: Sequence[str | tuple[str, Any]] = ()) -> Config:
+    """Load ``configs/NAME.yaml`` (or a path), apply overrides, validate."""
+    path = resolve_config_path(path_or_name)
+    try:
+        data = yaml.safe_load(path.read_text()) or {}
+    except yaml.YAMLError as e:
+        raise ConfigError("", f"{path}: not valid YAML ({str(e).splitlines()[0]})") from None
+    if not isinstance(data, dict):
+        raise ConfigError("", f"{path}: top level must be a mapping")
+    data.setdefault("name", path.stem)
+    return config_from_dict(data, overrides)
+
+
+def config_to_dict(cfg: Any) -> Any:
+    """Plain nested dict/list form (YAML/JSON friendly)."""
+    if dataclasses.is_dataclass(cfg):
+        return {f.name: config_to_dict(getattr(cfg, f.name)) for f in dataclasses.fields(cfg)}
+    if isinstance(cfg, tuple):
+        return [config_to_dict(v) for v in cfg]
+    return cfg
+
+
+def dump_config(cfg: Config) -> str:
+    return yaml.safe_dump(config_to_dict(cfg), sort_keys=False)

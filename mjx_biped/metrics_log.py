@@ -1,0 +1,116 @@
+"""Training logs a person can follow: progress line, metrics.csv, TensorBoard.
+
+Rows are flushed as they are written, so a killed run keeps its curve. On
+resume, rows past the checkpoint's step are dropped (and TensorBoard events
+purged past it), so the learning curve continues without a restart or a
+duplicate segment.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import sys
+import time
+from pathlib import Path
+
+# columns in a stable order; any other metric is appended after these
+CORE_COLUMNS = (
+    "env_steps", "wall_time_s", "sps", "episodes", "episode/return", "episode/length",
+    "episode/success", "episode/collision", "episode/fall", "episode/self_collision",
+    "episode/final_distance", "episode/min_clearance",
+)  # fmt: skip
+
+
+def _fmt_steps(n: float) -> str:
+    for unit, div in (("G", 1e9), ("M", 1e6), ("k", 1e3)):
+        if abs(n) >= div:
+            return f"{n / div:.2f}{unit}"
+    return f"{n:.0f}"
+
+
+def _fmt_time(s: float) -> str:
+    if not math.isfinite(s):
+        return "--:--:--"
+    s = int(s)
+    return f"{s // 3600:02d}:{s % 3600 // 60:02d}:{s % 60:02d}"
+
+
+class MetricsLog:
+    def __init__(self, output: Path, total_steps: int, resume_step: int | None = None, tensorboard: bool = True):
+        self.output = Path(output)
+        self.output.mkdir(parents=True, exist_ok=True)
+        self.csv_path = self.output / "metrics.csv"
+        self.total = total_steps
+        self.columns: list[str] | None = None
+        self.rows: list[dict] = []
+        if resume_step is not None and self.csv_path.exists():
+            with self.csv_path.open() as f:
+                self.rows = [r for r in csv.DictReader(f) if float(r["env_steps"]) <= resume_step]
+            if self.rows:
+                self.columns = list(self.rows[0].keys())
+        self._rewrite()
+        self.tb = None
+        if tensorboard:
+            try:
+                from tensorboardX import SummaryWriter
+
+                self.tb = SummaryWriter(str(self.output / "tb"), purge_step=resume_step)
+            except ImportError:  # pragma: no cover - tensorboardX is a dependency
+                print("tensorboardX not installed: no TensorBoard logs", file=sys.stderr)
+
+    def _rewrite(self) -> None:
+        with self.csv_path.open("w", newline="") as f:
+            if self.columns:
+                w = csv.DictWriter(f, fieldnames=self.columns, extrasaction="ignore")
+                w.writeheader()
+                w.writerows(self.rows)
+
+    def write(self, row: dict[str, float]) -> None:
+        row = {k: float(v) for k, v in row.items()}
+        if self.columns is None:
+            self.columns = [c for c in CORE_COLUMNS if c in row] + sorted(k for k in row if k not in CORE_COLUMNS)
+            self._rewrite()
+        with self.csv_path.open("a", newline="") as f:
+            csv.DictWriter(f, fieldnames=self.columns, extrasaction="ignore").writerow(row)
+        self.rows.append(row)
+        if self.tb is not None:
+            step = int(row["env_steps"])
+            for k, v in row.items():
+                if k != "env_steps" and math.isfinite(v):
+                    self.tb.add_scalar(k, v, step)
+            self.tb.flush()
+
+    def progress(self, row: dict[str, float], elapsed_s: float, start_step: int) -> str:
+        steps = row["env_steps"]
+        frac = steps / self.total if self.total else 1.0
+        rate = (steps - start_step) / elapsed_s if elapsed_s > 0 else float("nan")
+        eta = (self.total - steps) / rate if rate and rate > 0 else float("nan")
+        parts = [
+            f"[{100 * frac:5.1f}%] {_fmt_steps(steps)}/{_fmt_steps(self.total)} steps",
+            f"{_fmt_steps(row.get('sps', float('nan')))} sps",
+            f"ETA {_fmt_time(eta)}",
+        ]
+        if row.get("episodes", 0) > 0:
+            parts += [
+                f"return {row['episode/return']:.1f}",
+                f"len {row['episode/length']:.0f}",
+                f"success {row['episode/success']:.2f}",
+                f"collision {row['episode/collision']:.2f}",
+                f"fall {row['episode/fall']:.2f}",
+            ]
+        if "eval/success_rate" in row:
+            parts.append(f"eval success {row['eval/success_rate']:.2f}")
+        return " | ".join(parts)
+
+    def close(self) -> None:
+        if self.tb is not None:
+            self.tb.close()
+
+
+class Stopwatch:
+    def __init__(self):
+        self.t0 = time.monotonic()
+
+    def __call__(self) -> float:
+        return time.monotonic() - self.t0

@@ -1,0 +1,89 @@
+"""Policy observation (SPEC section 3), written once for NumPy and jax.numpy.
+
+Layout (paper mode, N obstacles):
+    [0:2]    base roll, pitch
+    [2:5]    base angular velocity (body frame)
+    [5:17]   12 leg joint positions
+    [17:29]  12 leg joint velocities
+    [29:31]  clock sin, cos
+    then     N x (obstacle x, y) and destination (x, y), world frame
+Relative mode replaces the task part by, in the base heading frame,
+N x (dx, dy, radius, active), destination (dx, dy) and start (dx, dy).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+ROBOT_STATE_SIZE = 29
+CLOCK_SIZE = 2
+OBS_MODES = ("paper", "relative")
+
+
+def observation_size(mode: str, num_obstacles: int) -> int:
+    if mode == "paper":
+        task = 2 * num_obstacles + 2
+    elif mode == "relative":
+        task = 4 * num_obstacles + 4
+    else:
+        raise ValueError(f"unknown observation mode {mode!r} (known: {OBS_MODES})")
+    return ROBOT_STATE_SIZE + CLOCK_SIZE + task
+
+
+def roll_pitch(quat, xp=np):
+    """Roll and pitch of a (w, x, y, z) quaternion."""
+    w, x, y, z = quat[..., 0], quat[..., 1], quat[..., 2], quat[..., 3]
+    roll = xp.arctan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    pitch = xp.arcsin(xp.clip(2.0 * (w * y - z * x), -1.0, 1.0))
+    return xp.stack([roll, pitch], axis=-1)
+
+
+def heading(quat, xp=np):
+    w, x, y, z = quat[..., 0], quat[..., 1], quat[..., 2], quat[..., 3]
+    return xp.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+def to_heading_frame(vec_xy, yaw, xp=np):
+    """Rotate world x-y vectors (..., 2) into the frame of heading ``yaw``."""
+    c, s = xp.cos(yaw), xp.sin(yaw)
+    x, y = vec_xy[..., 0], vec_xy[..., 1]
+    return xp.stack([c * x + s * y, -s * x + c * y], axis=-1)
+
+
+def robot_state(qpos, qvel, leg_qpos_adr, leg_qvel_adr, xp=np):
+    """29 values: roll, pitch, base angular velocity, joint positions, joint velocities."""
+    return xp.concatenate([
+        roll_pitch(qpos[3:7], xp),
+        qvel[3:6],
+        qpos[leg_qpos_adr],
+        qvel[leg_qvel_adr],
+    ])
+
+
+def task_observation(mode: str, scenario, base_xy, base_yaw, xp=np):
+    """Obstacle and destination references in world (paper) or heading (relative) frame."""
+    active = scenario.obstacle_active
+    if mode == "paper":
+        obs = xp.where(active[:, None], scenario.obstacles_xy, 0.0)
+        return xp.concatenate([obs.reshape(-1), scenario.goal_xy])
+    if mode != "relative":
+        raise ValueError(f"unknown observation mode {mode!r} (known: {OBS_MODES})")
+    rel = to_heading_frame(scenario.obstacles_xy - base_xy, base_yaw, xp)
+    per = xp.concatenate(
+        [rel, scenario.obstacle_radius[:, None], xp.ones_like(scenario.obstacle_radius)[:, None]], axis=-1
+    )
+    per = xp.where(active[:, None], per, 0.0)
+    goal = to_heading_frame(scenario.goal_xy - base_xy, base_yaw, xp)
+    start = to_heading_frame(scenario.start_xy - base_xy, base_yaw, xp)
+    return xp.concatenate([per.reshape(-1), goal, start])
+
+
+def build_observation(mode, qpos, qvel, clock_obs, scenario, leg_qpos_adr, leg_qvel_adr, xp=np):
+    """The full policy observation vector."""
+    base_xy = qpos[0:2]
+    yaw = heading(qpos[3:7], xp)
+    return xp.concatenate([
+        robot_state(qpos, qvel, leg_qpos_adr, leg_qvel_adr, xp),
+        clock_obs,
+        task_observation(mode, scenario, base_xy, yaw, xp),
+    ])

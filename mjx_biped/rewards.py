@@ -1,0 +1,127 @@
+"""Reward terms (SPEC section 4), one small pure JAX function each.
+
+r = W1 * sum_i w_i term_i (locomotion) + W2 * sum_j w_j exp(-k_j d_j) (distance).
+
+Every function is elementwise over leading batch axes, jit/vmap friendly, and
+tested against an independent NumPy evaluation in tests/test_rewards.py.
+"""
+
+from __future__ import annotations
+
+from typing import Mapping
+
+import jax.numpy as jnp
+
+# Locomotion terms that are weighted sums inside W1, in reporting order.
+LOCOMOTION_TERMS = (
+    "foot_force", "foot_velocity", "orientation", "height", "upper_body",
+    "action_rate", "torque", "base_acceleration",
+)  # fmt: skip
+DISTANCE_TERMS = ("goal", "obstacles", "start")
+
+
+def _clock_score(clock: jnp.ndarray, normalized: jnp.ndarray) -> jnp.ndarray:
+    """mean over feet (last axis) of tan(pi/4 * clock * normalized)."""
+    return jnp.mean(jnp.tan(jnp.pi / 4 * clock * normalized), axis=-1)
+
+
+def foot_force_score(force: jnp.ndarray, clock: jnp.ndarray, max_force: float) -> jnp.ndarray:
+    """mean_feet tan(pi/4 * c_frc * f_norm), f_norm = 2 min(F, F_max) / F_max - 1.
+
+    ``force``: (..., 2) ground contact force magnitude per foot (N);
+    ``clock``: (..., 2) force clock in [-1, 1]; ``max_force`` = m g / 2.
+    """
+    f_norm = 2.0 * jnp.minimum(force, max_force) / max_force - 1.0
+    return _clock_score(clock, f_norm)
+
+
+def foot_velocity_score(speed: jnp.ndarray, clock: jnp.ndarray, max_speed: float = 0.2) -> jnp.ndarray:
+    """mean_feet tan(pi/4 * c_vel * v_norm), v_norm = 2 min(|v|, v_max) / v_max - 1."""
+    v_norm = 2.0 * jnp.minimum(speed, max_speed) / max_speed - 1.0
+    return _clock_score(clock, v_norm)
+
+
+def yaw_of(quat: jnp.ndarray) -> jnp.ndarray:
+    """Heading angle of a (w, x, y, z) quaternion."""
+    w, x, y, z = quat[..., 0], quat[..., 1], quat[..., 2], quat[..., 3]
+    return jnp.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+def orientation_score(quat: jnp.ndarray) -> jnp.ndarray:
+    """exp(-10 (1 - <q_ref, q>^2)), q_ref = upright at the base's own heading.
+
+    Only roll and pitch are penalised: the robot must turn to avoid obstacles.
+    """
+    half = 0.5 * yaw_of(quat)
+    dot = quat[..., 0] * jnp.cos(half) + quat[..., 3] * jnp.sin(half)
+    return jnp.exp(-10.0 * (1.0 - dot**2))
+
+
+def height_score(
+    base_z: jnp.ndarray,
+    foot_z: jnp.ndarray,
+    foot_contact: jnp.ndarray,
+    target: float = 0.80,
+    speed: float = 0.0,
+) -> jnp.ndarray:
+    """exp(-40 e^2), e = |h - target| with a dead zone of 0.01 + 0.05 * speed.
+
+    h = base height above the lowest foot in contact (above 0 when none is).
+    """
+    ground = jnp.where(foot_contact, foot_z, jnp.inf).min(axis=-1)
+    ground = jnp.where(jnp.isfinite(ground), ground, 0.0)
+    err = jnp.abs(base_z - ground - target)
+    err = jnp.where(err < 0.01 + 0.05 * speed, 0.0, err)
+    return jnp.exp(-40.0 * err**2)
+
+
+def upper_body_score(head_xy: jnp.ndarray, pelvis_xy: jnp.ndarray) -> jnp.ndarray:
+    """exp(-10 |head_xy - pelvis_xy|^2): keep the head over the pelvis."""
+    return jnp.exp(-10.0 * jnp.sum((head_xy - pelvis_xy) ** 2, axis=-1))
+
+
+def action_rate_score(action: jnp.ndarray, prev_action: jnp.ndarray) -> jnp.ndarray:
+    """exp(-5 |a - a_prev|^2): smooth actions."""
+    return jnp.exp(-5.0 * jnp.sum((action - prev_action) ** 2, axis=-1))
+
+
+def torque_change_score(torque: jnp.ndarray, prev_torque: jnp.ndarray) -> jnp.ndarray:
+    """exp(-1e-4 |tau - tau_prev|^2): smooth torques between control steps."""
+    return jnp.exp(-1e-4 * jnp.sum((torque - prev_torque) ** 2, axis=-1))
+
+
+def base_acceleration_score(lin_acc: jnp.ndarray) -> jnp.ndarray:
+    """exp(-0.01 |a_base|^2) with a_base the pelvis linear acceleration."""
+    return jnp.exp(-0.01 * jnp.sum(lin_acc**2, axis=-1))
+
+
+def distance_score(base_xy: jnp.ndarray, target_xy: jnp.ndarray, k: float) -> jnp.ndarray:
+    """exp(-k |p_base_xy - p_target_xy|): the paper's distance reward shape."""
+    return jnp.exp(-k * jnp.linalg.norm(base_xy - target_xy, axis=-1))
+
+
+def distance_terms(
+    base_xy: jnp.ndarray,
+    goal_xy: jnp.ndarray,
+    start_xy: jnp.ndarray,
+    obstacles_xy: jnp.ndarray,
+    obstacle_active: jnp.ndarray,
+    cfg,
+) -> dict[str, jnp.ndarray]:
+    """Weighted distance terms: goal (+0.95), each active obstacle (-0.2), start (-0.5).
+
+    ``obstacles_xy``: (..., N, 2); ``obstacle_active``: (..., N) bool.
+    """
+    obs = distance_score(base_xy[..., None, :], obstacles_xy, cfg.obstacle_k)
+    return {
+        "goal": cfg.goal_weight * distance_score(base_xy, goal_xy, cfg.goal_k),
+        "obstacles": cfg.obstacle_weight * jnp.sum(jnp.where(obstacle_active, obs, 0.0), axis=-1),
+        "start": cfg.start_weight * distance_score(base_xy, start_xy, cfg.start_k),
+    }
+
+
+def total_reward(terms: Mapping[str, jnp.ndarray], cfg) -> jnp.ndarray:
+    """W1 * sum_i w_i term_i + W2 * sum of the (already weighted) distance terms."""
+    loco = sum(getattr(cfg, name) * terms[name] for name in LOCOMOTION_TERMS)
+    dist = sum(terms[name] for name in DISTANCE_TERMS)
+    return cfg.w_locomotion * loco + cfg.w_distance * dist

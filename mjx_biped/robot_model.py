@@ -1,0 +1,191 @@
+"""The JVRC-1 model: MJCF loading, per-config edits, and static indices.
+
+Everything here is NumPy/MuJoCo only (no JAX), so the plain-MuJoCo rollout
+shares it. :func:`build_model` returns the compiled ``mujoco.MjModel`` for a
+config and :class:`ModelInfo`, the indices the env, rewards and rollout use.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+ASSETS_DIR = Path(__file__).resolve().parent.parent / "assets"
+SCENE_XML = ASSETS_DIR / "scene.xml"
+
+LEG_JOINTS = (
+    "R_HIP_P", "R_HIP_R", "R_HIP_Y", "R_KNEE", "R_ANKLE_R", "R_ANKLE_P",
+    "L_HIP_P", "L_HIP_R", "L_HIP_Y", "L_KNEE", "L_ANKLE_R", "L_ANKLE_P",
+)  # fmt: skip
+# half-sitting, degrees per leg: hip pitch, roll, yaw, knee, ankle roll, pitch
+HALF_SITTING_DEG = (-30.0, 0.0, 0.0, 50.0, 0.0, -24.0)
+FOOT_SITES = ("rf_force", "lf_force")  # right, left: the clock's order
+FOOT_GEOMS = ("R_FOOT", "L_FOOT")
+TOUCH_SENSORS = ("rf_touch", "lf_touch")
+LEFT_LINKS = ("L_HIP_R_col", "L_THIGH_col", "L_SHANK_col")
+RIGHT_LINKS = ("R_HIP_R_col", "R_THIGH_col", "R_SHANK_col")
+OBSTACLE_CONTACT_GEOMS = (
+    "L_THIGH_col", "L_SHANK_col", "L_FOOT_bumper", "R_THIGH_col", "R_SHANK_col", "R_FOOT_bumper",
+)  # fmt: skip
+OBSTACLE_PREFIX = "obstacle_"
+# inactive obstacle slots are parked here, far below the floor
+PARKED_Z = -50.0
+
+
+@dataclasses.dataclass(frozen=True)
+class ModelInfo:
+    """Static facts about a compiled model (plain ints and NumPy arrays)."""
+
+    num_obstacles: int
+    leg_qpos_adr: np.ndarray  # (12,)
+    leg_qvel_adr: np.ndarray  # (12,)
+    default_pose: np.ndarray  # (12,) half-sitting joint angles, rad
+    init_qpos: np.ndarray  # (nq,) half-sitting, feet on the floor
+    pelvis_body: int
+    foot_sites: np.ndarray  # (2,) right, left
+    foot_bodies: np.ndarray  # (2,)
+    touch_adr: np.ndarray  # (2,) sensordata index per foot
+    head_site: int
+    obstacle_geoms: np.ndarray  # (N,)
+    obstacle_mocap: np.ndarray  # (N,)
+    goal_mocap: int
+    self_pairs: frozenset  # {(geom_a, geom_b)} sorted pairs, leg crossing
+    obstacle_pairs: frozenset  # {(geom_a, geom_b)} robot part vs obstacle
+    robot_mass: float
+    obstacle_half_height: float
+    obstacle_center_z: float
+
+    @property
+    def obstacle_geom_set(self) -> frozenset:
+        return frozenset(int(g) for g in self.obstacle_geoms)
+
+
+def _edit_obstacle_slots(spec: mujoco.MjSpec, count: int) -> None:
+    """Make exactly ``count`` obstacle bodies, cloning the first one's geom."""
+    existing = sorted(
+        (b for b in spec.bodies if b.name.startswith(OBSTACLE_PREFIX)),
+        key=lambda b: int(b.name[len(OBSTACLE_PREFIX):]),
+    )
+    if not existing:
+        raise ValueError(f"{SCENE_XML} has no obstacle bodies to clone")
+    template = existing[0].first_geom()
+    proto = dict(
+        type=template.type, fromto=np.array(template.fromto), size=np.array(template.size),
+        contype=template.contype, conaffinity=template.conaffinity, condim=template.condim,
+        rgba=np.array(template.rgba),
+    )
+    for body in existing[count:]:
+        spec.delete(body)
+    for i in range(len(existing), count):
+        body = spec.worldbody.add_body(name=f"{OBSTACLE_PREFIX}{i}", mocap=True, pos=[0.0, 0.0, PARKED_Z])
+        body.add_geom(name=f"{OBSTACLE_PREFIX}{i}", **proto)
+
+
+def build_model(env_cfg) -> tuple[mujoco.MjModel, ModelInfo]:
+    """Compile the scene for ``env_cfg`` (an :class:`~mjx_biped.config.EnvConfig`)."""
+    sim = env_cfg.sim
+    spec = mujoco.MjSpec.from_file(str(SCENE_XML))
+    _edit_obstacle_slots(spec, env_cfg.scenario.max_obstacles)
+    spec.option.timestep = sim.physics_dt
+    spec.option.iterations = sim.solver_iterations
+    spec.option.ls_iterations = sim.ls_iterations
+    spec.option.integrator = {
+        "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
+        "euler": mujoco.mjtIntegrator.mjINT_EULER,
+    }[sim.integrator]
+    model = spec.compile()
+
+    kp = np.tile(np.asarray(sim.kp, dtype=float), 2)
+    kd = np.tile(np.asarray(sim.kd, dtype=float), 2)
+    act_joint = [model.joint(model.actuator_trnid[i, 0]).name for i in range(model.nu)]
+    if tuple(act_joint) != LEG_JOINTS:
+        raise ValueError(f"actuators must drive {LEG_JOINTS} in order, got {act_joint}")
+    model.actuator_gainprm[:, 0] = kp
+    model.actuator_biasprm[:, 0] = 0.0
+    model.actuator_biasprm[:, 1] = -kp
+    model.actuator_biasprm[:, 2] = -kd
+
+    n_obs = env_cfg.scenario.max_obstacles
+    obstacle_geoms = np.array([model.geom(f"{OBSTACLE_PREFIX}{i}").id for i in range(n_obs)], dtype=int)
+    for g in obstacle_geoms:
+        set_obstacle_radius(model, int(g), env_cfg.scenario.obstacle_radius)
+    info = _model_info(model, obstacle_geoms)
+    return model, info
+
+
+def set_obstacle_radius(model: mujoco.MjModel, geom: int, radius: float) -> None:
+    """Change a capsule obstacle's radius in place (and its bounding radius)."""
+    half = model.geom_size[geom, 1]
+    model.geom_size[geom, 0] = radius
+    model.geom_rbound[geom] = radius + half
+
+
+def _model_info(model: mujoco.MjModel, obstacle_geoms: np.ndarray) -> ModelInfo:
+    jnt = [model.joint(n) for n in LEG_JOINTS]
+    leg_qpos_adr = np.array([j.qposadr[0] for j in jnt])
+    leg_qvel_adr = np.array([j.dofadr[0] for j in jnt])
+    default_pose = np.deg2rad(np.tile(HALF_SITTING_DEG, 2))
+
+    pelvis = model.body("PELVIS_S").id
+    foot_sites = np.array([model.site(n).id for n in FOOT_SITES])
+    touch_adr = np.array([model.sensor_adr[model.sensor(n).id] for n in TOUCH_SENSORS])
+
+    def mocap(body_name: str) -> int:
+        return int(model.body_mocapid[model.body(body_name).id])
+
+    obstacle_mocap = np.array([mocap(model.geom(int(g)).name) for g in obstacle_geoms], dtype=int)
+
+    def gid(name: str) -> int:
+        return model.geom(name).id
+
+    self_pairs = frozenset(
+        tuple(sorted((gid(a), gid(b)))) for a in LEFT_LINKS for b in RIGHT_LINKS
+    )
+    obstacle_pairs = frozenset(
+        tuple(sorted((gid(a), int(o)))) for a in OBSTACLE_CONTACT_GEOMS for o in obstacle_geoms
+    )
+
+    # half-sitting with the lowest foot corner on the floor
+    data = mujoco.MjData(model)
+    qpos = model.qpos0.copy()
+    qpos[leg_qpos_adr] = default_pose
+    data.qpos[:] = qpos
+    mujoco.mj_kinematics(model, data)
+    lowest = min(_box_bottom(model, data, gid(g)) for g in FOOT_GEOMS)
+    qpos[2] -= lowest
+
+    half_height = float(model.geom_size[obstacle_geoms[0], 1]) if len(obstacle_geoms) else 0.0
+    center_z = 0.0
+    if len(obstacle_geoms):
+        b = model.geom_bodyid[obstacle_geoms[0]]
+        center_z = float(model.geom_pos[obstacle_geoms[0], 2] + model.body_pos[b, 2])
+    return ModelInfo(
+        num_obstacles=len(obstacle_geoms),
+        leg_qpos_adr=leg_qpos_adr,
+        leg_qvel_adr=leg_qvel_adr,
+        default_pose=default_pose,
+        init_qpos=qpos,
+        pelvis_body=pelvis,
+        foot_sites=foot_sites,
+        foot_bodies=np.array([model.site_bodyid[s] for s in foot_sites]),
+        touch_adr=touch_adr,
+        head_site=model.site("head").id,
+        obstacle_geoms=obstacle_geoms,
+        obstacle_mocap=obstacle_mocap,
+        goal_mocap=mocap("destination"),
+        self_pairs=self_pairs,
+        obstacle_pairs=obstacle_pairs,
+        robot_mass=float(model.body_subtreemass[pelvis]),
+        obstacle_half_height=half_height,
+        obstacle_center_z=center_z,
+    )
+
+
+def _box_bottom(model: mujoco.MjModel, data: mujoco.MjData, geom: int) -> float:
+    rot = data.geom_xmat[geom].reshape(3, 3)
+    size = model.geom_size[geom]
+    corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * size
+    return float((data.geom_xpos[geom] + corners @ rot.T)[:, 2].min())
