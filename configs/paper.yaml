@@ -15,6 +15,7 @@ env:
     kp: [200, 200, 200, 250, 80, 80]
     kd: [20, 20, 20, 25, 8, 8]
     target_smoothing: 0.5
+    action_scale: 0.5        # chosen: tanh action * 0.5 rad; tames the initial exploration noise
   clock:
     swing_s: 0.75
     stance_s: 0.35
@@ -60,6 +61,7 @@ ppo:
   num_minibatches: 32
   num_updates_per_batch: 4
   normalize_observations: true
+  obs_std_eps: 0.01        # constant inputs (the fixed layout) keep std >= 0.1
 train:
   num_envs: 2048
   num_timesteps: 96000000
@@ -67,3 +69,5 @@ train:
   log_every_steps: 2000000
   checkpoint_every_steps: 10000000
   keep_checkpoints: 3
+  eval_every_steps: 8000000
+  eval_episodes: 128

@@ -35,12 +35,12 @@ def _ocp():
 
 def manager(directory: str | Path, keep: int = 3, read_only: bool = False):
     ocp = _ocp()
-    options = ocp.CheckpointManagerOptions(
-        max_to_keep=keep,
-        create=not read_only,
-        read_only=read_only,
-        enable_async_checkpointing=False,
-    )
+    if read_only:
+        options = ocp.CheckpointManagerOptions(
+            read_only=True, create=False, save_interval_steps=0, max_to_keep=None, enable_async_checkpointing=False
+        )
+    else:
+        options = ocp.CheckpointManagerOptions(max_to_keep=keep, create=True, enable_async_checkpointing=False)
     return ocp.CheckpointManager(Path(directory).resolve(), options=options)
 
 

@@ -46,7 +46,7 @@ class SimConfig:
     # per leg: hip pitch, roll, yaw, knee, ankle roll, ankle pitch
     kp: tuple[float, ...] = (200.0, 200.0, 200.0, 250.0, 80.0, 80.0)
     kd: tuple[float, ...] = (20.0, 20.0, 20.0, 25.0, 8.0, 8.0)
-    action_scale: float = 1.0
+    action_scale: float = 0.5
     # target = smoothing * action + (1 - smoothing) * previous action
     target_smoothing: float = 0.5
 
@@ -136,6 +136,8 @@ class ScenarioConfig:
     paper_obstacles: tuple[tuple[float, float], ...] = ((1.5, 0.0), (1.0, -0.7), (2.3, 0.5), (2.3, -0.6))
     paper_destination: tuple[float, float] = (3.0, 0.0)
     obstacle_radius: float = 0.1
+    # training-time jitter (+- m, uniform) of the paper layout's obstacles and goal; 0 = the paper
+    paper_jitter: float = 0.0
     # random layouts
     goal_distance: tuple[float, float] = (2.5, 3.5)
     goal_bearing_deg: float = 25.0
@@ -163,6 +165,7 @@ class ScenarioConfig:
             _require(len(p) == 2, f"paper_obstacles[{i}]", "must be an (x, y) pair")
         _require(len(self.paper_destination) == 2, "paper_destination", "must be an (x, y) pair")
         _require(self.obstacle_radius > 0, "obstacle_radius", "must be > 0")
+        _require(self.paper_jitter >= 0, "paper_jitter", "must be >= 0")
         lo, hi = self.goal_distance
         _require(0 < lo <= hi, "goal_distance", "must be (low, high) with 0 < low <= high")
         rlo, rhi = self.radius_range
@@ -229,6 +232,8 @@ class PPOConfig:
     num_updates_per_batch: int = 4
     reward_scaling: float = 1.0
     normalize_observations: bool = True
+    # added to the running variance: constant inputs (a fixed layout) keep std >= sqrt(eps)
+    obs_std_eps: float = 0.01
     max_grad_norm: float = 1.0
 
     def validate(self) -> None:
@@ -245,6 +250,7 @@ class PPOConfig:
         _require(self.num_updates_per_batch >= 1, "num_updates_per_batch", "must be >= 1")
         _require(self.entropy_cost >= 0, "entropy_cost", "must be >= 0")
         _require(self.max_grad_norm > 0, "max_grad_norm", "must be > 0")
+        _require(self.obs_std_eps >= 0, "obs_std_eps", "must be >= 0")
 
 
 @dataclasses.dataclass(frozen=True)

@@ -105,9 +105,16 @@ class BipedEnv:
     # ------------------------------------------------------------ scenario
     def sample_scenario(self, rng: jax.Array) -> scenario_lib.Scenario:
         """The scenario of a new episode (fixed paper layout or a random one)."""
-        if self._paper is not None:
-            return jax.tree.map(jnp.asarray, self._paper)
-        return scenario_lib.sample_random(rng, self.config.scenario)
+        cfg = self.config.scenario
+        if self._paper is None:
+            return scenario_lib.sample_random(rng, cfg)
+        sc = jax.tree.map(jnp.asarray, self._paper)
+        if cfg.paper_jitter > 0:
+            k_o, k_g = jax.random.split(rng)
+            sc = scenario_lib.jitter_paper(
+                sc, jax.random.uniform(k_o, sc.obstacles_xy.shape), jax.random.uniform(k_g, (2,)), cfg.paper_jitter
+            )
+        return sc
 
     def _model_for(self, sc: scenario_lib.Scenario) -> mjx.Model:
         """The MJX model with this scenario's obstacle radii (random layouts only)."""

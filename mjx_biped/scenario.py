@@ -1,9 +1,10 @@
 """Scenarios: where the obstacles and the destination are (SPEC section 6).
 
 A :class:`Scenario` is a NamedTuple of arrays, hence a JAX pytree and a plain
-NumPy record at the same time. The paper layout and displacements work with
-NumPy or jax.numpy; :func:`sample_random` is the per-env sampler used inside
-jit (it imports JAX lazily, so the NumPy rollout never needs it).
+NumPy record at the same time. The random-layout sampler is written once
+(:func:`layout_from_draws`) for NumPy and jax.numpy: :func:`sample_random`
+feeds it JAX draws inside jit, :func:`sample_random_numpy` NumPy draws for
+the plain-MuJoCo rollout, which never imports JAX.
 """
 
 from __future__ import annotations
@@ -43,69 +44,87 @@ def displaced(scenario: Scenario, obstacle_offset=None, goal_offset=None, xp=np)
     obs = scenario.obstacles_xy
     goal = scenario.goal_xy
     if obstacle_offset is not None:
-        obs = obs + xp.asarray(obstacle_offset, dtype=obs.dtype)
+        obs = (obs + obstacle_offset).astype(np.float32)
     if goal_offset is not None:
-        goal = goal + xp.asarray(goal_offset, dtype=goal.dtype)
+        goal = (goal + goal_offset).astype(np.float32)
     return scenario._replace(obstacles_xy=obs, goal_xy=goal)
 
 
-def sample_random(rng, cfg) -> Scenario:
-    """Random layout inside jit: goal, 0..N obstacles, their sizes and places.
+TRIES = 16  # candidate positions per obstacle
+
+
+def draw_shapes(cfg) -> dict[str, tuple]:
+    """Shapes of the uniform [0, 1) draws one random layout consumes."""
+    n = cfg.max_obstacles
+    return {"dist": (), "bearing": (), "num": (), "radius": (n,), "along": (n, TRIES), "lateral": (n, TRIES)}
+
+
+def layout_from_draws(u: dict, cfg, xp=np) -> Scenario:
+    """Random layout from uniform [0, 1) draws ``u`` (NumPy or jax.numpy, same algorithm).
 
     The destination is ``goal_distance`` away within +-``goal_bearing_deg``.
-    Obstacles lie in a corridor around the start-goal segment (along-track
-    clear of the start and goal, lateral within +-``lateral_range``); the first
-    one sits near the straight line so that avoidance is needed. Each obstacle
-    takes the first of 16 candidates keeping ``min_gap`` of free space to those
-    placed before; a slot with no valid candidate stays inactive.
+    ``min_obstacles..max_obstacles`` obstacles lie in a corridor around the
+    start-goal segment (along-track clear of start and goal, lateral within
+    +-``lateral_range``); the first one sits within 0.2 m of the straight
+    line, so avoidance is needed. Each obstacle takes the first of its
+    candidates keeping ``min_gap`` of free space to those placed before; a slot
+    with no valid candidate stays inactive.
     """
+    n = cfg.max_obstacles
+    lo_d, hi_d = cfg.goal_distance
+    dist = lo_d + (hi_d - lo_d) * u["dist"]
+    bearing = np.deg2rad(cfg.goal_bearing_deg) * (2.0 * u["bearing"] - 1.0)
+    heading = xp.stack([xp.cos(bearing), xp.sin(bearing)])
+    normal = xp.stack([-heading[1], heading[0]])
+    goal = (dist * heading).astype(np.float32)
+    zero2 = xp.zeros((2,), dtype=np.float32)
+    if n == 0:
+        return Scenario(xp.zeros((0, 2), np.float32), xp.zeros((0,), np.float32), xp.zeros((0,), bool),
+                        goal, zero2, xp.float32(0.0))  # fmt: skip
+    span = cfg.max_obstacles - cfg.min_obstacles + 1
+    num = cfg.min_obstacles + xp.minimum(xp.floor(u["num"] * span), span - 1)
+    r_lo, r_hi = cfg.radius_range
+    radius = (r_lo + (r_hi - r_lo) * u["radius"]).astype(np.float32)
+    lo = cfg.clearance_start
+    hi = xp.maximum(dist - cfg.clearance_goal, lo + 1e-3)
+    along = lo + (hi - lo) * u["along"]
+    lat_scale = np.where(np.arange(n) == 0, min(0.2, cfg.lateral_range), cfg.lateral_range)[:, None]
+    lateral = (2.0 * u["lateral"] - 1.0) * lat_scale
+    cand = along[..., None] * heading + lateral[..., None] * normal  # (n, tries, 2)
+
+    pos = xp.zeros((n, 2), dtype=cand.dtype)
+    active = xp.zeros((n,), dtype=bool)
+    for i in range(n):  # n is small and static: unrolled under jit
+        gap = xp.linalg.norm(cand[i][:, None, :] - pos[None, :, :], axis=-1) - radius[i] - radius[None, :]
+        free = xp.all((gap >= cfg.min_gap) | ~active[None, :], axis=-1)
+        ok = xp.any(free) & (i < num)
+        chosen = cand[i][xp.argmax(free)]
+        here = np.arange(n) == i
+        pos = xp.where(here[:, None] & ok, chosen[None, :], pos)
+        active = xp.where(here, ok, active)
+    return Scenario(pos.astype(np.float32), radius, active, goal, zero2, xp.float32(0.0))
+
+
+def sample_random(rng, cfg) -> Scenario:
+    """Random layout inside jit, from a JAX key (see :func:`layout_from_draws`)."""
     import jax
     import jax.numpy as jnp
 
-    n = cfg.max_obstacles
-    k_dist, k_bear, k_num, k_rad, k_along, k_lat = jax.random.split(rng, 6)
-    dist = jax.random.uniform(k_dist, (), minval=cfg.goal_distance[0], maxval=cfg.goal_distance[1])
-    bearing = jnp.deg2rad(cfg.goal_bearing_deg) * jax.random.uniform(k_bear, (), minval=-1.0, maxval=1.0)
-    heading = jnp.stack([jnp.cos(bearing), jnp.sin(bearing)])
-    normal = jnp.stack([-heading[1], heading[0]])
-    goal = dist * heading
+    shapes = draw_shapes(cfg)
+    keys = jax.random.split(rng, len(shapes))
+    u = {k: jax.random.uniform(key, shape) for key, (k, shape) in zip(keys, shapes.items())}
+    return layout_from_draws(u, cfg, jnp)
 
-    if n == 0:
-        empty = jnp.zeros((0,), jnp.float32)
-        return Scenario(jnp.zeros((0, 2)), empty, jnp.zeros((0,), bool), goal, jnp.zeros(2), jnp.float32(0.0))
 
-    num = jax.random.randint(k_num, (), cfg.min_obstacles, n + 1)
-    radius = jax.random.uniform(k_rad, (n,), minval=cfg.radius_range[0], maxval=cfg.radius_range[1])
-    tries = 16
-    lo = cfg.clearance_start
-    hi = jnp.maximum(dist - cfg.clearance_goal, lo + 1e-3)
-    along = jax.random.uniform(k_along, (n, tries), minval=0.0, maxval=1.0) * (hi - lo) + lo
-    lat_scale = jnp.where(jnp.arange(n) == 0, 0.2, cfg.lateral_range)[:, None]
-    lateral = jax.random.uniform(k_lat, (n, tries), minval=-1.0, maxval=1.0) * lat_scale
-    cand = along[..., None] * heading + lateral[..., None] * normal  # (n, tries, 2)
+def sample_random_numpy(rng: np.random.Generator, cfg) -> Scenario:
+    """Random layout from a NumPy generator: the same sampler without JAX."""
+    u = {k: rng.random(shape) for k, shape in draw_shapes(cfg).items()}
+    return layout_from_draws(u, cfg, np)
 
-    def place(i, carry):
-        pos, ok = carry
-        d = jnp.linalg.norm(cand[i][:, None, :] - pos[None, :, :], axis=-1)  # (tries, n)
-        free = d - radius[i] - radius[None, :] >= cfg.min_gap
-        free = jnp.all(free | ~ok[None, :], axis=-1)
-        found = jnp.any(free)
-        choice = jnp.argmax(free)
-        want = i < num
-        pos = pos.at[i].set(jnp.where(want & found, cand[i, choice], pos[i]))
-        ok = ok.at[i].set(want & found)
-        return pos, ok
 
-    pos0 = jnp.zeros((n, 2))
-    pos, active = jax.lax.fori_loop(0, n, place, (pos0, jnp.zeros((n,), bool)))
-    return Scenario(
-        obstacles_xy=pos.astype(jnp.float32),
-        obstacle_radius=radius.astype(jnp.float32),
-        obstacle_active=active,
-        goal_xy=goal.astype(jnp.float32),
-        start_xy=jnp.zeros((2,), jnp.float32),
-        start_yaw=jnp.float32(0.0),
-    )
+def jitter_paper(scenario: Scenario, u_obstacles, u_goal, amount: float) -> Scenario:
+    """Paper layout with every obstacle and the goal moved by up to +-``amount`` (uniform draws in [0, 1))."""
+    return displaced(scenario, (2.0 * u_obstacles - 1.0) * amount, (2.0 * u_goal - 1.0) * amount)
 
 
 def to_json(scenario: Scenario) -> dict:

@@ -114,7 +114,9 @@ def init_train_state(cfg: Config, networks: ppo_networks.PPONetworks, obs_size: 
     params = ppo_losses.PPONetworkParams(
         policy=networks.policy_network.init(k_policy), value=networks.value_network.init(k_value)
     )
-    normalizer = running_statistics.init_state(specs.Array((obs_size,), jnp.dtype("float32")))
+    normalizer = running_statistics.init_state(
+        specs.Array((obs_size,), jnp.dtype("float32")), std_eps=cfg.ppo.obs_std_eps
+    )
     return TrainState(params, normalizer, optimizer.init(params), k_rng)
 
 

@@ -1,0 +1,61 @@
+"""Shared helpers for the benchmarks: device name, commit, RESULTS.md appends."""
+
+from __future__ import annotations
+
+import datetime
+import os
+import platform
+import shlex
+import subprocess
+import sys
+from pathlib import Path
+
+RESULTS = Path(__file__).resolve().parent / "RESULTS.md"
+
+
+def device_name() -> str:
+    import jax
+
+    d = jax.devices()[0]
+    if d.platform == "cpu":
+        cores = os.cpu_count()
+        return f"CPU ({platform.processor() or platform.machine()}, {cores} cores, jax {jax.__version__})"
+    return f"{d.device_kind} x{jax.device_count()} (jax {jax.__version__})"
+
+
+def commit() -> str:
+    try:
+        out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True,
+                             cwd=Path(__file__).resolve().parent)  # fmt: skip
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], capture_output=True,
+                               text=True, cwd=Path(__file__).resolve().parent).stdout.strip()  # fmt: skip
+        return out.stdout.strip() + ("+dirty" if dirty else "")
+    except (OSError, subprocess.CalledProcessError):
+        return os.environ.get("MJX_BIPED_COMMIT", "unknown")
+
+
+def command_line() -> str:
+    return "python " + " ".join(shlex.quote(a) for a in sys.argv)
+
+
+def markdown_table(headers: list[str], rows: list[list]) -> str:
+    def cell(v):
+        if isinstance(v, float):
+            return f"{v:,.0f}" if abs(v) >= 100 else f"{v:.3g}"
+        return str(v)
+
+    lines = ["| " + " | ".join(headers) + " |", "|" + "---|" * len(headers)]
+    lines += ["| " + " | ".join(cell(v) for v in r) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+def append_results(title: str, table: str, notes: str = "", results: Path | None = None) -> None:
+    path = Path(os.environ.get("MJX_BIPED_RESULTS", results or RESULTS))
+    stamp = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+    block = [f"\n## {title}\n", f"- date: {stamp}", f"- commit: {commit()}", f"- device: {device_name()}",
+             f"- command: `{command_line()}`"]  # fmt: skip
+    if notes:
+        block.append(f"- notes: {notes}")
+    block += ["", table, ""]
+    with path.open("a") as f:
+        f.write("\n".join(block))

@@ -1,0 +1,100 @@
+"""Checkpoint -> ``policy.npz`` for :class:`~mjx_biped.numpy_policy.NumpyPolicy`.
+
+``python -m mjx_biped.export RUN_OR_CHECKPOINT_DIR -o policy.npz [--step N]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from mjx_biped.config import Config, config_to_dict, dump_config
+from mjx_biped.numpy_policy import FORMAT_VERSION
+from mjx_biped.observation import observation_size
+
+
+def _dense_layers(policy_params) -> list[tuple[np.ndarray, np.ndarray]]:
+    tree = policy_params["params"] if "params" in policy_params else policy_params
+    names = sorted((k for k in tree if k.startswith("hidden_")), key=lambda k: int(k.split("_")[1]))
+    if not names:
+        raise ValueError(f"policy params have no hidden_* layers (keys: {list(tree)})")
+    return [(np.asarray(tree[k]["kernel"]), np.asarray(tree[k]["bias"])) for k in names]
+
+
+def export_policy(params: tuple, cfg: Config, out: str | Path, extra_meta: dict | None = None) -> Path:
+    """Write ``policy.npz`` from (normalizer, policy params, value params) and the config."""
+    from mjx_biped.robot_model import HALF_SITTING_DEG
+
+    normalizer, policy, _ = params
+    layers = _dense_layers(policy)
+    env = cfg.env
+    n_obs = observation_size(env.obs_mode, env.scenario.max_obstacles)
+    if cfg.ppo.normalize_observations:
+        mean = np.asarray(normalizer.mean, dtype=np.float32)
+        std = np.asarray(normalizer.std, dtype=np.float32)
+    else:
+        mean, std = np.zeros(n_obs, np.float32), np.ones(n_obs, np.float32)
+    if mean.shape != (n_obs,) or layers[0][0].shape[0] != n_obs:
+        raise ValueError(f"params expect {layers[0][0].shape[0]} observations, the config gives {n_obs}")
+    meta = {
+        "activation": cfg.ppo.activation,
+        "output": "tanh(first action_size outputs)",
+        "action_size": 12,
+        "observation_size": n_obs,
+        "obs_mode": env.obs_mode,
+        "num_obstacles": env.scenario.max_obstacles,
+        "obs_layout": {"robot_state": [0, 29], "clock": [29, 31], "task": [31, n_obs]},
+        "action_offset_deg": list(HALF_SITTING_DEG) * 2,
+        "action_scale": env.sim.action_scale,
+        "target_smoothing": env.sim.target_smoothing,
+        "control_dt": env.sim.control_dt,
+        "physics_dt": env.sim.physics_dt,
+        "kp": list(env.sim.kp),
+        "kd": list(env.sim.kd),
+        "hidden": [int(w.shape[1]) for w, _ in layers[:-1]],
+        **(extra_meta or {}),
+    }
+    arrays = {
+        "format_version": np.int32(FORMAT_VERSION),
+        "meta_json": np.array(json.dumps(meta)),
+        "config_yaml": np.array(dump_config(cfg)),
+        "config_json": np.array(json.dumps(config_to_dict(cfg))),
+        "obs_mean": mean,
+        "obs_std": std,
+        "num_layers": np.int32(len(layers)),
+        "action_offset": np.deg2rad(np.array(meta["action_offset_deg"], np.float32)),
+    }
+    for i, (w, b) in enumerate(layers):
+        arrays[f"w{i}"] = w.astype(np.float32)
+        arrays[f"b{i}"] = b.astype(np.float32)
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    np.savez_compressed(out, **arrays)
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m mjx_biped.export", description="Export a checkpoint to policy.npz")
+    p.add_argument("checkpoint", type=Path, help="run directory or its checkpoints/ directory")
+    p.add_argument("-o", "--output", type=Path, default=Path("policy.npz"))
+    p.add_argument("--step", type=int, help="checkpoint step (default: latest)")
+    args = p.parse_args(argv)
+    from mjx_biped.checkpoint import CheckpointError
+    from mjx_biped.training import params_from_checkpoint
+
+    try:
+        cfg, params, meta = params_from_checkpoint(args.checkpoint, args.step)
+    except CheckpointError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    out = export_policy(params, cfg, args.output, {"env_steps": int(meta["env_steps"])})
+    print(f"exported {args.checkpoint} ({meta['env_steps']:,} env steps) -> {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,82 @@
+"""The exported policy, evaluated with NumPy only (no JAX needed or imported).
+
+``policy.npz`` holds the observation normalizer, the actor MLP, its
+activation and output squashing, and everything the control loop needs
+(action offsets, smoothing, dt, PD gains, observation mode and layout, the
+training config). The deterministic action is
+``tanh(MLP((obs - mean) / std)[:12])``, as Brax's tanh-normal policy mode.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+FORMAT_VERSION = 1
+ACTIVATIONS = {
+    "relu": lambda x: np.maximum(x, 0.0),
+    "tanh": np.tanh,
+    "swish": lambda x: x / (1.0 + np.exp(-x)),
+    "elu": lambda x: np.where(x > 0, x, np.expm1(np.minimum(x, 0.0))),
+}
+
+
+class PolicyFileError(ValueError):
+    """policy.npz is missing, corrupted or of another format."""
+
+
+class NumpyPolicy:
+    """Deterministic actor: observation (..., obs_size) -> action (..., 12) in [-1, 1]."""
+
+    def __init__(self, path: str | Path):
+        path = Path(path)
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                data = {k: z[k] for k in z.files}
+        except FileNotFoundError:
+            raise PolicyFileError(f"policy file not found: {path}") from None
+        except Exception as e:
+            raise PolicyFileError(f"{path} is not a readable policy file ({type(e).__name__}: {e})") from None
+        version = int(data.get("format_version", -1))
+        if version != FORMAT_VERSION:
+            raise PolicyFileError(f"{path}: policy format {version}, this version reads {FORMAT_VERSION}")
+        self.path = path
+        self.meta = json.loads(str(data["meta_json"]))
+        self.config_yaml = str(data["config_yaml"])
+        self.obs_mean = data["obs_mean"].astype(np.float64)
+        self.obs_std = data["obs_std"].astype(np.float64)
+        n = int(data["num_layers"])
+        self.weights = [data[f"w{i}"].astype(np.float64) for i in range(n)]
+        self.biases = [data[f"b{i}"].astype(np.float64) for i in range(n)]
+        act = self.meta["activation"]
+        if act not in ACTIVATIONS:
+            raise PolicyFileError(f"{path}: unknown activation {act!r}")
+        self._act = ACTIVATIONS[act]
+        self.action_size = int(self.meta["action_size"])
+        self.observation_size = int(self.meta["observation_size"])
+
+    @property
+    def obs_mode(self) -> str:
+        return self.meta["obs_mode"]
+
+    def config(self):
+        """The training config (a :class:`mjx_biped.config.Config`)."""
+        import yaml
+
+        from mjx_biped.config import config_from_dict
+
+        return config_from_dict(yaml.safe_load(self.config_yaml))
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        x = np.asarray(obs, dtype=np.float64)
+        if x.shape[-1] != self.observation_size:
+            raise ValueError(f"observation has {x.shape[-1]} values, the policy expects {self.observation_size}")
+        x = (x - self.obs_mean) / self.obs_std
+        last = len(self.weights) - 1
+        for i, (w, b) in enumerate(zip(self.weights, self.biases)):
+            x = x @ w + b
+            if i < last:
+                x = self._act(x)
+        return np.tanh(x[..., : self.action_size])

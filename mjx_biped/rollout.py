@@ -1,0 +1,321 @@
+"""Plain C-MuJoCo rollout of an exported policy (no JAX needed or imported).
+
+``python -m mjx_biped.rollout --policy policy.npz [--scenario paper|random|FILE]
+[--episodes N] [--seed S] [--video out.mp4] [--viewer] [--json]``
+
+The control loop is the env's, step for step: the same MJCF and solver
+settings, ``substeps`` physics steps per action, PD servos on the smoothed
+target, the same observation (shared code in :mod:`mjx_biped.observation`)
+and the same contact rule (:mod:`mjx_biped.contacts`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import os
+import sys
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from mjx_biped import contacts, observation
+from mjx_biped import scenario as scenario_lib
+from mjx_biped.clock import clock_observation, clock_period
+from mjx_biped.numpy_policy import NumpyPolicy, PolicyFileError
+from mjx_biped.robot_model import PARKED_Z, build_model, set_obstacle_radius
+
+
+@dataclasses.dataclass
+class EpisodeResult:
+    success: bool
+    time_to_goal_s: float | None
+    collision: bool
+    self_collision: bool
+    fall: bool
+    min_clearance: float
+    path_length: float
+    final_distance: float
+    steps: int
+    path_xy: np.ndarray = dataclasses.field(repr=False, default=None)
+
+    def to_json(self) -> dict:
+        d = dataclasses.asdict(self)
+        d.pop("path_xy")
+        return d
+
+
+class MujocoRunner:
+    """Runs episodes of a policy in C MuJoCo with the env's control loop."""
+
+    def __init__(self, env_cfg, policy):
+        self.cfg = env_cfg
+        self.policy = policy
+        self.model, self.info = build_model(env_cfg)
+        self.data = mujoco.MjData(self.model)
+        self.substeps = env_cfg.sim.substeps
+        clk = env_cfg.clock
+        self.period = clock_period(clk.swing_s, clk.stance_s, env_cfg.sim.control_dt)
+        ngeom = self.model.ngeom
+        self.self_table = contacts.pair_table(ngeom, self.info.self_pairs)
+        self.obstacle_table = contacts.pair_table(ngeom, self.info.obstacle_pairs)
+
+    def place(self, sc: scenario_lib.Scenario) -> None:
+        """Move obstacles, resize them and put the destination marker."""
+        info, d = self.info, self.data
+        if info.num_obstacles:
+            d.mocap_pos[info.obstacle_mocap] = scenario_lib.mocap_positions(sc, PARKED_Z)
+            for g, r in zip(info.obstacle_geoms, sc.obstacle_radius):
+                set_obstacle_radius(self.model, int(g), float(r))
+        d.mocap_pos[info.goal_mocap, 0:2] = sc.goal_xy
+
+    def reset(self, sc: scenario_lib.Scenario, rng: np.random.Generator) -> int:
+        """Initial state as the env's reset: pose noise, heading noise, random phase."""
+        cfg, info, d = self.cfg, self.info, self.data
+        mujoco.mj_resetData(self.model, d)
+        self.place(sc)
+        phase = int(rng.integers(0, self.period))
+        qpos = info.init_qpos.copy()
+        qpos[info.leg_qpos_adr] += rng.uniform(-1.0, 1.0, 12) * cfg.init_joint_noise
+        yaw = float(sc.start_yaw) + rng.uniform(-1.0, 1.0) * cfg.init_yaw_noise
+        qpos[0:2] = sc.start_xy
+        qpos[3:7] = [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]
+        d.qpos[:] = qpos
+        d.qvel[:] = 0.0
+        d.ctrl[:] = info.default_pose
+        return phase
+
+    def observe(self, phase: int, sc: scenario_lib.Scenario) -> np.ndarray:
+        info, d = self.info, self.data
+        clock_obs = clock_observation(phase, self.period)
+        return observation.build_observation(
+            self.cfg.obs_mode, d.qpos, d.qvel, clock_obs, sc, info.leg_qpos_adr, info.leg_qvel_adr
+        )
+
+    def apply(self, action: np.ndarray, prev_action: np.ndarray) -> None:
+        sim = self.cfg.sim
+        target = sim.target_smoothing * action + (1.0 - sim.target_smoothing) * prev_action
+        self.data.ctrl[:] = self.info.default_pose + sim.action_scale * target
+        for _ in range(self.substeps):
+            mujoco.mj_step(self.model, self.data)
+
+    def episode(self, sc: scenario_lib.Scenario, rng: np.random.Generator, frame_fn=None) -> EpisodeResult:
+        cfg, d = self.cfg, self.data
+        tcfg = cfg.termination
+        phase = self.reset(sc, rng)
+        prev = np.zeros(12)
+        path = [d.qpos[0:2].copy()]
+        success, t_goal = False, None
+        collided = self_hit_any = fell = False
+        active = np.asarray(sc.obstacle_active, bool)
+        min_clear = scenario_clearance(d.qpos[0:2], sc)
+        steps = 0
+        for step in range(cfg.episode_length):
+            action = np.clip(self.policy(self.observe(phase, sc)), -1.0, 1.0)
+            self.apply(action, prev)
+            prev = action
+            phase = (phase + 1) % self.period
+            steps = step + 1
+            geom, dist = contacts.mujoco_contacts(d)
+            self_hit = bool(contacts.any_touching(geom, dist, self.self_table)) if len(dist) else False
+            obstacle_hit = bool(contacts.any_touching(geom, dist, self.obstacle_table)) if len(dist) else False
+            z = d.qpos[2]
+            fall = bool(z < tcfg.min_height or z > tcfg.max_height or not np.all(np.isfinite(d.qpos)))
+            collided |= obstacle_hit
+            self_hit_any |= self_hit
+            fell |= fall
+            path.append(d.qpos[0:2].copy())
+            if active.any():
+                min_clear = min(min_clear, scenario_clearance(d.qpos[0:2], sc))
+            reached = np.linalg.norm(d.qpos[0:2] - sc.goal_xy) < cfg.scenario.success_radius
+            if reached and not (collided or fall or self_hit) and not success:
+                success, t_goal = True, steps * cfg.sim.control_dt
+            if frame_fn is not None:
+                frame_fn(self.model, d)
+            terminated = fall or (tcfg.self_collision and self_hit) or (tcfg.obstacle_contact and obstacle_hit)
+            if terminated or (tcfg.on_success and reached):
+                break
+        path = np.array(path)
+        return EpisodeResult(
+            success=success,
+            time_to_goal_s=t_goal,
+            collision=collided,
+            self_collision=self_hit_any,
+            fall=fell,
+            min_clearance=float(min_clear),
+            path_length=float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=-1))),
+            final_distance=float(np.linalg.norm(d.qpos[0:2] - sc.goal_xy)),
+            steps=steps,
+            path_xy=path,
+        )
+
+
+def scenario_clearance(base_xy: np.ndarray, sc: scenario_lib.Scenario) -> float:
+    active = np.asarray(sc.obstacle_active, bool)
+    if not active.any():
+        return float("inf")
+    gap = np.linalg.norm(np.asarray(sc.obstacles_xy) - base_xy, axis=-1) - np.asarray(sc.obstacle_radius)
+    return float(gap[active].min())
+
+
+def make_scenario(kind: str, env_cfg, rng: np.random.Generator) -> scenario_lib.Scenario:
+    """'paper', 'random' (NumPy sampler) or a JSON file path."""
+    if kind == "paper":
+        cfg = env_cfg.scenario
+        if cfg.kind != "paper" and len(cfg.paper_obstacles) != cfg.max_obstacles:
+            raise ValueError(f"the paper layout has {len(cfg.paper_obstacles)} obstacles, the policy's model {cfg.max_obstacles}")
+        return scenario_lib.paper_scenario(dataclasses.replace(cfg, max_obstacles=len(cfg.paper_obstacles)))
+    if kind == "random":
+        return scenario_lib.sample_random_numpy(rng, env_cfg.scenario)
+    path = Path(kind)
+    if not path.exists():
+        raise ValueError(f"--scenario must be paper, random or a JSON file; {kind!r} is none of these")
+    return scenario_lib.load_scenario_file(path, env_cfg.scenario.max_obstacles)
+
+
+def summarize(results: list[EpisodeResult]) -> dict:
+    n = len(results)
+    times = [r.time_to_goal_s for r in results if r.time_to_goal_s is not None]
+    return {
+        "episodes": n,
+        "success_rate": sum(r.success for r in results) / n if n else float("nan"),
+        "collision_rate": sum(r.collision for r in results) / n if n else float("nan"),
+        "fall_rate": sum(r.fall for r in results) / n if n else float("nan"),
+        "mean_time_to_goal_s": float(np.mean(times)) if times else None,
+        "per_episode": [r.to_json() for r in results],
+    }
+
+
+# ---------------------------------------------------------------- video
+
+
+class VideoWriter:
+    """Offscreen frames to MP4; picks MUJOCO_GL=egl or osmesa, whichever works."""
+
+    def __init__(self, model, path: Path, fps: float, width: int = 640, height: int = 480):
+        self.path = Path(path)
+        self.fps = fps
+        self.frames: list[np.ndarray] = []
+        self.renderer = _make_renderer(model, width, height)
+        self.camera = mujoco.MjvCamera()
+        self.camera.type = mujoco.mjtCamera.mjCAMERA_TRACKING
+        self.camera.trackbodyid = model.body("PELVIS_S").id
+        self.camera.distance, self.camera.elevation, self.camera.azimuth = 4.0, -25.0, 150.0
+
+    def __call__(self, model, data) -> None:
+        self.renderer.update_scene(data, camera=self.camera)
+        self.frames.append(self.renderer.render().copy())
+
+    def close(self) -> Path:
+        try:
+            import imageio.v2 as imageio
+        except ImportError:
+            raise RuntimeError("writing MP4 needs imageio and imageio-ffmpeg: pip install -e '.[video]'") from None
+        imageio.mimwrite(self.path, self.frames, fps=self.fps, macro_block_size=1)
+        return self.path
+
+
+def _make_renderer(model, width: int, height: int):
+    errors = []
+    candidates = [os.environ["MUJOCO_GL"]] if os.environ.get("MUJOCO_GL") else ["egl", "osmesa"]
+    for backend in candidates:
+        os.environ["MUJOCO_GL"] = backend
+        os.environ.setdefault("PYOPENGL_PLATFORM", backend)
+        try:
+            return mujoco.Renderer(model, height=height, width=width)
+        except Exception as e:  # each backend fails in its own way when absent
+            errors.append(f"{backend}: {type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}")
+            os.environ.pop("PYOPENGL_PLATFORM", None)
+    raise RuntimeError(
+        "no offscreen OpenGL found for --video (tried " + "; ".join(errors) + "). "
+        "Install EGL (GPU driver) or OSMesa (apt-get install libosmesa6) and set MUJOCO_GL."
+    )
+
+
+# ---------------------------------------------------------------- CLI
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m mjx_biped.rollout", description=__doc__.split("\n\n")[0])
+    p.add_argument("--policy", type=Path, required=True, help="exported policy.npz")
+    p.add_argument("--scenario", default="paper", help="paper, random, or a JSON scenario file")
+    p.add_argument("--episodes", type=int, default=1)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--video", type=Path, help="write an MP4 of the first episode")
+    p.add_argument("--viewer", action="store_true", help="watch in mujoco.viewer (needs a display)")
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    args = p.parse_args(argv)
+    if args.episodes < 1:
+        p.error("--episodes must be >= 1")
+    try:
+        policy = NumpyPolicy(args.policy)
+        cfg = policy.config().env
+        runner = MujocoRunner(cfg, policy)
+    except (PolicyFileError, ValueError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    rng = np.random.default_rng(args.seed)
+    if args.viewer:
+        return _viewer(runner, args.scenario, rng)
+    results = []
+    video = None
+    for ep in range(args.episodes):
+        try:
+            sc = make_scenario(args.scenario, cfg, rng)
+        except (ValueError, OSError, KeyError) as e:
+            print(f"error: {e}", file=sys.stderr)
+            return 2
+        frame_fn = None
+        if ep == 0 and args.video is not None:
+            try:
+                video = VideoWriter(runner.model, args.video, fps=1.0 / cfg.sim.control_dt)
+            except RuntimeError as e:
+                print(f"error: {e}", file=sys.stderr)
+                return 2
+            frame_fn = video
+        r = runner.episode(sc, rng, frame_fn)
+        results.append(r)
+        if not args.json:
+            ttg = f"{r.time_to_goal_s:.2f} s" if r.time_to_goal_s is not None else "-"
+            print(f"episode {ep}: success={r.success} time_to_goal={ttg} collision={r.collision} "
+                  f"fall={r.fall} min_clearance={r.min_clearance:.2f} m path={r.path_length:.2f} m")  # fmt: skip
+    if video is not None:
+        try:
+            out = video.close()
+            if not args.json:
+                print(f"video: {out}")
+        except RuntimeError as e:
+            print(f"error: {e}", file=sys.stderr)
+            return 2
+    summary = summarize(results)
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        print(f"success {summary['success_rate']:.2f}, collision {summary['collision_rate']:.2f}, "
+              f"fall {summary['fall_rate']:.2f} over {summary['episodes']} episodes")  # fmt: skip
+    return 0
+
+
+def _viewer(runner: MujocoRunner, kind: str, rng) -> int:
+    try:
+        import mujoco.viewer
+    except Exception as e:  # pragma: no cover - depends on a display
+        print(f"error: mujoco.viewer unavailable ({e})", file=sys.stderr)
+        return 2
+    if not os.environ.get("DISPLAY") and sys.platform.startswith("linux"):
+        print("error: --viewer needs a display (DISPLAY is not set); use --video instead", file=sys.stderr)
+        return 2
+    with mujoco.viewer.launch_passive(runner.model, runner.data) as v:  # pragma: no cover - interactive
+        import time
+
+        while v.is_running():
+            sc = make_scenario(kind, runner.cfg, rng)
+            runner.episode(sc, rng, frame_fn=lambda m, d: (v.sync(), time.sleep(runner.cfg.sim.control_dt)))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
