@@ -1,0 +1,180 @@
+"""The MJX env: purity, vmap/scan, NaN safety, observation modes, scenarios, contacts."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from mjx_biped import observation
+from mjx_biped import scenario as scenario_lib
+from mjx_biped.robot_model import LEG_JOINTS
+
+
+def _tree_equal(a, b):
+    return all(np.array_equal(np.asarray(x), np.asarray(y), equal_nan=True)
+               for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b)))  # fmt: skip
+
+
+def test_import_compiles_nothing():
+    import subprocess
+    import sys
+
+    code = "import sys, mjx_biped; assert 'jax' not in sys.modules, 'jax imported'; print(mjx_biped.load_config('paper').name)"
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0 and r.stdout.strip() == "paper", r.stderr
+
+
+def test_sizes(env, jit_reset):
+    s = jit_reset(jax.random.PRNGKey(0))
+    assert env.action_size == 12
+    assert env.observation_size == 29 + 2 + 2 * 4 + 2 == s.obs.shape[0]
+
+
+def test_pure_functional(env, jit_reset, jit_step):
+    key = jax.random.PRNGKey(3)
+    a = jax.random.uniform(jax.random.PRNGKey(4), (12,), minval=-1, maxval=1)
+    s1, s2 = jit_reset(key), jit_reset(key)
+    assert _tree_equal(s1, s2)
+    n1, n2 = jit_step(s1, a), jit_step(s1, a)
+    assert _tree_equal(n1, n2)
+    assert _tree_equal(s1, s2)  # inputs untouched
+    phases = {int(jit_reset(jax.random.PRNGKey(k)).phase) for k in range(12)}
+    assert len(phases) > 3  # random initial phase
+
+
+def test_vmap_equals_separate_steps(env, jit_reset, jit_step, vmap_step):
+    keys = jax.random.split(jax.random.PRNGKey(7), 4)
+    actions = jax.random.uniform(jax.random.PRNGKey(8), (4, 12), minval=-1, maxval=1)
+    states = [jit_reset(k) for k in keys]
+    batched = jax.tree.map(lambda *x: jnp.stack(x), *states)
+    out = vmap_step(batched, actions)
+    for i, s in enumerate(states):
+        single = jit_step(s, actions[i])
+        np.testing.assert_allclose(np.asarray(out.obs[i]), np.asarray(single.obs), rtol=1e-4, atol=1e-4)
+        np.testing.assert_allclose(float(out.reward[i]), float(single.reward), rtol=1e-4, atol=1e-5)
+        np.testing.assert_allclose(np.asarray(out.pipeline_state.qpos[i]), np.asarray(single.pipeline_state.qpos),
+                                   rtol=1e-4, atol=1e-5)  # fmt: skip
+
+
+def test_no_nan_over_200_random_steps_with_resets(env):
+    from mjx_biped.brax_adapter import TrainingWrapper
+
+    wrapped = TrainingWrapper(env)
+
+    def run(key):
+        state = wrapped.reset(jax.random.split(key, 4))
+
+        def body(s, k):
+            a = jax.random.uniform(k, (4, 12), minval=-1, maxval=1)
+            s = wrapped.step(s, a)
+            return s, (s.obs, s.reward, s.done, s.info["episode_done"], s.phase)
+
+        return jax.lax.scan(body, state, jax.random.split(key, 200))
+
+    final, (obs, rew, done, ep_done, phase) = jax.jit(run)(jax.random.PRNGKey(11))
+    assert np.all(np.isfinite(np.asarray(obs))) and np.all(np.isfinite(np.asarray(rew)))
+    assert float(done.sum()) >= 4, "random actions should end episodes (falls) and trigger resets"
+    np.testing.assert_array_equal(np.asarray(done), np.asarray(ep_done))
+    # fresh randomness: phases right after resets are not all the same
+    after = np.asarray(phase)[np.asarray(done) > 0]
+    assert len(set(after.tolist())) > 1
+    ep = final.info["episode_metrics"]
+    assert float(jnp.max(ep["length"])) > 0
+
+
+def test_non_finite_state_is_terminated_and_sanitised(env, jit_reset, jit_step):
+    s = jit_reset(jax.random.PRNGKey(0))
+    bad = s.replace(pipeline_state=s.pipeline_state.replace(qvel=s.pipeline_state.qvel.at[0].set(jnp.nan)))
+    out = jit_step(bad, jnp.zeros(12))
+    assert float(out.done) == 1.0
+    assert np.all(np.isfinite(np.asarray(out.obs))) and np.isfinite(float(out.reward))
+    assert float(out.metrics["fall"]) == 1.0
+
+
+def test_self_and_obstacle_collisions_detected_in_mjx(env, jit_reset, jit_step):
+    info = env.model_info
+    s = jit_reset(jax.random.PRNGKey(0))
+    q = s.pipeline_state.qpos
+    q = q.at[info.leg_qpos_adr[LEG_JOINTS.index("R_HIP_R")]].set(0.349)
+    q = q.at[info.leg_qpos_adr[LEG_JOINTS.index("L_HIP_R")]].set(-0.349)
+    out = jit_step(s.replace(pipeline_state=s.pipeline_state.replace(qpos=q)), jnp.zeros(12))
+    assert float(out.metrics["self_collision"]) == 1.0 and float(out.done) == 1.0
+    sc = s.scenario._replace(obstacles_xy=s.scenario.obstacles_xy.at[0].set(jnp.array([0.05, -0.096])))
+    s2 = env.reset(jax.random.PRNGKey(0), scenario=sc)
+    out2 = jit_step(s2, jnp.zeros(12))
+    assert float(out2.metrics["collision"]) == 1.0 and float(out2.done) == 1.0
+    assert float(out2.metrics["self_collision"]) == 0.0
+
+
+def test_episode_truncates_at_length(env, jit_reset, jit_step):
+    s = jit_reset(jax.random.PRNGKey(0))
+    n = env.config.episode_length
+    near_end = s.replace(step_count=jnp.asarray(n - 2, jnp.int32))
+    s1 = jit_step(near_end, jnp.zeros(12))
+    s2 = jit_step(s1, jnp.zeros(12))
+    assert (float(s1.done), float(s2.done)) == (0.0, 1.0)
+    assert float(s2.info["truncation"]) == 1.0 and int(s2.step_count) == n
+
+
+def test_relative_observation_is_in_heading_frame():
+    sc = scenario_lib.Scenario(
+        obstacles_xy=np.array([[2.0, 1.0], [0.0, 0.0]], np.float32),
+        obstacle_radius=np.array([0.1, 0.2], np.float32),
+        obstacle_active=np.array([True, False]),
+        goal_xy=np.array([1.0, 1.0], np.float32),
+        start_xy=np.zeros(2, np.float32),
+        start_yaw=np.float32(0),
+    )
+    yaw = np.pi / 2
+    task = observation.task_observation("relative", sc, np.array([1.0, 0.0]), yaw)
+    # obstacle 0 at world offset (1, 1): ahead 1, to the right 1 when facing +y
+    np.testing.assert_allclose(task[0:4], [1.0, -1.0, 0.1, 1.0], atol=1e-6)
+    np.testing.assert_allclose(task[4:8], 0.0)  # inactive slot is zeros
+    np.testing.assert_allclose(task[8:10], [1.0, 0.0], atol=1e-6)  # goal straight ahead
+    paper = observation.task_observation("paper", sc, np.array([1.0, 0.0]), yaw)
+    np.testing.assert_allclose(paper, [2.0, 1.0, 0.0, 0.0, 1.0, 1.0])
+    assert observation.observation_size("relative", 2) == 31 + 4 * 2 + 4
+
+
+@pytest.mark.parametrize("sampler", ["jax", "numpy"])
+def test_random_layouts(sampler):
+    from mjx_biped import load_config
+
+    cfg = load_config("paper", ["env.scenario.kind=random", "env.scenario.min_obstacles=4"]).env.scenario
+    if sampler == "jax":
+        batch = jax.jit(jax.vmap(lambda k: scenario_lib.sample_random(k, cfg)))(jax.random.split(jax.random.PRNGKey(0), 64))
+        layouts = [jax.tree.map(lambda x, i=i: np.asarray(x[i]), batch) for i in range(64)]
+    else:
+        rng = np.random.default_rng(0)
+        layouts = [scenario_lib.sample_random_numpy(rng, cfg) for _ in range(64)]
+    n_active = []
+    for sc in layouts:
+        act = np.asarray(sc.obstacle_active)
+        n_active.append(act.sum())
+        dist = np.linalg.norm(sc.goal_xy)
+        assert cfg.goal_distance[0] - 1e-5 <= dist <= cfg.goal_distance[1] + 1e-5
+        pos, r = np.asarray(sc.obstacles_xy)[act], np.asarray(sc.obstacle_radius)[act]
+        for i in range(len(pos)):
+            assert np.linalg.norm(pos[i]) >= cfg.clearance_start - 1e-5
+            for j in range(i):
+                assert np.linalg.norm(pos[i] - pos[j]) - r[i] - r[j] >= cfg.min_gap - 1e-5
+        if act[0]:  # the first obstacle blocks the straight line
+            g = sc.goal_xy / dist
+            assert abs(g[0] * pos[0][1] - g[1] * pos[0][0]) <= 0.2 + 1e-5
+    assert np.mean(n_active) > 3.0  # min 4 requested; rejection rarely drops one
+
+
+def test_random_scenario_env_varies_layout_per_reset():
+    from mjx_biped import load_config, make_env
+
+    cfg = load_config("paper", ["env.scenario.kind=random", "env.obs_mode=relative"])
+    e = make_env(cfg)
+    reset = jax.jit(jax.vmap(e.reset))
+    s = reset(jax.random.split(jax.random.PRNGKey(1), 8))
+    goals = np.asarray(s.scenario.goal_xy)
+    assert len({tuple(np.round(g, 4)) for g in goals}) == 8
+    assert s.obs.shape == (8, e.observation_size)
+    # inactive obstacles are parked out of the world
+    mocap = np.asarray(s.pipeline_state.mocap_pos)[:, e.model_info.obstacle_mocap]
+    inactive = ~np.asarray(s.scenario.obstacle_active)
+    assert np.all(mocap[inactive][:, 2] < -10)
