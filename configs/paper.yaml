@@ -31,7 +31,7 @@ env:
     goal_weight: 0.95
     obstacle_weight: -0.2
     start_weight: -0.5
-    goal_k: 0.5              # chosen: the goal pull is felt across the whole 3 m
+    goal_k: 0.25             # chosen: near-linear pull over the whole course (0.5 let a 62 M-step run walk away, see RESULTS.md)
     obstacle_k: 4.0          # chosen: obstacle push is local (e^-1 at 0.25 m)
     start_k: 1.5             # chosen: leaving the start pays within ~1 m
   scenario:

@@ -106,7 +106,7 @@ class RewardConfig:
     goal_weight: float = 0.95
     obstacle_weight: float = -0.2
     start_weight: float = -0.5
-    goal_k: float = 0.5
+    goal_k: float = 0.25
     obstacle_k: float = 4.0
     start_k: float = 1.5
     # penalty added once when the episode ends early (fall, collision)

@@ -1,0 +1,243 @@
+"""Evaluation of an exported policy in C MuJoCo, as the paper reports it and beyond.
+
+``python -m mjx_biped.evaluate --policy policy.npz --output DIR``
+
+Writes to DIR:
+  trajectory.png              top view of base paths on the paper layout (paper Fig. 2)
+  paper_layout.{md,csv}       success / collision / fall over N episodes (random initial phase)
+  robustness.{md,csv,png}     obstacles or destination displaced along the frontal (y) or
+                              sagittal (x) axis by 0 .. 1.5 m (SPEC section 8)
+  random_layouts.{md,csv}     unseen randomized layouts (fixed evaluation seeds), and
+  random_trajectories.png     a few of them drawn
+  mjx_vs_mujoco.md            success rate of the same policy and layouts in MJX and in C MuJoCo (--mjx)
+  summary.json                everything above as numbers
+
+Success: the base gets within ``success_radius`` (0.3 m) of the destination
+before touching an obstacle, colliding with itself or falling.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import dataclasses
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from mjx_biped import scenario as scenario_lib
+from mjx_biped.numpy_policy import NumpyPolicy, PolicyFileError
+from mjx_biped.rollout import MujocoRunner, summarize
+
+AXES = {"frontal": np.array([0.0, 1.0]), "sagittal": np.array([1.0, 0.0])}
+TARGETS = ("obstacles", "destination")
+DEFAULT_MAGNITUDES = (0.0, 0.25, 0.5, 0.75, 1.0, 1.25, 1.5)
+RANDOM_SEED_BASE = 10_000  # evaluation layouts: never the training stream (JAX keys)
+
+
+def _rates(results) -> dict:
+    s = summarize(results)
+    s.pop("per_episode")
+    return s
+
+
+def paper_base(env_cfg) -> scenario_lib.Scenario:
+    cfg = env_cfg.scenario
+    return scenario_lib.paper_scenario(dataclasses.replace(cfg, max_obstacles=len(cfg.paper_obstacles)))
+
+
+def displaced_layout(base, target: str, axis: str, magnitude: float, rng: np.random.Generator):
+    """Move each obstacle (or the destination) by +-magnitude along the axis, random sign each."""
+    direction = AXES[axis]
+    if target == "obstacles":
+        signs = rng.choice([-1.0, 1.0], size=len(base.obstacle_radius))
+        return scenario_lib.displaced(base, obstacle_offset=signs[:, None] * magnitude * direction)
+    sign = rng.choice([-1.0, 1.0])
+    return scenario_lib.displaced(base, goal_offset=sign * magnitude * direction)
+
+
+def write_table(rows: list[dict], stem: Path, columns: list[str]) -> None:
+    with stem.with_suffix(".csv").open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=columns, extrasaction="ignore")
+        w.writeheader()
+        w.writerows(rows)
+
+    def fmt(v):
+        if isinstance(v, float):
+            return f"{v:.2f}"
+        return "-" if v is None else str(v)
+
+    lines = ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
+    lines += ["| " + " | ".join(fmt(r.get(c)) for c in columns) + " |" for r in rows]
+    stem.with_suffix(".md").write_text("\n".join(lines) + "\n")
+
+
+RATE_COLUMNS = ["episodes", "success_rate", "collision_rate", "fall_rate", "mean_time_to_goal_s"]
+
+
+def evaluate(policy_path: Path, output: Path, episodes: int = 100, sweep_episodes: int = 20,
+             magnitudes=DEFAULT_MAGNITUDES, random_layouts: int = 100, random_obstacles: int = 4,
+             seed: int = 0, mjx: bool = False, log=print) -> dict:  # fmt: skip
+    from mjx_biped.plotting import robustness_plot, trajectory_plot
+
+    output.mkdir(parents=True, exist_ok=True)
+    policy = NumpyPolicy(policy_path)
+    cfg = policy.config().env
+    runner = MujocoRunner(cfg, policy)
+    summary: dict = {"policy": str(policy_path), "obs_mode": cfg.obs_mode, "success_radius": cfg.scenario.success_radius}
+    t0 = time.monotonic()
+
+    # 1. the paper layout
+    base = paper_base(cfg)
+    rng = np.random.default_rng(seed)
+    results = [runner.episode(base, rng) for _ in range(episodes)]
+    rates = _rates(results)
+    summary["paper_layout"] = rates
+    write_table([rates], output / "paper_layout", RATE_COLUMNS)
+    trajectory_plot([r.path_xy for r in results[:20]], base, output / "trajectory.png",
+                    success=[r.success for r in results[:20]], success_radius=cfg.scenario.success_radius,
+                    title=f"paper layout: {rates['success_rate']:.0%} success over {episodes} episodes")  # fmt: skip
+    log(f"paper layout: success {rates['success_rate']:.2f} collision {rates['collision_rate']:.2f} "
+        f"fall {rates['fall_rate']:.2f} ({episodes} episodes, {time.monotonic() - t0:.0f} s)")  # fmt: skip
+
+    # 2. robustness sweep
+    rows = []
+    for target in TARGETS:
+        for axis in AXES:
+            for mag in magnitudes:
+                rng = np.random.default_rng([seed, TARGETS.index(target), list(AXES).index(axis), int(mag * 1000)])
+                res = [runner.episode(displaced_layout(base, target, axis, mag, rng), rng) for _ in range(sweep_episodes)]
+                row = {"target": target, "axis": axis, "magnitude_m": float(mag), **_rates(res)}
+                rows.append(row)
+                log(f"  {target:11s} {axis:8s} {mag:4.2f} m: success {row['success_rate']:.2f} "
+                    f"collision {row['collision_rate']:.2f} fall {row['fall_rate']:.2f}")  # fmt: skip
+    summary["robustness"] = rows
+    write_table(rows, output / "robustness", ["target", "axis", "magnitude_m", *RATE_COLUMNS])
+    robustness_plot(rows, output / "robustness.png", title="displacements of the paper layout")
+
+    # 3. randomized layouts never seen in training
+    rcfg = dataclasses.replace(
+        cfg.scenario, min_obstacles=min(random_obstacles, cfg.scenario.max_obstacles),
+        max_obstacles=cfg.scenario.max_obstacles,
+    )  # fmt: skip
+    layouts = [scenario_lib.sample_random_numpy(np.random.default_rng(RANDOM_SEED_BASE + i), rcfg)
+               for i in range(random_layouts)]  # fmt: skip
+    rng = np.random.default_rng(seed + 1)
+    res = [runner.episode(sc, rng) for sc in layouts]
+    rrates = _rates(res)
+    rrates["obstacles_per_layout"] = float(np.mean([np.sum(sc.obstacle_active) for sc in layouts]))
+    summary["random_layouts"] = rrates
+    write_table([rrates], output / "random_layouts", [*RATE_COLUMNS, "obstacles_per_layout"])
+    _random_grid(layouts[:6], res[:6], cfg.scenario.success_radius, output / "random_trajectories.png")
+    log(f"random layouts: success {rrates['success_rate']:.2f} collision {rrates['collision_rate']:.2f} "
+        f"fall {rrates['fall_rate']:.2f} ({random_layouts} layouts)")  # fmt: skip
+
+    # 4. the same policy and layouts in MJX
+    if mjx:
+        summary["mjx_vs_mujoco"] = compare_mjx(policy, cfg, base, layouts, episodes, seed, output, rates, rrates)
+    summary["wall_time_s"] = time.monotonic() - t0
+    (output / "summary.json").write_text(json.dumps(summary, indent=2))
+    return summary
+
+
+def _random_grid(layouts, results, success_radius, out_png) -> None:
+    import tempfile
+
+    from mjx_biped.plotting import _plt, trajectory_plot
+
+    plt = _plt()
+    tiles = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for i, (sc, r) in enumerate(zip(layouts, results)):
+            p = Path(tmp) / f"{i}.png"
+            trajectory_plot([r.path_xy], sc, p, success=[r.success], success_radius=success_radius,
+                            title=f"layout {i}: {'success' if r.success else 'failure'}")  # fmt: skip
+            tiles.append(plt.imread(p))
+    if not tiles:
+        return
+    cols = min(3, len(tiles))
+    rows = (len(tiles) + cols - 1) // cols
+    fig, axes = plt.subplots(rows, cols, figsize=(5 * cols, 3.8 * rows))
+    for ax in np.atleast_1d(axes).ravel():
+        ax.axis("off")
+    for ax, img in zip(np.atleast_1d(axes).ravel(), tiles):
+        ax.imshow(img)
+    fig.tight_layout()
+    fig.savefig(out_png, dpi=100)
+    plt.close(fig)
+
+
+def compare_mjx(policy, cfg, base, layouts, episodes, seed, output, rates, rrates) -> dict:
+    """Success rate of the same policy in MJX (JAX copy of the NumPy MLP) on the same layouts."""
+    import jax
+    import jax.numpy as jnp
+
+    from mjx_biped.env import BipedEnv
+    from mjx_biped.mjx_rollout import run_episodes
+    from mjx_biped.mjx_rollout import summarize as mjx_summary
+
+    env = BipedEnv(cfg)
+    ws = [jnp.asarray(w, jnp.float32) for w in policy.weights]
+    bs = [jnp.asarray(b, jnp.float32) for b in policy.biases]
+    mean, std = jnp.asarray(policy.obs_mean, jnp.float32), jnp.asarray(policy.obs_std, jnp.float32)
+    act = {"relu": jax.nn.relu, "tanh": jnp.tanh, "swish": jax.nn.swish, "elu": jax.nn.elu}[policy.meta["activation"]]
+
+    def pi(obs):
+        x = (obs - mean) / std
+        for i, (w, b) in enumerate(zip(ws, bs)):
+            x = x @ w + b
+            if i < len(ws) - 1:
+                x = act(x)
+        return jnp.tanh(x[..., :12])
+
+    def stack(scs):
+        return jax.tree.map(lambda *x: jnp.stack([jnp.asarray(v) for v in x]), *scs)
+
+    run = jax.jit(lambda keys, scs: run_episodes(env, pi, keys, scs))
+    keys = jax.random.split(jax.random.PRNGKey(seed), episodes)
+    paper = mjx_summary(run(keys, stack([base] * episodes)))
+    rand = mjx_summary(run(jax.random.split(jax.random.PRNGKey(seed + 1), len(layouts)), stack(layouts)))
+    rows = [
+        {"layouts": "paper", "mujoco_success": rates["success_rate"], "mjx_success": paper["success_rate"],
+         "mujoco_collision": rates["collision_rate"], "mjx_collision": paper["collision_rate"]},
+        {"layouts": "random (unseen)", "mujoco_success": rrates["success_rate"], "mjx_success": rand["success_rate"],
+         "mujoco_collision": rrates["collision_rate"], "mjx_collision": rand["collision_rate"]},
+    ]  # fmt: skip
+    write_table(rows, output / "mjx_vs_mujoco", list(rows[0]))
+    return {"paper": paper, "random": rand, "rows": rows}
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m mjx_biped.evaluate", description="Evaluate an exported policy")
+    p.add_argument("--policy", type=Path, required=True)
+    p.add_argument("--output", type=Path, required=True)
+    p.add_argument("--episodes", type=int, default=100, help="episodes on the paper layout")
+    p.add_argument("--sweep-episodes", type=int, default=20, help="episodes per robustness setting")
+    p.add_argument("--magnitudes", type=str, default=",".join(str(m) for m in DEFAULT_MAGNITUDES))
+    p.add_argument("--random-layouts", type=int, default=100)
+    p.add_argument("--random-obstacles", type=int, default=4, help="obstacles per random layout")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--mjx", action="store_true", help="also run the same layouts in MJX (needs JAX)")
+    args = p.parse_args(argv)
+    try:
+        mags = tuple(float(m) for m in args.magnitudes.split(",") if m.strip())
+    except ValueError:
+        p.error(f"--magnitudes must be comma-separated numbers, got {args.magnitudes!r}")
+    for name in ("episodes", "sweep_episodes", "random_layouts"):
+        if getattr(args, name) < 1:
+            p.error(f"--{name.replace('_', '-')} must be >= 1")
+    try:
+        summary = evaluate(args.policy, args.output, args.episodes, args.sweep_episodes, mags, args.random_layouts,
+                           args.random_obstacles, args.seed, args.mjx)  # fmt: skip
+    except PolicyFileError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    print(f"wrote {args.output} in {summary['wall_time_s']:.0f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,209 @@
+"""Training end to end on the CPU: smoke run, outputs, SIGKILL + resume, multi-device, errors."""
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+TINY = [
+    "--set", "train.num_timesteps=2560", "--set", "train.log_every_steps=640",
+    "--set", "train.checkpoint_every_steps=1280", "--set", "env.episode_length=40",
+]  # fmt: skip
+
+
+def _train(args, cwd, env=None, timeout=600):
+    return subprocess.run(
+        [sys.executable, str(ROOT / "train.py"), *args], capture_output=True, text=True, timeout=timeout, cwd=cwd,
+        env={**os.environ, **(env or {})},
+    )  # fmt: skip
+
+
+@pytest.fixture(scope="session")
+def smoke_run(tmp_path_factory):
+    """One short CPU run of configs/smoke.yaml through the CLI, shared by the checks below."""
+    out = tmp_path_factory.mktemp("runs") / "smoke"
+    r = _train(["--config", "smoke", "--output", str(out), *TINY], cwd=out.parent)
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-3000:]
+    return out, r.stdout
+
+
+def _csv(path):
+    with open(path) as f:
+        return list(csv.DictReader(f))
+
+
+def test_smoke_run_writes_everything(smoke_run):
+    out, stdout = smoke_run
+    for name in ("config.yaml", "metrics.csv", "learning_curves.png", "policy.npz", "summary.json"):
+        assert (out / name).is_file(), name
+    assert any((out / "tb").iterdir())
+    steps = sorted(int(p.name) for p in (out / "checkpoints").iterdir() if p.name.isdigit())
+    assert steps[-1] == 2560 and len(steps) <= 2  # keep_checkpoints=2, final kept
+    rows = _csv(out / "metrics.csv")
+    assert [float(r["env_steps"]) for r in rows] == [640.0 * i for i in range(1, 5)]
+    for key in ("episode/return", "episode/length", "episode/success", "episode/collision", "episode/fall",
+                "episode/term/foot_force", "loss/total_loss", "sps"):  # fmt: skip
+        assert key in rows[0]
+    assert "ETA" in stdout and "sps" in stdout
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["env_steps"] == 2560 and summary["time_to_first_step_s"] > 0
+
+
+def test_export_cli_and_numpy_policy_match_jax(smoke_run, tmp_path):
+    import jax
+    import jax.numpy as jnp
+    from brax.training.agents.ppo import networks as ppo_networks
+
+    from mjx_biped.numpy_policy import NumpyPolicy
+    from mjx_biped.training import make_networks, params_from_checkpoint
+
+    out, _ = smoke_run
+    r = subprocess.run([sys.executable, "-m", "mjx_biped.export", str(out), "-o", str(tmp_path / "p.npz")],
+                       capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    pol = NumpyPolicy(tmp_path / "p.npz")
+    assert pol.meta["env_steps"] == 2560 and pol.obs_mode == "paper"
+    cfg, params, meta = params_from_checkpoint(out)
+    infer = ppo_networks.make_inference_fn(make_networks(cfg, meta["obs_size"], 12))(params, deterministic=True)
+    rng = np.random.default_rng(0)
+    # observations around the normalizer's statistics, so the MLP is not saturated
+    obs = (pol.obs_mean + pol.obs_std * rng.normal(size=(512, pol.observation_size))).astype(np.float32)
+    ref = np.asarray(infer(jnp.asarray(obs), jax.random.PRNGKey(0))[0])
+    got = pol(obs)
+    assert np.std(ref) > 1e-3
+    np.testing.assert_allclose(got, ref, atol=1e-5)
+
+
+def test_export_of_missing_checkpoint_is_a_clear_error(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "mjx_biped.export", str(tmp_path), "-o", str(tmp_path / "p.npz")],
+                       capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert r.returncode == 2 and "no checkpoint found" in r.stderr
+
+
+def _opt_count(ckdir: Path, step: int) -> int:
+    from mjx_biped.training import params_from_checkpoint  # noqa: F401  (imports orbax lazily)
+    import orbax.checkpoint as ocp
+
+    mngr = ocp.CheckpointManager(ckdir.resolve(), options=ocp.CheckpointManagerOptions(read_only=True))
+    tree = mngr.restore(step, args=ocp.args.Composite(state=ocp.args.StandardRestore()))["state"]
+    counts = [v for k, v in _flatten(tree["optimizer"]) if k.endswith("count")]
+    return int(np.asarray(counts[0]))
+
+
+def _flatten(tree, prefix=""):
+    if isinstance(tree, dict):
+        for k, v in tree.items():
+            yield from _flatten(v, f"{prefix}/{k}")
+    elif isinstance(tree, (list, tuple)):
+        for i, v in enumerate(tree):
+            yield from _flatten(v, f"{prefix}/{i}")
+    else:
+        yield prefix, tree
+
+
+@pytest.mark.timeout(1200)
+def test_sigkill_then_resume_continues(tmp_path):
+    out = tmp_path / "run"
+    args = ["--config", "smoke", "--output", str(out), "--no-export",
+            "--set", "train.num_timesteps=100000", "--set", "train.log_every_steps=640",
+            "--set", "train.checkpoint_every_steps=1280", "--set", "train.keep_checkpoints=10",
+            "--set", "env.episode_length=40"]  # fmt: skip
+    proc = subprocess.Popen([sys.executable, str(ROOT / "train.py"), *args], cwd=tmp_path,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+    ckdir = out / "checkpoints"
+    deadline = time.monotonic() + 600
+    try:
+        while time.monotonic() < deadline:
+            if ckdir.is_dir() and any(p.name.isdigit() for p in ckdir.iterdir()):
+                break
+            if proc.poll() is not None:
+                pytest.fail(f"training exited early with {proc.returncode}")
+            time.sleep(0.5)
+        else:
+            pytest.fail("no checkpoint within 600 s")
+        time.sleep(1.0)
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    saved = sorted(int(p.name) for p in ckdir.iterdir() if p.name.isdigit())
+    killed_at = saved[-1]
+    rows_before = _csv(out / "metrics.csv")
+    count_before = _opt_count(ckdir, killed_at)
+    assert count_before > 0
+
+    total = killed_at + 1280
+    r = _train(["--resume", str(out), "--no-export", "--num-timesteps", str(total)], cwd=tmp_path)
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-3000:]
+    assert f"resumed {ckdir}" in r.stdout and f"at {killed_at:,} env steps" in r.stdout
+    final = sorted(int(p.name) for p in ckdir.iterdir() if p.name.isdigit())[-1]
+    assert final == total
+    # the optimizer continued: its step count grew by exactly the updates of the new iterations
+    per_iter = 4 * 2  # num_minibatches * num_updates_per_batch of configs/smoke.yaml
+    iters = (total - killed_at) // 640
+    assert _opt_count(ckdir, final) == count_before + per_iter * iters
+    # the curve continues from the checkpoint: no restart, no duplicate rows
+    steps = [float(row["env_steps"]) for row in _csv(out / "metrics.csv")]
+    assert steps == sorted(set(steps)) and steps[-1] == total
+    assert len(rows_before) >= len([s for s in steps if s <= killed_at])
+
+
+def test_resume_rejects_changed_env(smoke_run, tmp_path):
+    import shutil
+
+    src, _ = smoke_run
+    run = tmp_path / "copy"
+    shutil.copytree(src, run)
+    r = _train(["--resume", str(run), "--set", "env.episode_length=99"], cwd=tmp_path, timeout=300)
+    assert r.returncode == 2
+    assert "env.episode_length" in r.stderr and "train.* only" in r.stderr
+
+
+def test_corrupted_checkpoint_is_a_clear_error(smoke_run, tmp_path):
+    import shutil
+
+    src, _ = smoke_run
+    run = tmp_path / "broken"
+    shutil.copytree(src, run)
+    last = sorted((run / "checkpoints").iterdir(), key=lambda p: int(p.name) if p.name.isdigit() else -1)[-1]
+    for f in (last / "state").rglob("*"):
+        if f.is_file():
+            f.write_bytes(b"garbage")
+    r = _train(["--resume", str(run), "--num-timesteps", "5120"], cwd=tmp_path, timeout=300)
+    assert r.returncode == 2, r.stderr[-2000:]
+    err = [line for line in r.stderr.splitlines() if line.startswith("error:")]
+    assert err and "checkpoint" in err[0]
+
+
+def test_existing_output_needs_resume(smoke_run, tmp_path):
+    out, _ = smoke_run
+    r = _train(["--config", "smoke", "--output", str(out)], cwd=tmp_path, timeout=120)
+    assert r.returncode == 2 and "--resume" in r.stderr
+
+
+@pytest.mark.timeout(1200)
+def test_two_virtual_devices_split_envs_and_resume(tmp_path):
+    env = {"XLA_FLAGS": "--xla_force_host_platform_device_count=2", "JAX_PLATFORMS": "cpu"}
+    out = tmp_path / "multi"
+    r = _train(["--config", "smoke", "--output", str(out), "--no-export", *TINY[:2], "--set", "train.num_timesteps=1280",
+                *TINY[2:]], cwd=tmp_path, env=env)  # fmt: skip
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-3000:]
+    assert "16 envs on 2 x cpu" in r.stdout
+    rows = _csv(out / "metrics.csv")
+    assert [float(x["env_steps"]) for x in rows] == [640.0, 1280.0]  # written once, not per device
+    r = _train(["--resume", str(out), "--no-export", "--num-timesteps", "2560"], cwd=tmp_path, env=env)
+    assert r.returncode == 0, r.stderr[-3000:]
+    steps = sorted(int(p.name) for p in (out / "checkpoints").iterdir() if p.name.isdigit())
+    assert steps[-1] == 2560
+    bad = _train(["--config", "smoke", "--output", str(tmp_path / "odd"), "--num-envs", "3",
+                  "--set", "ppo.batch_size=3"], cwd=tmp_path, env=env, timeout=300)  # fmt: skip
+    assert bad.returncode == 2 and "cannot be split over 2 devices" in bad.stderr
