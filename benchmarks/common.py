@@ -51,7 +51,7 @@ def markdown_table(headers: list[str], rows: list[list]) -> str:
 
 def append_results(title: str, table: str, notes: str = "", results: Path | None = None) -> None:
     path = Path(os.environ.get("MJX_BIPED_RESULTS", results or RESULTS))
-    stamp = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+    stamp = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC")
     block = [f"\n## {title}\n", f"- date: {stamp}", f"- commit: {commit()}", f"- device: {device_name()}",
              f"- command: `{command_line()}`"]  # fmt: skip
     if notes:

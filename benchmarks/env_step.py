@@ -31,7 +31,6 @@ STIFF_KD = [30, 30, 30, 50, 20, 20]
 
 def bench_env(cfg, num_envs: int, steps: int, repeats: int) -> dict:
     import jax
-    import jax.numpy as jnp
 
     from mjx_biped.brax_adapter import TrainingWrapper
     from mjx_biped.env import BipedEnv

@@ -22,8 +22,17 @@ from mjx_biped.env import METRIC_KEYS, BipedEnv, EnvState
 # per-episode statistics: return and length, sticky failure flags, success and
 # distance at the end, closest approach, and the sum of every reward term
 _FLAG_KEYS = ("distance_to_goal", "min_clearance", "success", "collision", "fall", "self_collision")
-EPISODE_KEYS = ("return", "length", "success", "collision", "fall", "self_collision",
-                "final_distance", "min_clearance", *[f"term/{k}" for k in METRIC_KEYS if k not in _FLAG_KEYS])
+EPISODE_KEYS = (
+    "return",
+    "length",
+    "success",
+    "collision",
+    "fall",
+    "self_collision",
+    "final_distance",
+    "min_clearance",
+    *[f"term/{k}" for k in METRIC_KEYS if k not in _FLAG_KEYS],
+)
 
 
 def _zeros_like_episode(batch_shape) -> dict[str, jax.Array]:
@@ -74,7 +83,9 @@ class TrainingWrapper:
         acc["success"] = m["success"]
         acc["final_distance"] = m["distance_to_goal"]
         first = acc_prev["length"] == 0
-        acc["min_clearance"] = jnp.where(first, m["min_clearance"], jnp.minimum(acc_prev["min_clearance"], m["min_clearance"]))
+        acc["min_clearance"] = jnp.where(
+            first, m["min_clearance"], jnp.minimum(acc_prev["min_clearance"], m["min_clearance"])
+        )
         for k in EPISODE_KEYS:
             if k.startswith("term/"):
                 acc[k] = acc_prev[k] + m[k[5:]]

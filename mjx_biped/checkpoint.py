@@ -96,7 +96,8 @@ def restore(directory: str | Path, target: Any, step: int | None = None) -> tupl
             f"checkpoint {Path(directory) / str(step)} does not match this run's networks or is corrupted "
             f"({type(e).__name__}: {str(e).splitlines()[0][:300]})"
         ) from None
-    state = restored["state"]
+    # host arrays: the restored layout must not leak into the trainer's device placement
+    state = jax.tree.map(np.asarray, restored["state"])
     want = jax.tree.map(np.shape, target)
     got = jax.tree.map(np.shape, state)
     if jax.tree.structure(want) != jax.tree.structure(got) or want != got:

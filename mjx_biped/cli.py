@@ -61,7 +61,9 @@ def main(argv: list[str] | None = None) -> int:
             cfg = load_config(args.config, _cli_overrides(args))
             output, resume = args.output or Path("runs") / cfg.name, False
             if (output / "checkpoints").is_dir() and any((output / "checkpoints").iterdir()):
-                raise ConfigError("--output", f"{output} already holds checkpoints: use --resume {output} or another --output")
+                raise ConfigError(
+                    "--output", f"{output} already holds checkpoints: use --resume {output} or another --output"
+                )
     except ConfigError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

@@ -11,12 +11,16 @@ Brax's acting and training code can drive it.
 
 from __future__ import annotations
 
+import contextlib
+import io
 from typing import Any
 
 import jax
 import jax.numpy as jnp
 from flax import struct
-from mujoco import mjx
+
+with contextlib.redirect_stdout(io.StringIO()):  # mjx prints a line when its optional warp backend is absent
+    from mujoco import mjx
 
 from mjx_biped import contacts, observation, rewards
 from mjx_biped import scenario as scenario_lib
@@ -99,7 +103,7 @@ class BipedEnv:
         return "mjx"
 
     @property
-    def unwrapped(self) -> "BipedEnv":
+    def unwrapped(self) -> BipedEnv:
         return self
 
     # ------------------------------------------------------------ scenario

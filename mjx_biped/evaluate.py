@@ -87,7 +87,11 @@ def evaluate(policy_path: Path, output: Path, episodes: int = 100, sweep_episode
     policy = NumpyPolicy(policy_path)
     cfg = policy.config().env
     runner = MujocoRunner(cfg, policy)
-    summary: dict = {"policy": str(policy_path), "obs_mode": cfg.obs_mode, "success_radius": cfg.scenario.success_radius}
+    summary: dict = {
+        "policy": str(policy_path),
+        "obs_mode": cfg.obs_mode,
+        "success_radius": cfg.scenario.success_radius,
+    }
     t0 = time.monotonic()
 
     # 1. the paper layout
@@ -109,7 +113,9 @@ def evaluate(policy_path: Path, output: Path, episodes: int = 100, sweep_episode
         for axis in AXES:
             for mag in magnitudes:
                 rng = np.random.default_rng([seed, TARGETS.index(target), list(AXES).index(axis), int(mag * 1000)])
-                res = [runner.episode(displaced_layout(base, target, axis, mag, rng), rng) for _ in range(sweep_episodes)]
+                res = [
+                    runner.episode(displaced_layout(base, target, axis, mag, rng), rng) for _ in range(sweep_episodes)
+                ]
                 row = {"target": target, "axis": axis, "magnitude_m": float(mag), **_rates(res)}
                 rows.append(row)
                 log(f"  {target:11s} {axis:8s} {mag:4.2f} m: success {row['success_rate']:.2f} "

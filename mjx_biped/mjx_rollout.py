@@ -7,7 +7,7 @@ periodic evaluation and by the MJX side of the MJX-vs-MuJoCo report.
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 import jax
 import jax.numpy as jnp

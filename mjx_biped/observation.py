@@ -6,9 +6,16 @@ Layout (paper mode, N obstacles):
     [5:17]   12 leg joint positions
     [17:29]  12 leg joint velocities
     [29:31]  clock sin, cos
-    then     N x (obstacle x, y) and destination (x, y), world frame
+    then     N x (obstacle x, y), destination (x, y), and the base pose
+             (x, y, sin yaw, cos yaw), all in the world frame
 Relative mode replaces the task part by, in the base heading frame,
 N x (dx, dy, radius, active), destination (dx, dy) and start (dx, dy).
+
+The base pose in paper mode is our addition: the paper lists only the
+obstacle and destination coordinates, which are constants on a fixed layout,
+so without the robot's own pose a memoryless policy cannot close the loop on
+where it is (an 87 M-step run without it walked but never reached the goal;
+benchmarks/RESULTS.md).
 """
 
 from __future__ import annotations
@@ -22,7 +29,7 @@ OBS_MODES = ("paper", "relative")
 
 def observation_size(mode: str, num_obstacles: int) -> int:
     if mode == "paper":
-        task = 2 * num_obstacles + 2
+        task = 2 * num_obstacles + 2 + 4
     elif mode == "relative":
         task = 4 * num_obstacles + 4
     else:
@@ -52,12 +59,14 @@ def to_heading_frame(vec_xy, yaw, xp=np):
 
 def robot_state(qpos, qvel, leg_qpos_adr, leg_qvel_adr, xp=np):
     """29 values: roll, pitch, base angular velocity, joint positions, joint velocities."""
-    return xp.concatenate([
-        roll_pitch(qpos[3:7], xp),
-        qvel[3:6],
-        qpos[leg_qpos_adr],
-        qvel[leg_qvel_adr],
-    ])
+    return xp.concatenate(
+        [
+            roll_pitch(qpos[3:7], xp),
+            qvel[3:6],
+            qpos[leg_qpos_adr],
+            qvel[leg_qvel_adr],
+        ]
+    )
 
 
 def task_observation(mode: str, scenario, base_xy, base_yaw, xp=np):
@@ -65,7 +74,8 @@ def task_observation(mode: str, scenario, base_xy, base_yaw, xp=np):
     active = scenario.obstacle_active
     if mode == "paper":
         obs = xp.where(active[:, None], scenario.obstacles_xy, 0.0)
-        return xp.concatenate([obs.reshape(-1), scenario.goal_xy])
+        pose = xp.stack([base_xy[0], base_xy[1], xp.sin(base_yaw), xp.cos(base_yaw)])
+        return xp.concatenate([obs.reshape(-1), scenario.goal_xy, pose])
     if mode != "relative":
         raise ValueError(f"unknown observation mode {mode!r} (known: {OBS_MODES})")
     rel = to_heading_frame(scenario.obstacles_xy - base_xy, base_yaw, xp)
@@ -82,8 +92,10 @@ def build_observation(mode, qpos, qvel, clock_obs, scenario, leg_qpos_adr, leg_q
     """The full policy observation vector."""
     base_xy = qpos[0:2]
     yaw = heading(qpos[3:7], xp)
-    return xp.concatenate([
-        robot_state(qpos, qvel, leg_qpos_adr, leg_qvel_adr, xp),
-        clock_obs,
-        task_observation(mode, scenario, base_xy, yaw, xp),
-    ])
+    return xp.concatenate(
+        [
+            robot_state(qpos, qvel, leg_qpos_adr, leg_qvel_adr, xp),
+            clock_obs,
+            task_observation(mode, scenario, base_xy, yaw, xp),
+        ]
+    )

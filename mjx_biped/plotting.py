@@ -6,8 +6,8 @@ Matplotlib with the non-interactive Agg backend; NumPy inputs only.
 from __future__ import annotations
 
 import csv
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 

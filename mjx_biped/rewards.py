@@ -8,7 +8,7 @@ tested against an independent NumPy evaluation in tests/test_rewards.py.
 
 from __future__ import annotations
 
-from typing import Mapping
+from collections.abc import Mapping
 
 import jax.numpy as jnp
 

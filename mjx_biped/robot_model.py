@@ -67,14 +67,18 @@ def _edit_obstacle_slots(spec: mujoco.MjSpec, count: int) -> None:
     """Make exactly ``count`` obstacle bodies, cloning the first one's geom."""
     existing = sorted(
         (b for b in spec.bodies if b.name.startswith(OBSTACLE_PREFIX)),
-        key=lambda b: int(b.name[len(OBSTACLE_PREFIX):]),
+        key=lambda b: int(b.name[len(OBSTACLE_PREFIX) :]),
     )
     if not existing:
         raise ValueError(f"{SCENE_XML} has no obstacle bodies to clone")
     template = existing[0].first_geom()
     proto = dict(
-        type=template.type, fromto=np.array(template.fromto), size=np.array(template.size),
-        contype=template.contype, conaffinity=template.conaffinity, condim=template.condim,
+        type=template.type,
+        fromto=np.array(template.fromto),
+        size=np.array(template.size),
+        contype=template.contype,
+        conaffinity=template.conaffinity,
+        condim=template.condim,
         rgba=np.array(template.rgba),
     )
     for body in existing[count:]:
@@ -141,12 +145,8 @@ def _model_info(model: mujoco.MjModel, obstacle_geoms: np.ndarray) -> ModelInfo:
     def gid(name: str) -> int:
         return model.geom(name).id
 
-    self_pairs = frozenset(
-        tuple(sorted((gid(a), gid(b)))) for a in LEFT_LINKS for b in RIGHT_LINKS
-    )
-    obstacle_pairs = frozenset(
-        tuple(sorted((gid(a), int(o)))) for a in OBSTACLE_CONTACT_GEOMS for o in obstacle_geoms
-    )
+    self_pairs = frozenset(tuple(sorted((gid(a), gid(b)))) for a in LEFT_LINKS for b in RIGHT_LINKS)
+    obstacle_pairs = frozenset(tuple(sorted((gid(a), int(o)))) for a in OBSTACLE_CONTACT_GEOMS for o in obstacle_geoms)
 
     # half-sitting with the lowest foot corner on the floor
     data = mujoco.MjData(model)

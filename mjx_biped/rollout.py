@@ -55,6 +55,12 @@ class MujocoRunner:
         self.cfg = env_cfg
         self.policy = policy
         self.model, self.info = build_model(env_cfg)
+        n_obs = observation.observation_size(env_cfg.obs_mode, self.info.num_obstacles)
+        if policy is not None and policy.observation_size != n_obs:
+            raise ValueError(
+                f"{getattr(policy, 'path', 'policy')} takes {policy.observation_size} observations but this version "
+                f"builds {n_obs} for obs_mode={env_cfg.obs_mode!r}: re-export it with the matching mjx_biped version"
+            )
         self.data = mujoco.MjData(self.model)
         self.substeps = env_cfg.sim.substeps
         clk = env_cfg.clock
@@ -166,7 +172,9 @@ def make_scenario(kind: str, env_cfg, rng: np.random.Generator) -> scenario_lib.
     if kind == "paper":
         cfg = env_cfg.scenario
         if cfg.kind != "paper" and len(cfg.paper_obstacles) != cfg.max_obstacles:
-            raise ValueError(f"the paper layout has {len(cfg.paper_obstacles)} obstacles, the policy's model {cfg.max_obstacles}")
+            raise ValueError(
+                f"the paper layout has {len(cfg.paper_obstacles)} obstacles, the policy's model {cfg.max_obstacles}"
+            )
         return scenario_lib.paper_scenario(dataclasses.replace(cfg, max_obstacles=len(cfg.paper_obstacles)))
     if kind == "random":
         return scenario_lib.sample_random_numpy(rng, env_cfg.scenario)
@@ -187,52 +195,6 @@ def summarize(results: list[EpisodeResult]) -> dict:
         "mean_time_to_goal_s": float(np.mean(times)) if times else None,
         "per_episode": [r.to_json() for r in results],
     }
-
-
-# ---------------------------------------------------------------- video
-
-
-class VideoWriter:
-    """Offscreen frames to MP4; picks MUJOCO_GL=egl or osmesa, whichever works."""
-
-    def __init__(self, model, path: Path, fps: float, width: int = 640, height: int = 480):
-        self.path = Path(path)
-        self.fps = fps
-        self.frames: list[np.ndarray] = []
-        self.renderer = _make_renderer(model, width, height)
-        self.camera = mujoco.MjvCamera()
-        self.camera.type = mujoco.mjtCamera.mjCAMERA_TRACKING
-        self.camera.trackbodyid = model.body("PELVIS_S").id
-        self.camera.distance, self.camera.elevation, self.camera.azimuth = 4.0, -25.0, 150.0
-
-    def __call__(self, model, data) -> None:
-        self.renderer.update_scene(data, camera=self.camera)
-        self.frames.append(self.renderer.render().copy())
-
-    def close(self) -> Path:
-        try:
-            import imageio.v2 as imageio
-        except ImportError:
-            raise RuntimeError("writing MP4 needs imageio and imageio-ffmpeg: pip install -e '.[video]'") from None
-        imageio.mimwrite(self.path, self.frames, fps=self.fps, macro_block_size=1)
-        return self.path
-
-
-def _make_renderer(model, width: int, height: int):
-    errors = []
-    candidates = [os.environ["MUJOCO_GL"]] if os.environ.get("MUJOCO_GL") else ["egl", "osmesa"]
-    for backend in candidates:
-        os.environ["MUJOCO_GL"] = backend
-        os.environ.setdefault("PYOPENGL_PLATFORM", backend)
-        try:
-            return mujoco.Renderer(model, height=height, width=width)
-        except Exception as e:  # each backend fails in its own way when absent
-            errors.append(f"{backend}: {type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}")
-            os.environ.pop("PYOPENGL_PLATFORM", None)
-    raise RuntimeError(
-        "no offscreen OpenGL found for --video (tried " + "; ".join(errors) + "). "
-        "Install EGL (GPU driver) or OSMesa (apt-get install libosmesa6) and set MUJOCO_GL."
-    )
 
 
 # ---------------------------------------------------------------- CLI
@@ -261,35 +223,33 @@ def main(argv: list[str] | None = None) -> int:
     if args.viewer:
         return _viewer(runner, args.scenario, rng)
     results = []
-    video = None
+    video = None  # (qpos per control step, scenario) of the first episode
     for ep in range(args.episodes):
         try:
             sc = make_scenario(args.scenario, cfg, rng)
         except (ValueError, OSError, KeyError) as e:
             print(f"error: {e}", file=sys.stderr)
             return 2
-        frame_fn = None
-        if ep == 0 and args.video is not None:
-            try:
-                video = VideoWriter(runner.model, args.video, fps=1.0 / cfg.sim.control_dt)
-            except RuntimeError as e:
-                print(f"error: {e}", file=sys.stderr)
-                return 2
-            frame_fn = video
+        frames = [] if ep == 0 and args.video is not None else None
+        frame_fn = (lambda m, d, frames=frames: frames.append(d.qpos.copy())) if frames is not None else None
         r = runner.episode(sc, rng, frame_fn)
+        if frames is not None:
+            video = (np.array(frames), scenario_lib.to_json(sc))
         results.append(r)
         if not args.json:
             ttg = f"{r.time_to_goal_s:.2f} s" if r.time_to_goal_s is not None else "-"
             print(f"episode {ep}: success={r.success} time_to_goal={ttg} collision={r.collision} "
                   f"fall={r.fall} min_clearance={r.min_clearance:.2f} m path={r.path_length:.2f} m")  # fmt: skip
     if video is not None:
+        from mjx_biped.video import render_episode
+
         try:
-            out = video.close()
-            if not args.json:
-                print(f"video: {out}")
+            out = render_episode(args.policy, video[0], video[1], args.video, fps=1.0 / cfg.sim.control_dt)
         except RuntimeError as e:
             print(f"error: {e}", file=sys.stderr)
             return 2
+        if not args.json:
+            print(f"video: {out}")
     summary = summarize(results)
     if args.json:
         print(json.dumps(summary))

@@ -20,7 +20,7 @@ import math
 import signal
 import time
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -80,7 +80,7 @@ class Layout:
     iterations_per_call: int
 
     @staticmethod
-    def of(cfg: Config, num_devices: int) -> "Layout":
+    def of(cfg: Config, num_devices: int) -> Layout:
         p, t = cfg.ppo, cfg.train
         if t.num_envs % num_devices:
             raise ConfigError("train.num_envs", f"{t.num_envs} envs cannot be split over {num_devices} devices")
@@ -167,7 +167,7 @@ class Trainer:
 
     # ---------------------------------------------------------- compiled parts
     def _build(self) -> None:
-        cfg, lay, p = self.cfg, self.layout, self.cfg.ppo
+        lay, p = self.layout, self.cfg.ppo
         env = self.train_env
         loss_fn = functools.partial(
             ppo_losses.compute_ppo_loss,
@@ -440,7 +440,8 @@ def _resume_config(output: Path, cfg: Config | None) -> Config:
         a, b = config_to_dict(getattr(saved, section)), config_to_dict(getattr(cfg, section))
         if a != b:
             raise ConfigError(
-                f"{section}.{_first_difference(a, b)}", "differs from the checkpoint's config; a resume may change train.* only"
+                f"{section}.{_first_difference(a, b)}",
+                "differs from the checkpoint's config; a resume may change train.* only",
             )
     return dataclasses.replace(saved, train=cfg.train)
 

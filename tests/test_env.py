@@ -19,7 +19,10 @@ def test_import_compiles_nothing():
     import subprocess
     import sys
 
-    code = "import sys, mjx_biped; assert 'jax' not in sys.modules, 'jax imported'; print(mjx_biped.load_config('paper').name)"
+    code = (
+        "import sys, mjx_biped; assert 'jax' not in sys.modules, 'jax imported'; "
+        "print(mjx_biped.load_config('paper').name)"
+    )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert r.returncode == 0 and r.stdout.strip() == "paper", r.stderr
 
@@ -27,7 +30,7 @@ def test_import_compiles_nothing():
 def test_sizes(env, jit_reset):
     s = jit_reset(jax.random.PRNGKey(0))
     assert env.action_size == 12
-    assert env.observation_size == 29 + 2 + 2 * 4 + 2 == s.obs.shape[0]
+    assert env.observation_size == 29 + 2 + 2 * 4 + 2 + 4 == s.obs.shape[0]
 
 
 def test_pure_functional(env, jit_reset, jit_step):
@@ -132,7 +135,7 @@ def test_relative_observation_is_in_heading_frame():
     np.testing.assert_allclose(task[4:8], 0.0)  # inactive slot is zeros
     np.testing.assert_allclose(task[8:10], [1.0, 0.0], atol=1e-6)  # goal straight ahead
     paper = observation.task_observation("paper", sc, np.array([1.0, 0.0]), yaw)
-    np.testing.assert_allclose(paper, [2.0, 1.0, 0.0, 0.0, 1.0, 1.0])
+    np.testing.assert_allclose(paper, [2.0, 1.0, 0.0, 0.0, 1.0, 1.0, 1.0, 0.0, 1.0, 0.0], atol=1e-7)
     assert observation.observation_size("relative", 2) == 31 + 4 * 2 + 4
 
 
@@ -142,7 +145,9 @@ def test_random_layouts(sampler):
 
     cfg = load_config("paper", ["env.scenario.kind=random", "env.scenario.min_obstacles=4"]).env.scenario
     if sampler == "jax":
-        batch = jax.jit(jax.vmap(lambda k: scenario_lib.sample_random(k, cfg)))(jax.random.split(jax.random.PRNGKey(0), 64))
+        batch = jax.jit(jax.vmap(lambda k: scenario_lib.sample_random(k, cfg)))(
+            jax.random.split(jax.random.PRNGKey(0), 64)
+        )
         layouts = [jax.tree.map(lambda x, i=i: np.asarray(x[i]), batch) for i in range(64)]
     else:
         rng = np.random.default_rng(0)

@@ -2,7 +2,6 @@
 
 import csv
 import json
-import os
 import signal
 import subprocess
 import sys
@@ -11,28 +10,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-ROOT = Path(__file__).resolve().parent.parent
-TINY = [
-    "--set", "train.num_timesteps=2560", "--set", "train.log_every_steps=640",
-    "--set", "train.checkpoint_every_steps=1280", "--set", "env.episode_length=40",
-]  # fmt: skip
-
-
-def _train(args, cwd, env=None, timeout=600):
-    return subprocess.run(
-        [sys.executable, str(ROOT / "train.py"), *args], capture_output=True, text=True, timeout=timeout, cwd=cwd,
-        env={**os.environ, **(env or {})},
-    )  # fmt: skip
-
-
-@pytest.fixture(scope="session")
-def smoke_run(tmp_path_factory):
-    """One short CPU run of configs/smoke.yaml through the CLI, shared by the checks below."""
-    out = tmp_path_factory.mktemp("runs") / "smoke"
-    r = _train(["--config", "smoke", "--output", str(out), *TINY], cwd=out.parent)
-    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-3000:]
-    return out, r.stdout
+from conftest import ROOT, TINY
+from conftest import run_train as _train
 
 
 def _csv(path):
@@ -89,8 +68,9 @@ def test_export_of_missing_checkpoint_is_a_clear_error(tmp_path):
 
 
 def _opt_count(ckdir: Path, step: int) -> int:
-    from mjx_biped.training import params_from_checkpoint  # noqa: F401  (imports orbax lazily)
     import orbax.checkpoint as ocp
+
+    from mjx_biped.training import params_from_checkpoint  # noqa: F401  (imports orbax lazily)
 
     mngr = ocp.CheckpointManager(ckdir.resolve(), options=ocp.CheckpointManagerOptions(read_only=True))
     tree = mngr.restore(step, args=ocp.args.Composite(state=ocp.args.StandardRestore()))["state"]
@@ -194,8 +174,8 @@ def test_existing_output_needs_resume(smoke_run, tmp_path):
 def test_two_virtual_devices_split_envs_and_resume(tmp_path):
     env = {"XLA_FLAGS": "--xla_force_host_platform_device_count=2", "JAX_PLATFORMS": "cpu"}
     out = tmp_path / "multi"
-    r = _train(["--config", "smoke", "--output", str(out), "--no-export", *TINY[:2], "--set", "train.num_timesteps=1280",
-                *TINY[2:]], cwd=tmp_path, env=env)  # fmt: skip
+    args = ["--config", "smoke", "--output", str(out), "--no-export", *TINY, "--set", "train.num_timesteps=1280"]
+    r = _train(args, cwd=tmp_path, env=env)
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-3000:]
     assert "16 envs on 2 x cpu" in r.stdout
     rows = _csv(out / "metrics.csv")

@@ -1,0 +1,170 @@
+"""NumPy-only policy and plain-MuJoCo rollout, MJX <-> MuJoCo parity, evaluation outputs."""
+
+import json
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+from conftest import ROOT
+
+BLOCK_JAX = textwrap.dedent(
+    """
+    import sys
+    class _NoJax:
+        def find_spec(self, name, path=None, target=None):
+            if name == "jax" or name.startswith(("jax.", "jaxlib", "flax", "brax", "optax", "orbax")):
+                raise ImportError(f"{name} is blocked for this test")
+            return None
+    sys.meta_path.insert(0, _NoJax())
+    """
+)
+
+
+def _no_jax_python(code: str, tmp_path, timeout=300):
+    (tmp_path / "sitecustomize.py").write_text(BLOCK_JAX)
+    import os
+
+    env = {**os.environ, "PYTHONPATH": f"{tmp_path}{os.pathsep}{ROOT}"}
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=timeout, env=env,
+                          cwd=tmp_path)  # fmt: skip
+
+
+def test_blocker_really_blocks(tmp_path):
+    r = _no_jax_python("import jax", tmp_path)
+    assert r.returncode != 0 and "blocked" in r.stderr
+
+
+def test_numpy_policy_and_rollout_without_jax(smoke_run, tmp_path):
+    run, _ = smoke_run
+    code = textwrap.dedent(
+        f"""
+        import sys, json
+        from mjx_biped.numpy_policy import NumpyPolicy
+        from mjx_biped import rollout
+        p = NumpyPolicy({str(run / "policy.npz")!r})
+        import numpy as np
+        a = p(np.zeros(p.observation_size))
+        assert a.shape == (12,) and np.all(np.abs(a) <= 1)
+        code = rollout.main(["--policy", {str(run / "policy.npz")!r}, "--episodes", "2", "--json",
+                             "--scenario", "random"])
+        assert not any(m == "jax" or m.startswith("jax.") for m in sys.modules), "jax got imported"
+        sys.exit(code)
+        """
+    )
+    r = _no_jax_python(code, tmp_path)
+    assert r.returncode == 0, r.stderr[-3000:]
+    out = json.loads(r.stdout.strip().splitlines()[-1])
+    assert out["episodes"] == 2 and len(out["per_episode"]) == 2
+    for key in ("success_rate", "collision_rate", "fall_rate", "mean_time_to_goal_s"):
+        assert key in out
+    ep = out["per_episode"][0]
+    for key in ("success", "time_to_goal_s", "collision", "fall", "min_clearance", "path_length"):
+        assert key in ep
+
+
+def test_rollout_cli_paper_and_file_scenarios(smoke_run, tmp_path):
+    run, _ = smoke_run
+    sc = {"obstacles_xy": [[1.0, 0.0]], "obstacle_radius": [0.12], "goal_xy": [2.0, 0.5]}
+    (tmp_path / "layout.json").write_text(json.dumps(sc))
+    for scenario in ("paper", str(tmp_path / "layout.json")):
+        r = subprocess.run([sys.executable, "-m", "mjx_biped.rollout", "--policy", str(run / "policy.npz"),
+                            "--scenario", scenario, "--episodes", "1", "--seed", "3"],
+                           capture_output=True, text=True, timeout=300)  # fmt: skip
+        assert r.returncode == 0, r.stderr[-2000:]
+        assert "episode 0:" in r.stdout and "success" in r.stdout
+    bad = subprocess.run([sys.executable, "-m", "mjx_biped.rollout", "--policy", str(tmp_path / "missing.npz")],
+                         capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert bad.returncode == 2 and "policy file not found" in bad.stderr
+
+
+def test_video_writes_or_explains(smoke_run, tmp_path):
+    run, _ = smoke_run
+    out = tmp_path / "ep.mp4"
+    cmd = [sys.executable, "-m", "mjx_biped.rollout", "--policy", str(run / "policy.npz"), "--episodes", "1",
+           "--video", str(out)]  # fmt: skip
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    if r.returncode == 0:
+        assert out.stat().st_size > 0
+    else:
+        assert r.returncode == 2
+        assert "OpenGL" in r.stderr or "imageio" in r.stderr, r.stderr[-2000:]
+
+
+@pytest.mark.timeout(900)
+def test_mjx_and_mujoco_agree_over_one_second(stiff_cfg):
+    """Same state, same action sequence: base position stays within a few cm over 1 s."""
+    import jax
+    import jax.numpy as jnp
+
+    from mjx_biped import scenario as scenario_lib
+    from mjx_biped.env import BipedEnv
+    from mjx_biped.rollout import MujocoRunner
+
+    env = BipedEnv(stiff_cfg)
+    runner = MujocoRunner(stiff_cfg.env, policy=None)
+    sc = scenario_lib.paper_scenario(stiff_cfg.env.scenario)
+    state = env.reset(jax.random.PRNGKey(0), scenario=sc)
+    runner.place(sc)
+    d = runner.data
+    d.qpos[:] = np.asarray(state.pipeline_state.qpos)
+    d.qvel[:] = 0.0
+    t = np.arange(40) * stiff_cfg.env.sim.control_dt
+    actions = 0.2 * np.sin(2 * np.pi * 0.8 * t[:, None] + np.linspace(0, np.pi, 12)[None, :])
+
+    def rollout(state, acts):
+        def body(s, a):
+            s = env.step(s, a)
+            return s, (s.pipeline_state.qpos, s.obs, s.pipeline_state.sensordata)
+
+        return jax.lax.scan(body, state, acts)
+
+    _, (qpos_mjx, obs_mjx, touch_mjx) = jax.jit(rollout)(state, jnp.asarray(actions, jnp.float32))
+    qpos_c, prev = [], np.zeros(12)
+    for a in actions:
+        runner.apply(a, prev)
+        prev = a
+        qpos_c.append(d.qpos.copy())
+    qpos_c = np.array(qpos_c)
+    qpos_mjx = np.asarray(qpos_mjx)
+    assert np.all(qpos_c[:, 2] > 0.7), "the robot must stay up for the comparison to mean something"
+    drift = np.linalg.norm(qpos_mjx[:, 0:3] - qpos_c[:, 0:3], axis=-1)
+    # measured 2026-12-12: 3.6 cm after 1 s (float32 MJX vs float64 C, feet sliding on contact)
+    assert drift.max() < 0.05, f"base position diverged by {drift.max():.4f} m"
+    joint_err = np.abs(qpos_mjx[:, 7:] - qpos_c[:, 7:]).max()
+    assert joint_err < 0.05
+    # observation built by the shared code from the C state matches the env's
+    obs_c = runner.observe(int(state.phase + len(actions)) % runner.period, sc)
+    last = np.asarray(obs_mjx[-1])
+    # attitude, joint angles, clock and obstacle/goal references (velocities and heading drift more)
+    pos = np.r_[0:2, 5:17, 29 : len(obs_c) - 4]
+    np.testing.assert_allclose(last[pos], obs_c[pos], atol=0.05)
+
+
+@pytest.mark.timeout(1200)
+def test_evaluate_writes_tables_and_plots(smoke_run, tmp_path):
+    run, _ = smoke_run
+    out = tmp_path / "eval"
+    r = subprocess.run([sys.executable, "-m", "mjx_biped.evaluate", "--policy", str(run / "policy.npz"),
+                        "--output", str(out), "--episodes", "2", "--sweep-episodes", "1", "--magnitudes", "0,1.5",
+                        "--random-layouts", "2", "--mjx"], capture_output=True, text=True, timeout=1100)  # fmt: skip
+    assert r.returncode == 0, r.stderr[-3000:]
+    for name in (
+        "trajectory.png",
+        "paper_layout.md",
+        "paper_layout.csv",
+        "robustness.csv",
+        "robustness.md",
+        "robustness.png",
+        "random_layouts.md",
+        "random_trajectories.png",
+        "mjx_vs_mujoco.md",
+        "summary.json",
+    ):
+        assert (out / name).is_file(), name
+    summary = json.loads((out / "summary.json").read_text())
+    assert len(summary["robustness"]) == 2 * 2 * 2
+    assert {row["axis"] for row in summary["robustness"]} == {"frontal", "sagittal"}
+    assert summary["paper_layout"]["episodes"] == 2
+    assert "mjx_vs_mujoco" in summary
