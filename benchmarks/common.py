@@ -31,7 +31,9 @@ def commit() -> str:
                                text=True, cwd=Path(__file__).resolve().parent).stdout.strip()  # fmt: skip
         return out.stdout.strip() + ("+dirty" if dirty else "")
     except (OSError, subprocess.CalledProcessError):
-        return os.environ.get("MJX_BIPED_COMMIT", "unknown")
+        # the GPU machine gets the tree without .git: scripts/gpu_session.sh callers write .commit
+        stamp = Path(__file__).resolve().parent.parent / ".commit"
+        return stamp.read_text().strip() if stamp.exists() else os.environ.get("MJX_BIPED_COMMIT", "unknown")
 
 
 def command_line() -> str:

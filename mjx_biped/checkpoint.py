@@ -35,12 +35,15 @@ def _ocp():
 
 def manager(directory: str | Path, keep: int = 3, read_only: bool = False):
     ocp = _ocp()
-    if read_only:
+    kw = dict(enable_async_checkpointing=False)
+    if read_only:  # every process may read
         options = ocp.CheckpointManagerOptions(
-            read_only=True, create=False, save_interval_steps=0, max_to_keep=None, enable_async_checkpointing=False
+            read_only=True, create=False, save_interval_steps=0, max_to_keep=None, **kw
         )
-    else:
-        options = ocp.CheckpointManagerOptions(max_to_keep=keep, create=True, enable_async_checkpointing=False)
+        return ocp.CheckpointManager(Path(directory).resolve(), options=options)
+    if jax.process_count() > 1:  # multi-host: the main process alone writes (the state is replicated)
+        kw["multiprocessing_options"] = ocp.options.MultiprocessingOptions(primary_host=0, active_processes={0})
+    options = ocp.CheckpointManagerOptions(max_to_keep=keep, create=True, **kw)
     return ocp.CheckpointManager(Path(directory).resolve(), options=options)
 
 

@@ -33,6 +33,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--resume", type=Path, metavar="DIR", help="continue the run in DIR from its latest checkpoint")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a config field")
     p.add_argument("--no-export", action="store_true", help="do not export policy.npz at the end")
+    g = p.add_argument_group("multi-host (jax.distributed); num_envs is per host")
+    g.add_argument("--coordinator", metavar="HOST:PORT", help="address of process 0 (jax.distributed.initialize)")
+    g.add_argument("--num-processes", type=int, help="number of processes (hosts) in the job")
+    g.add_argument("--process-id", type=int, help="this process's index, 0 .. num_processes-1")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     return p
 
@@ -68,6 +72,14 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {e}", file=sys.stderr)
         return 2
 
+    if args.coordinator is not None:
+        if args.num_processes is None or args.process_id is None:
+            print("error: --coordinator needs --num-processes and --process-id", file=sys.stderr)
+            return 2
+        import jax
+
+        jax.distributed.initialize(args.coordinator, num_processes=args.num_processes, process_id=args.process_id)
+
     from mjx_biped.checkpoint import CheckpointError
     from mjx_biped.training import Trainer
 
@@ -80,7 +92,7 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
-    if not args.no_export:
+    if not args.no_export and result.output is not None:
         from mjx_biped.export import export_policy
 
         result.policy_path = export_policy(result.params, cfg, output / "policy.npz")

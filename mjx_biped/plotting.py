@@ -21,6 +21,14 @@ def _plt():
     return plt
 
 
+def _save(fig, out_png: str | Path, dpi: int) -> Path:
+    out_png = Path(out_png)
+    fig.tight_layout()
+    fig.savefig(out_png, dpi=dpi)
+    _plt().close(fig)
+    return out_png
+
+
 def read_csv(path: str | Path) -> dict[str, np.ndarray]:
     with Path(path).open() as f:
         rows = list(csv.DictReader(f))
@@ -61,11 +69,7 @@ def learning_curves(metrics_csv: str | Path, out_png: str | Path, title: str = "
             ax.text(0.5, 0.5, "no data yet", ha="center", va="center", transform=ax.transAxes)
     if title:
         fig.suptitle(title)
-    fig.tight_layout()
-    out_png = Path(out_png)
-    fig.savefig(out_png, dpi=110)
-    plt.close(fig)
-    return out_png
+    return _save(fig, out_png, 110)
 
 
 def trajectory_plot(
@@ -99,35 +103,28 @@ def trajectory_plot(
     ax.legend(loc="best", fontsize=8)
     if title:
         ax.set_title(title)
-    fig.tight_layout()
-    out_png = Path(out_png)
-    fig.savefig(out_png, dpi=120)
-    plt.close(fig)
-    return out_png
+    return _save(fig, out_png, 120)
 
 
 def robustness_plot(rows: Sequence[dict], out_png: str | Path, title: str = "") -> Path:
-    """Success and collision rate against displacement magnitude, one line per (target, axis)."""
+    """Success, collision and fall rate against displacement magnitude, one line per (target, axis)."""
     plt = _plt()
-    fig, axes = plt.subplots(1, 2, figsize=(12, 4), sharex=True)
+    names = ("success_rate", "collision_rate", "fall_rate")
+    fig, axes = plt.subplots(1, len(names), figsize=(16, 4), sharex=True)
     groups = sorted({(r["target"], r["axis"]) for r in rows})
     for target, axis in groups:
         sel = sorted((r for r in rows if r["target"] == target and r["axis"] == axis), key=lambda r: r["magnitude_m"])
         mag = [r["magnitude_m"] for r in sel]
         ls = "-" if target == "obstacles" else "--"
         label = f"{target}, {axis}"
-        axes[0].plot(mag, [r["success_rate"] for r in sel], ls, marker="o", label=label)
-        axes[1].plot(mag, [r["collision_rate"] for r in sel], ls, marker="o", label=label)
-    for ax, name in zip(axes, ("success rate", "collision rate")):
+        for ax, name in zip(axes, names):
+            ax.plot(mag, [r[name] for r in sel], ls, marker="o", label=label)
+    for ax, name in zip(axes, names):
         ax.set_xlabel("displacement magnitude (m)")
-        ax.set_ylabel(name)
+        ax.set_ylabel(name.replace("_", " "))
         ax.set_ylim(-0.02, 1.02)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
     if title:
         fig.suptitle(title)
-    fig.tight_layout()
-    out_png = Path(out_png)
-    fig.savefig(out_png, dpi=110)
-    plt.close(fig)
-    return out_png
+    return _save(fig, out_png, 110)

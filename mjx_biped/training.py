@@ -274,14 +274,18 @@ class Trainer:
         ts = init_train_state(cfg, self.networks, self.obs_size, self.optimizer, jax.random.PRNGKey(t.seed))
         mngr = None
         start_step = 0
+        main = jax.process_index() == 0  # multi-host: every process restores, one logs and checkpoints
         if out is not None:
-            out.mkdir(parents=True, exist_ok=True)
-            (out / "config.yaml").write_text(dump_config(cfg))
             ckdir = out / "checkpoints"
             if self.resume:
                 ts, start_step = restore_train_state(ckdir, ts)
                 self._log(f"resumed {ckdir} at {start_step:,} env steps")
-            mngr = ckpt.manager(ckdir, keep=t.keep_checkpoints)
+            if main:
+                out.mkdir(parents=True, exist_ok=True)
+                (out / "config.yaml").write_text(dump_config(cfg))
+                mngr = ckpt.manager(ckdir, keep=t.keep_checkpoints)
+            else:
+                out = None
         log = None
         if out is not None:
             log = MetricsLog(out, t.num_timesteps, resume_step=start_step if self.resume else None)
@@ -298,9 +302,11 @@ class Trainer:
         # shared parameters, one RNG stream per device for rollouts and minibatches
         ts = ts._replace(rng=jax.random.fold_in(ts.rng, lay.num_devices))
         rep = _replicate(ts, lay.num_devices, self.devices)
+        first_device = jax.process_index() * lay.num_devices
         rep = rep._replace(rng=jax.pmap(jax.random.fold_in, axis_name=AXIS, devices=self.devices)(
-            rep.rng, jnp.arange(lay.num_devices)))  # fmt: skip
-        env_state = _strip_weak_type(self._env_reset(jax.random.fold_in(ts.rng, start_step)))
+            rep.rng, first_device + jnp.arange(lay.num_devices)))  # fmt: skip
+        env_key = jax.random.fold_in(jax.random.fold_in(ts.rng, start_step), jax.process_index())
+        env_state = _strip_weak_type(self._env_reset(env_key))
 
         history: list[dict] = list(log.rows) if log is not None else []
         first_step_s, call_times = float("nan"), []
