@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
 import time
 from pathlib import Path
@@ -140,13 +141,24 @@ def main(argv=None) -> int:
     p.add_argument("--threads", type=int, default=os.cpu_count())
     p.add_argument("--no-physics", action="store_true", help="skip the bare mjx.step measurement")
     p.add_argument("--no-record", action="store_true", help="do not append to benchmarks/RESULTS.md")
+    p.add_argument("--timeout", type=int, default=600, help="seconds per num_envs before giving up (0: none)")
     args = p.parse_args(argv)
+
+    def hung(signum, frame):
+        # XLA's CPU runtime was seen to stop making progress here (batch 256, JAX 0.10.2): fail fast and say so
+        print(f"error: no result within {args.timeout} s (stalled XLA run?); rows so far: {rows}", file=sys.stderr)
+        os._exit(3)
+
+    if args.timeout and hasattr(signal, "SIGALRM"):
+        signal.signal(signal.SIGALRM, hung)
 
     from mjx_biped.config import load_config
 
     cfg = load_config(args.config)
     rows = []
     for n in args.num_envs:
+        if args.timeout and hasattr(signal, "SIGALRM"):
+            signal.alarm(args.timeout)
         e = bench_env(cfg, n, args.steps, args.repeats)
         row = [n, e["ctrl_sps"], e["phys_sps"], e["compile_s"]]
         if not args.no_physics:
@@ -159,6 +171,8 @@ def main(argv=None) -> int:
                 row += [ph["phys_sps"] / c["phys_sps"]]
         rows.append(row)
         print(" ".join(f"{v:,.0f}" if isinstance(v, float) and v > 100 else str(v) for v in row), flush=True)
+    if hasattr(signal, "SIGALRM"):
+        signal.alarm(0)
     headers = ["num_envs", "env ctrl steps/s", "env physics steps/s", "env compile s"]
     if not args.no_physics:
         headers += ["bare mjx.step physics steps/s", "mjx compile s"]

@@ -206,12 +206,12 @@ def compare_mjx(policy, cfg, base, layouts, episodes, seed, output, rates, rrate
     keys = jax.random.split(jax.random.PRNGKey(seed), episodes)
     paper = mjx_summary(run(keys, stack([base] * episodes)))
     rand = mjx_summary(run(jax.random.split(jax.random.PRNGKey(seed + 1), len(layouts)), stack(layouts)))
-    rows = [
-        {"layouts": "paper", "mujoco_success": rates["success_rate"], "mjx_success": paper["success_rate"],
-         "mujoco_collision": rates["collision_rate"], "mjx_collision": paper["collision_rate"]},
-        {"layouts": "random (unseen)", "mujoco_success": rrates["success_rate"], "mjx_success": rand["success_rate"],
-         "mujoco_collision": rrates["collision_rate"], "mjx_collision": rand["collision_rate"]},
-    ]  # fmt: skip
+    rows = []
+    for name, c, m in (("paper", rates, paper), ("random (unseen)", rrates, rand)):
+        row = {"layouts": name}
+        for k in ("success", "collision", "fall"):
+            row[f"mujoco_{k}"], row[f"mjx_{k}"] = c[f"{k}_rate"], m[f"{k}_rate"]
+        rows.append(row)
     write_table(rows, output / "mjx_vs_mujoco", list(rows[0]))
     return {"paper": paper, "random": rand, "rows": rows}
 
