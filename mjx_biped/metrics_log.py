@@ -71,9 +71,17 @@ class MetricsLog:
         if self.columns is None:
             self.columns = [c for c in CORE_COLUMNS if c in row] + sorted(k for k in row if k not in CORE_COLUMNS)
             self._rewrite()
+        new = sorted(k for k in row if k not in self.columns)
+        self.rows.append(row)
+        if new:  # a metric first seen now (evaluations): widen the header, earlier rows get blanks
+            self.columns += new
+            self._rewrite()
+            return self._to_tensorboard(row)
         with self.csv_path.open("a", newline="") as f:
             csv.DictWriter(f, fieldnames=self.columns, extrasaction="ignore").writerow(row)
-        self.rows.append(row)
+        self._to_tensorboard(row)
+
+    def _to_tensorboard(self, row: dict[str, float]) -> None:
         if self.tb is not None:
             step = int(row["env_steps"])
             for k, v in row.items():

@@ -1,0 +1,117 @@
+"""Training throughput (PPO included) vs num_envs, next to the env alone, in one run.
+
+For each num_envs: the env-only rate (benchmarks/env_step.py's measurement)
+and a short training run (a few PPO calls after the compile), giving the
+fraction of the raw env throughput that training keeps, the time to the
+first training step, and a scaling plot. ``--time-to-success RUN_DIR``
+instead reads a finished run's metrics.csv and reports the wall-clock until
+the evaluation success rate first reached the threshold.
+
+    python benchmarks/train_scaling.py --num-envs 1024 2048 4096 8192 --calls 3 --plot scaling.png
+    python benchmarks/train_scaling.py --time-to-success runs/paper --threshold 0.9
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from common import append_results, markdown_table  # noqa: E402
+
+
+def train_rate(config: str, num_envs: int, calls: int, overrides: list[str]) -> dict:
+    from mjx_biped.config import load_config
+    from mjx_biped.training import Layout, Trainer
+
+    probe = load_config(config, [("train.num_envs", num_envs), *overrides])
+    import jax
+
+    lay = Layout.of(probe, jax.local_device_count())
+    steps = lay.steps_per_iteration * lay.iterations_per_call * calls
+    cfg = load_config(config, [("train.num_envs", num_envs), ("train.num_timesteps", steps),
+                               ("train.eval_every_steps", 0), *overrides])  # fmt: skip
+    times = []
+    result = Trainer(cfg, None, verbose=False).run(on_progress=lambda row: times.append(row["sps"]))
+    steady = sorted(times[1:])[len(times[1:]) // 2] if len(times) > 1 else float("nan")
+    return {"sps": steady, "first_step_s": result.time_to_first_step_s, "steps": result.env_steps}
+
+
+def time_to_success(run_dir: Path, threshold: float) -> tuple[float, float] | None:
+    """(wall seconds, env steps) at the first row whose eval success rate >= threshold."""
+    from mjx_biped.plotting import read_csv
+
+    data = read_csv(run_dir / "metrics.csv")
+    if "eval/success_rate" not in data:
+        raise SystemExit(f"{run_dir}/metrics.csv has no eval/success_rate (train with train.eval_every_steps > 0)")
+    for wall, steps, rate in zip(data["wall_time_s"], data["env_steps"], data["eval/success_rate"]):
+        if rate == rate and rate >= threshold:
+            return float(wall), float(steps)
+    return None
+
+
+def scaling_plot(rows: list[list], out: Path) -> None:
+    from mjx_biped.plotting import _plt, _save
+
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    n = [r[0] for r in rows]
+    ax.plot(n, [r[1] for r in rows], "o-", label="env alone (control steps/s)")
+    ax.plot(n, [r[2] for r in rows], "s-", label="training, PPO included (env steps/s)")
+    ax.set_xscale("log", base=2)
+    ax.set_xlabel("num_envs")
+    ax.set_ylabel("steps / s")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    _save(fig, out, 110)
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--config", default="paper")
+    p.add_argument("--num-envs", type=int, nargs="+", default=[1024, 2048, 4096, 8192])
+    p.add_argument("--calls", type=int, default=3, help="compiled training calls per size (the first is compile)")
+    p.add_argument("--env-steps", type=int, default=20, help="control steps per timed env-only call")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="config override")
+    p.add_argument("--plot", type=Path, help="write the scaling curves to this PNG")
+    p.add_argument("--time-to-success", type=Path, metavar="RUN_DIR")
+    p.add_argument("--threshold", type=float, default=0.9)
+    p.add_argument("--no-record", action="store_true")
+    args = p.parse_args(argv)
+
+    if args.time_to_success is not None:
+        hit = time_to_success(args.time_to_success, args.threshold)
+        if hit is None:
+            print(f"{args.time_to_success}: eval success never reached {args.threshold:.0%}")
+            return 1
+        wall, steps = hit
+        print(f"{args.time_to_success}: eval success >= {args.threshold:.0%} after {wall:.0f} s, {steps:,.0f} env steps")
+        return 0
+
+    from env_step import bench_env
+
+    from mjx_biped.config import load_config
+
+    rows = []
+    for n in args.num_envs:
+        cfg = load_config(args.config, [("train.num_envs", n), *args.set])
+        env = bench_env(cfg, n, args.env_steps, repeats=3)
+        tr = train_rate(args.config, n, args.calls, args.set)
+        rows.append([n, env["ctrl_sps"], tr["sps"], tr["sps"] / env["ctrl_sps"], tr["first_step_s"]])
+        print(" | ".join(f"{v:,.3g}" if isinstance(v, float) else str(v) for v in rows[-1]), flush=True)
+    table = markdown_table(
+        ["num_envs", "env alone ctrl steps/s", "training env steps/s", "training / env", "time to first step s"], rows
+    )
+    print(table)
+    if args.plot:
+        scaling_plot(rows, args.plot)
+    if not args.no_record:
+        append_results("Training throughput vs num_envs (benchmarks/train_scaling.py)", table,
+                       f"config {args.config}; steady rate = median of the calls after the first")  # fmt: skip
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
