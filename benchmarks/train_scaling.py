@@ -87,7 +87,8 @@ def main(argv=None) -> int:
             print(f"{args.time_to_success}: eval success never reached {args.threshold:.0%}")
             return 1
         wall, steps = hit
-        print(f"{args.time_to_success}: eval success >= {args.threshold:.0%} after {wall:.0f} s, {steps:,.0f} env steps")
+        run, pct = args.time_to_success, f"{args.threshold:.0%}"
+        print(f"{run}: eval success >= {pct} after {wall:.0f} s, {steps:,.0f} env steps")
         return 0
 
     from env_step import bench_env
