@@ -55,12 +55,6 @@ class ModelInfo:
     self_pairs: frozenset  # {(geom_a, geom_b)} sorted pairs, leg crossing
     obstacle_pairs: frozenset  # {(geom_a, geom_b)} robot part vs obstacle
     robot_mass: float
-    obstacle_half_height: float
-    obstacle_center_z: float
-
-    @property
-    def obstacle_geom_set(self) -> frozenset:
-        return frozenset(int(g) for g in self.obstacle_geoms)
 
 
 def _edit_obstacle_slots(spec: mujoco.MjSpec, count: int) -> None:
@@ -157,11 +151,6 @@ def _model_info(model: mujoco.MjModel, obstacle_geoms: np.ndarray) -> ModelInfo:
     lowest = min(_box_bottom(model, data, gid(g)) for g in FOOT_GEOMS)
     qpos[2] -= lowest
 
-    half_height = float(model.geom_size[obstacle_geoms[0], 1]) if len(obstacle_geoms) else 0.0
-    center_z = 0.0
-    if len(obstacle_geoms):
-        b = model.geom_bodyid[obstacle_geoms[0]]
-        center_z = float(model.geom_pos[obstacle_geoms[0], 2] + model.body_pos[b, 2])
     return ModelInfo(
         num_obstacles=len(obstacle_geoms),
         leg_qpos_adr=leg_qpos_adr,
@@ -179,8 +168,6 @@ def _model_info(model: mujoco.MjModel, obstacle_geoms: np.ndarray) -> ModelInfo:
         self_pairs=self_pairs,
         obstacle_pairs=obstacle_pairs,
         robot_mass=float(model.body_subtreemass[pelvis]),
-        obstacle_half_height=half_height,
-        obstacle_center_z=center_z,
     )
 
 
