@@ -31,8 +31,6 @@ from mjx_biped.robot_model import PARKED_Z, build_model
 GRAVITY = 9.81
 # a foot counts as grounded above this touch force (N)
 CONTACT_FORCE_THRESHOLD = 1.0
-# clearance reported when no obstacle is active (finite, so means stay finite)
-NO_OBSTACLE_CLEARANCE = 100.0
 
 METRIC_KEYS = (
     *rewards.LOCOMOTION_TERMS,
@@ -157,7 +155,7 @@ class BipedEnv:
         zero = jnp.zeros(())
         metrics = {k: zero for k in METRIC_KEYS}
         metrics["distance_to_goal"] = jnp.linalg.norm(qpos[0:2] - sc.goal_xy)
-        metrics["min_clearance"] = self._clearance(qpos[0:2], sc)
+        metrics["min_clearance"] = scenario_lib.clearance(qpos[0:2], sc, jnp)
         return EnvState(
             pipeline_state=data,
             obs=obs,
@@ -245,7 +243,7 @@ class BipedEnv:
         metrics = {k: jnp.where(finite, v, 0.0) for k, v in terms.items()}
         metrics.update(
             distance_to_goal=jnp.where(finite, distance, 0.0),
-            min_clearance=jnp.where(finite, self._clearance(base_xy, sc), 0.0),
+            min_clearance=jnp.where(finite, scenario_lib.clearance(base_xy, sc, jnp), 0.0),
             collision=obstacle_hit.astype(jnp.float32),
             self_collision=self_hit.astype(jnp.float32),
             fall=(fall | ~finite).astype(jnp.float32),
@@ -283,13 +281,6 @@ class BipedEnv:
         cvel = data.cvel[b]
         offset = foot_pos - data.subtree_com[self.model_info.pelvis_body]
         return cvel[:, 3:] + jnp.cross(cvel[:, :3], offset)
-
-    def _clearance(self, base_xy: jax.Array, sc: scenario_lib.Scenario) -> jax.Array:
-        """Smallest horizontal gap between the base and an active obstacle's surface."""
-        if self.model_info.num_obstacles == 0:
-            return jnp.asarray(NO_OBSTACLE_CLEARANCE, jnp.float32)
-        gap = jnp.linalg.norm(sc.obstacles_xy - base_xy, axis=-1) - sc.obstacle_radius
-        return jnp.min(jnp.where(sc.obstacle_active, gap, NO_OBSTACLE_CLEARANCE))
 
 
 def make_env(config: Config | EnvConfig | str = "paper") -> BipedEnv:

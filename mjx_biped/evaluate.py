@@ -44,11 +44,6 @@ def _rates(results) -> dict:
     return s
 
 
-def paper_base(env_cfg) -> scenario_lib.Scenario:
-    cfg = env_cfg.scenario
-    return scenario_lib.paper_scenario(dataclasses.replace(cfg, max_obstacles=len(cfg.paper_obstacles)))
-
-
 def displaced_layout(base, target: str, axis: str, magnitude: float, rng: np.random.Generator):
     """Move each obstacle (or the destination) by +-magnitude along the axis, random sign each."""
     direction = AXES[axis]
@@ -95,7 +90,7 @@ def evaluate(policy_path: Path, output: Path, episodes: int = 100, sweep_episode
     t0 = time.monotonic()
 
     # 1. the paper layout
-    base = paper_base(cfg)
+    base = scenario_lib.paper_scenario(cfg.scenario)
     rng = np.random.default_rng(seed)
     results = [runner.episode(base, rng) for _ in range(episodes)]
     rates = _rates(results)
@@ -186,18 +181,9 @@ def compare_mjx(policy, cfg, base, layouts, episodes, seed, output, rates, rrate
     from mjx_biped.mjx_rollout import summarize as mjx_summary
 
     env = BipedEnv(cfg)
-    ws = [jnp.asarray(w, jnp.float32) for w in policy.weights]
-    bs = [jnp.asarray(b, jnp.float32) for b in policy.biases]
-    mean, std = jnp.asarray(policy.obs_mean, jnp.float32), jnp.asarray(policy.obs_std, jnp.float32)
-    act = {"relu": jax.nn.relu, "tanh": jnp.tanh, "swish": jax.nn.swish, "elu": jax.nn.elu}[policy.meta["activation"]]
 
     def pi(obs):
-        x = (obs - mean) / std
-        for i, (w, b) in enumerate(zip(ws, bs)):
-            x = x @ w + b
-            if i < len(ws) - 1:
-                x = act(x)
-        return jnp.tanh(x[..., :12])
+        return policy.forward(obs, jnp, jnp.float32)
 
     def stack(scs):
         return jax.tree.map(lambda *x: jnp.stack([jnp.asarray(v) for v in x]), *scs)

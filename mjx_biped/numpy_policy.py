@@ -15,11 +15,12 @@ from pathlib import Path
 import numpy as np
 
 FORMAT_VERSION = 1
+# written for any array module ``xp`` (NumPy here, jax.numpy for the MJX comparison)
 ACTIVATIONS = {
-    "relu": lambda x: np.maximum(x, 0.0),
-    "tanh": np.tanh,
-    "swish": lambda x: x / (1.0 + np.exp(-x)),
-    "elu": lambda x: np.where(x > 0, x, np.expm1(np.minimum(x, 0.0))),
+    "relu": lambda x, xp: xp.maximum(x, 0.0),
+    "tanh": lambda x, xp: xp.tanh(x),
+    "swish": lambda x, xp: x / (1.0 + xp.exp(-x)),
+    "elu": lambda x, xp: xp.where(x > 0, x, xp.expm1(xp.minimum(x, 0.0))),
 }
 
 
@@ -53,7 +54,6 @@ class NumpyPolicy:
         act = self.meta["activation"]
         if act not in ACTIVATIONS:
             raise PolicyFileError(f"{path}: unknown activation {act!r}")
-        self._act = ACTIVATIONS[act]
         self.action_size = int(self.meta["action_size"])
         self.observation_size = int(self.meta["observation_size"])
 
@@ -73,10 +73,16 @@ class NumpyPolicy:
         x = np.asarray(obs, dtype=np.float64)
         if x.shape[-1] != self.observation_size:
             raise ValueError(f"observation has {x.shape[-1]} values, the policy expects {self.observation_size}")
-        x = (x - self.obs_mean) / self.obs_std
+        return self.forward(x)
+
+    def forward(self, x, xp=np, dtype=np.float64):
+        """The actor with ``xp`` arrays (jax.numpy gives a jit-able copy for the MJX comparison)."""
+        cast = lambda a: xp.asarray(a, dtype=dtype)
+        x = (x - cast(self.obs_mean)) / cast(self.obs_std)
+        act = ACTIVATIONS[self.meta["activation"]]
         last = len(self.weights) - 1
         for i, (w, b) in enumerate(zip(self.weights, self.biases)):
-            x = x @ w + b
+            x = x @ cast(w) + cast(b)
             if i < last:
-                x = self._act(x)
-        return np.tanh(x[..., : self.action_size])
+                x = act(x, xp)
+        return xp.tanh(x[..., : self.action_size])

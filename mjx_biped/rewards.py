@@ -12,6 +12,8 @@ from collections.abc import Mapping
 
 import jax.numpy as jnp
 
+from mjx_biped.observation import heading
+
 # Locomotion terms that are weighted sums inside W1, in reporting order.
 LOCOMOTION_TERMS = (
     "foot_force", "foot_velocity", "orientation", "height", "upper_body",
@@ -41,18 +43,12 @@ def foot_velocity_score(speed: jnp.ndarray, clock: jnp.ndarray, max_speed: float
     return _clock_score(clock, v_norm)
 
 
-def yaw_of(quat: jnp.ndarray) -> jnp.ndarray:
-    """Heading angle of a (w, x, y, z) quaternion."""
-    w, x, y, z = quat[..., 0], quat[..., 1], quat[..., 2], quat[..., 3]
-    return jnp.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-
-
 def orientation_score(quat: jnp.ndarray) -> jnp.ndarray:
     """exp(-10 (1 - <q_ref, q>^2)), q_ref = upright at the base's own heading.
 
     Only roll and pitch are penalised: the robot must turn to avoid obstacles.
     """
-    half = 0.5 * yaw_of(quat)
+    half = 0.5 * heading(quat, jnp)
     dot = quat[..., 0] * jnp.cos(half) + quat[..., 3] * jnp.sin(half)
     return jnp.exp(-10.0 * (1.0 - dot**2))
 

@@ -116,8 +116,7 @@ class MujocoRunner:
         path = [d.qpos[0:2].copy()]
         success, t_goal = False, None
         collided = self_hit_any = fell = False
-        active = np.asarray(sc.obstacle_active, bool)
-        min_clear = scenario_clearance(d.qpos[0:2], sc)
+        min_clear = float(scenario_lib.clearance(d.qpos[0:2], sc))
         steps = 0
         for step in range(cfg.episode_length):
             action = np.clip(self.policy(self.observe(phase, sc)), -1.0, 1.0)
@@ -134,8 +133,7 @@ class MujocoRunner:
             self_hit_any |= self_hit
             fell |= fall
             path.append(d.qpos[0:2].copy())
-            if active.any():
-                min_clear = min(min_clear, scenario_clearance(d.qpos[0:2], sc))
+            min_clear = min(min_clear, float(scenario_lib.clearance(d.qpos[0:2], sc)))
             reached = np.linalg.norm(d.qpos[0:2] - sc.goal_xy) < cfg.scenario.success_radius
             if reached and not (collided or fall or self_hit) and not success:
                 success, t_goal = True, steps * cfg.sim.control_dt
@@ -159,14 +157,6 @@ class MujocoRunner:
         )
 
 
-def scenario_clearance(base_xy: np.ndarray, sc: scenario_lib.Scenario) -> float:
-    active = np.asarray(sc.obstacle_active, bool)
-    if not active.any():
-        return float("inf")
-    gap = np.linalg.norm(np.asarray(sc.obstacles_xy) - base_xy, axis=-1) - np.asarray(sc.obstacle_radius)
-    return float(gap[active].min())
-
-
 def make_scenario(kind: str, env_cfg, rng: np.random.Generator) -> scenario_lib.Scenario:
     """'paper', 'random' (NumPy sampler) or a JSON file path."""
     if kind == "paper":
@@ -175,7 +165,7 @@ def make_scenario(kind: str, env_cfg, rng: np.random.Generator) -> scenario_lib.
             raise ValueError(
                 f"the paper layout has {len(cfg.paper_obstacles)} obstacles, the policy's model {cfg.max_obstacles}"
             )
-        return scenario_lib.paper_scenario(dataclasses.replace(cfg, max_obstacles=len(cfg.paper_obstacles)))
+        return scenario_lib.paper_scenario(cfg)
     if kind == "random":
         return scenario_lib.sample_random_numpy(rng, env_cfg.scenario)
     path = Path(kind)

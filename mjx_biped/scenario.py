@@ -26,8 +26,8 @@ class Scenario(NamedTuple):
 
 
 def paper_scenario(cfg) -> Scenario:
-    """The fixed layout of configs/paper.yaml (``cfg``: a ScenarioConfig)."""
-    n = cfg.max_obstacles
+    """The fixed layout of configs/paper.yaml (``cfg``: a ScenarioConfig), one slot per paper obstacle."""
+    n = len(cfg.paper_obstacles)
     obstacles = np.asarray(cfg.paper_obstacles, dtype=np.float32).reshape(n, 2)
     return Scenario(
         obstacles_xy=obstacles,
@@ -159,6 +159,18 @@ def load_scenario_file(path: str | Path, num_slots: int) -> Scenario:
         obstacle_radius=np.concatenate([sc.obstacle_radius, np.full((pad,), 0.1, np.float32)]),
         obstacle_active=np.concatenate([sc.obstacle_active, np.zeros((pad,), bool)]),
     )
+
+
+# clearance reported when no obstacle is active (finite, so means and JSON stay finite)
+NO_OBSTACLE_CLEARANCE = 100.0
+
+
+def clearance(base_xy, scenario: Scenario, xp=np):
+    """Smallest horizontal gap between the base and an active obstacle's surface."""
+    if np.shape(scenario.obstacle_radius)[-1] == 0:
+        return xp.asarray(NO_OBSTACLE_CLEARANCE, dtype=np.float32)
+    gap = xp.linalg.norm(scenario.obstacles_xy - base_xy, axis=-1) - scenario.obstacle_radius
+    return xp.min(xp.where(scenario.obstacle_active, gap, NO_OBSTACLE_CLEARANCE))
 
 
 def mocap_positions(scenario: Scenario, parked_z: float, xp=np):
