@@ -78,6 +78,7 @@ def bench_physics(cfg, num_envs: int, steps: int, repeats: int) -> dict:
     import jax.numpy as jnp
     from mujoco import mjx
 
+    from mjx_biped.batching import vmap_chunked
     from mjx_biped.robot_model import build_model
 
     model, info = build_model(_standing(cfg).env)
@@ -87,7 +88,7 @@ def bench_physics(cfg, num_envs: int, steps: int, repeats: int) -> dict:
     batch = jax.tree.map(lambda x: jnp.broadcast_to(x, (num_envs,) + x.shape), d0)
 
     def run(d):
-        return jax.lax.fori_loop(0, n, lambda _, x: jax.vmap(mjx.step, in_axes=(None, 0))(m, x), d)
+        return jax.lax.fori_loop(0, n, lambda _, x: vmap_chunked(lambda one: mjx.step(m, one))(x), d)
 
     run = jax.jit(run)
     t0 = time.perf_counter()

@@ -7,6 +7,14 @@ a new scenario every episode. The wrapper also accumulates per-episode sums
 of the reward and its terms and publishes them in ``info`` when an episode
 ends, which the trainer averages over finished episodes.
 
+With ``stagger=True`` the first episode of each env starts at a random step
+in ``[0, episode_length)`` (legged_gym does the same). Without it every env
+starts in lockstep, and once a good policy survives all 400 steps they stay
+in lockstep: each PPO batch then holds one slice of episode time, and the
+episode statistics alternate between windows with and without completed
+episodes (seen after a resume). The shortened first episodes are left out
+of the statistics.
+
 It follows Brax's ``Env`` interface (``reset``, ``step``, ``observation_size``,
 ``action_size``), so ``brax.training.agents.ppo.train(env, wrap_env=False)`` or
 ``acting.generate_unroll`` can drive it as well as our trainer.
@@ -17,6 +25,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
+from mjx_biped.batching import vmap_chunked
 from mjx_biped.env import METRIC_KEYS, BipedEnv, EnvState
 
 # per-episode statistics: return and length, sticky failure flags, success and
@@ -42,8 +51,12 @@ def _zeros_like_episode(batch_shape) -> dict[str, jax.Array]:
 class TrainingWrapper:
     """A batch of ``BipedEnv`` with auto-reset and episode bookkeeping."""
 
-    def __init__(self, env: BipedEnv):
+    def __init__(self, env: BipedEnv, stagger: bool = False):
         self.env = env
+        self.stagger = stagger
+        # chunked on the CPU, where large batched LAPACK calls can deadlock (batching.py)
+        self._reset = vmap_chunked(env.reset)
+        self._step = vmap_chunked(env.step)
 
     @property
     def observation_size(self) -> int:
@@ -63,17 +76,25 @@ class TrainingWrapper:
 
     def reset(self, rng: jax.Array) -> EnvState:
         """``rng``: (batch, 2) keys, one per env."""
-        state = jax.vmap(self.env.reset)(rng)
+        state = self._reset(rng)
         batch = rng.shape[:-1]
         info = dict(state.info)
         info["acc"] = _zeros_like_episode(batch)
         info["episode_metrics"] = _zeros_like_episode(batch)
         info["episode_done"] = jnp.zeros(batch)
+        info["partial"] = jnp.zeros(batch)
+        if self.stagger:
+            # reset keys are consumed by env.reset; fold in a constant for an independent draw
+            n = self.env.config.episode_length
+            start = jax.vmap(lambda k: jax.random.randint(jax.random.fold_in(k, 0x5EED), (), 0, n))(rng)
+            start = start.astype(state.step_count.dtype)
+            info["partial"] = (start > 0).astype(jnp.float32)
+            state = state.replace(step_count=start)
         return state.replace(info=info)
 
     def step(self, state: EnvState, action: jax.Array) -> EnvState:
         acc_prev = state.info["acc"]
-        nstate = jax.vmap(self.env.step)(state, action)
+        nstate = self._step(state, action)
         m = nstate.metrics
         acc = dict(acc_prev)
         acc["return"] = acc_prev["return"] + nstate.reward
@@ -90,20 +111,22 @@ class TrainingWrapper:
             if k.startswith("term/"):
                 acc[k] = acc_prev[k] + m[k[5:]]
         done = nstate.done > 0
+        counted = done & (state.info["partial"] == 0)
 
         def pick(new, old):
             d = done.reshape(done.shape + (1,) * (new.ndim - done.ndim))
             return jnp.where(d, new, old)
 
-        episode_metrics = {k: pick(acc[k], state.info["episode_metrics"][k]) for k in EPISODE_KEYS}
+        episode_metrics = {k: jnp.where(counted, acc[k], state.info["episode_metrics"][k]) for k in EPISODE_KEYS}
         acc = {k: jnp.where(done, 0.0, v) for k, v in acc.items()}
 
         keys = jax.vmap(lambda k: jax.random.split(k)[1])(nstate.rng)
-        fresh = jax.vmap(self.env.reset)(keys)
+        fresh = self._reset(keys)
         # the reset state carries on; reward, done, metrics describe the step just taken
         merged = jax.tree.map(pick, fresh.replace(info=nstate.info), nstate)
         info = dict(nstate.info)
         info["acc"] = acc
         info["episode_metrics"] = episode_metrics
-        info["episode_done"] = done.astype(jnp.float32)
+        info["episode_done"] = counted.astype(jnp.float32)
+        info["partial"] = jnp.where(done, 0.0, state.info["partial"])
         return merged.replace(reward=nstate.reward, done=nstate.done, metrics=nstate.metrics, info=info)

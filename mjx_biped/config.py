@@ -268,6 +268,8 @@ class TrainConfig:
     # deterministic-policy evaluation in MJX on fixed episodes (0: off)
     eval_every_steps: int = 0
     eval_episodes: int = 64
+    # first episodes start at random steps so envs do not run in lockstep
+    stagger_episodes: bool = True
 
     def validate(self) -> None:
         _require(self.num_envs >= 1, "num_envs", f"must be >= 1, got {self.num_envs}")

@@ -54,6 +54,26 @@ def displaced_layout(base, target: str, axis: str, magnitude: float, rng: np.ran
     return scenario_lib.displaced(base, goal_offset=sign * magnitude * direction)
 
 
+def evaluation_layouts(scenario_cfg, count: int, num_obstacles: int) -> list[scenario_lib.Scenario]:
+    """``count`` random layouts with exactly ``num_obstacles`` obstacles (capped at the slot count).
+
+    Fixed seeds from RANDOM_SEED_BASE on, so every evaluation sees the same layouts; draws where the
+    sampler could not place every obstacle (``min_gap``) are skipped rather than counted as easier layouts.
+    """
+    want = min(num_obstacles, scenario_cfg.max_obstacles)
+    rcfg = dataclasses.replace(scenario_cfg, min_obstacles=want, max_obstacles=scenario_cfg.max_obstacles)
+    layouts, seed = [], RANDOM_SEED_BASE
+    while len(layouts) < count:
+        if seed - RANDOM_SEED_BASE > 100 * (count + 1):
+            raise ValueError(f"the random scenario settings rarely fit {want} obstacles: increase "
+                             "scenario.lateral_range or lower scenario.min_gap")  # fmt: skip
+        sc = scenario_lib.sample_random_numpy(np.random.default_rng(seed), rcfg)
+        seed += 1
+        if int(np.sum(sc.obstacle_active)) == want:
+            layouts.append(sc)
+    return layouts
+
+
 def write_table(rows: list[dict], stem: Path, columns: list[str]) -> None:
     with stem.with_suffix(".csv").open("w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=columns, extrasaction="ignore")
@@ -120,12 +140,7 @@ def evaluate(policy_path: Path, output: Path, episodes: int = 100, sweep_episode
     robustness_plot(rows, output / "robustness.png", title="displacements of the paper layout")
 
     # 3. randomized layouts never seen in training
-    rcfg = dataclasses.replace(
-        cfg.scenario, min_obstacles=min(random_obstacles, cfg.scenario.max_obstacles),
-        max_obstacles=cfg.scenario.max_obstacles,
-    )  # fmt: skip
-    layouts = [scenario_lib.sample_random_numpy(np.random.default_rng(RANDOM_SEED_BASE + i), rcfg)
-               for i in range(random_layouts)]  # fmt: skip
+    layouts = evaluation_layouts(cfg.scenario, random_layouts, random_obstacles)
     rng = np.random.default_rng(seed + 1)
     res = [runner.episode(sc, rng) for sc in layouts]
     rrates = _rates(res)

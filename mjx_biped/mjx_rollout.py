@@ -12,6 +12,7 @@ from collections.abc import Callable
 import jax
 import jax.numpy as jnp
 
+from mjx_biped.batching import vmap_chunked
 from mjx_biped.env import BipedEnv
 from mjx_biped.scenario import Scenario
 
@@ -32,9 +33,9 @@ def run_episodes(
     final_distance, min_clearance; and path_xy (T, B, 2) with ``record_path``.
     """
     if scenarios is None:
-        state = jax.vmap(env.reset)(keys)
+        state = vmap_chunked(env.reset)(keys)
     else:
-        state = jax.vmap(env.reset)(keys, scenarios)
+        state = vmap_chunked(env.reset)(keys, scenarios)
     batch = keys.shape[0]
     zeros = jnp.zeros((batch,))
     stats0 = {
@@ -45,7 +46,7 @@ def run_episodes(
         "final_distance": state.metrics["distance_to_goal"],
         "min_clearance": state.metrics["min_clearance"],
     }  # fmt: skip
-    step = jax.vmap(env.step)
+    step = vmap_chunked(env.step)
 
     def body(carry, _):
         state, st = carry

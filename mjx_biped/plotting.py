@@ -58,7 +58,8 @@ def learning_curves(metrics_csv: str | Path, out_png: str | Path, title: str = "
         for key, label in (("episode/success", "success"), ("episode/collision", "collision"),
                            ("episode/fall", "fall"), ("eval/success_rate", "eval success")):  # fmt: skip
             if key in data and np.isfinite(data[key]).any():
-                ax.plot(x, data[key], lw=1.5, label=label)
+                ok = np.isfinite(data[key])  # evaluation rows are sparse: join the points that exist
+                ax.plot(x[ok], data[key][ok], "o-" if key.startswith("eval/") else "-", lw=1.5, ms=3, label=label)
         ax.set_ylim(-0.02, 1.02)
         ax.set_xlabel("env steps (M)")
         ax.set_ylabel("rate")

@@ -157,7 +157,7 @@ class Trainer:
         self.devices = devices
         self.layout = Layout.of(cfg, len(devices))
         self.env = BipedEnv(cfg.env)
-        self.train_env = TrainingWrapper(self.env)
+        self.train_env = TrainingWrapper(self.env, stagger=cfg.train.stagger_episodes)
         obs_size, act_size = self.env.observation_size, self.env.action_size
         self.networks = make_networks(cfg, obs_size, act_size)
         self.make_policy = ppo_networks.make_inference_fn(self.networks)
@@ -274,12 +274,14 @@ class Trainer:
         ts = init_train_state(cfg, self.networks, self.obs_size, self.optimizer, jax.random.PRNGKey(t.seed))
         mngr = None
         start_step = 0
+        wall_before = 0.0  # wall-clock of earlier sessions of this run (resume)
         main = jax.process_index() == 0  # multi-host: every process restores, one logs and checkpoints
         if out is not None:
             ckdir = out / "checkpoints"
             if self.resume:
                 ts, start_step = restore_train_state(ckdir, ts)
-                self._log(f"resumed {ckdir} at {start_step:,} env steps")
+                wall_before = float(ckpt.read_meta(ckdir, start_step)[1].get("wall_time_s", 0.0))
+                self._log(f"resumed {ckdir} at {start_step:,} env steps ({wall_before:.0f} s of training before)")
             if main:
                 out.mkdir(parents=True, exist_ok=True)
                 (out / "config.yaml").write_text(dump_config(cfg))
@@ -325,7 +327,8 @@ class Trainer:
                 if call == 0:
                     first_step_s = clock()
                 steps += lay.iterations_per_call * lay.steps_per_iteration
-                row = self._row(steps, clock(), lay.iterations_per_call * lay.steps_per_iteration / dt, sums, loss_m)
+                sps = lay.iterations_per_call * lay.steps_per_iteration / dt
+                row = self._row(steps, wall_before + clock(), sps, sums, loss_m)
                 if evaluate is not None and (steps - last_eval >= t.eval_every_steps or call == num_calls - 1):
                     ev = jax.device_get(evaluate(_params_of(_unreplicate(rep)), eval_key))
                     row.update({f"eval/{k}_rate" if k in ("success", "collision", "fall") else f"eval/{k}": float(v)
@@ -340,14 +343,14 @@ class Trainer:
                     on_progress(row)
                 last = call == num_calls - 1 or stop.flag
                 if mngr is not None and (steps - last_ckpt >= t.checkpoint_every_steps or last):
-                    self._save(mngr, rep, steps, clock())
+                    self._save(mngr, rep, steps, wall_before + clock())
                     last_ckpt = steps
                 if stop.flag:
                     self._log("SIGTERM: checkpoint saved, stopping")
                     break
         except KeyboardInterrupt:
             if mngr is not None and steps > last_ckpt:
-                self._save(mngr, rep, steps, clock())
+                self._save(mngr, rep, steps, wall_before + clock())
                 self._log(f"interrupted: checkpoint saved at {steps:,} env steps")
             raise
         finally:
@@ -368,6 +371,7 @@ class Trainer:
             summary = {
                 "env_steps": steps,
                 "wall_time_s": result.wall_time_s,
+                "run_wall_time_s": wall_before + result.wall_time_s,
                 "time_to_first_step_s": first_step_s,
                 "compile_estimate_s": call_times[0] - steady if math.isfinite(steady) else None,
                 "steady_sps": lay.iterations_per_call * lay.steps_per_iteration / steady if steady > 0 else None,

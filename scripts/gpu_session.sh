@@ -3,6 +3,7 @@
 # Usage (on the GPU machine, repo root):  bash scripts/gpu_session.sh MODE
 #   MODE bench            env throughput table only
 #   MODE train NAME SECS ARGS...   train for at most SECS seconds, then export
+#   (carry .whl and .commit: `git rev-parse --short HEAD > .commit`)
 set -uo pipefail
 OUT=${OUT:-/tmp/out}
 mkdir -p "$OUT"
@@ -21,7 +22,8 @@ case "$mode" in
   train)
     name=$1; secs=$2; shift 2
     run=runs/$name
-    if [ -f "$OUT/../in/$name.tgz" ]; then tar xzf "$OUT/../in/$name.tgz"; fi
+    # to resume: copy an earlier call's NAME.tgz to .in/ here, carry .in, pass --resume runs/NAME
+    if [ -f ".in/$name.tgz" ]; then tar xzf ".in/$name.tgz"; fi
     timeout -s TERM -k 60 "$secs" python3 train.py --output "$run" "$@" 2>&1 | grep -v "Failed to import" | tee "$OUT/train_$name.log"
     tar czf "$OUT/$name.tgz" "$run"
     cp "$run"/learning_curves.png "$run"/summary.json "$run"/policy.npz "$OUT"/ 2>/dev/null

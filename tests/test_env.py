@@ -85,6 +85,28 @@ def test_no_nan_over_200_random_steps_with_resets(env):
     assert float(jnp.max(ep["length"])) > 0
 
 
+def test_staggered_first_episodes_are_spread_and_not_counted(env):
+    from mjx_biped.brax_adapter import TrainingWrapper
+
+    n = env.config.episode_length
+    wrapped = TrainingWrapper(env, stagger=True)
+    start = wrapped.reset(jax.random.split(jax.random.PRNGKey(3), 64))
+    counts = np.asarray(start.step_count)
+    assert counts.min() >= 0 and counts.max() < n and len(set(counts.tolist())) > 32
+    np.testing.assert_array_equal(np.asarray(start.info["partial"]), (counts > 0).astype(np.float32))
+
+    # two envs one step before truncation: the staggered one's episode is not published
+    two = jax.tree.map(lambda x: x[:2], start)
+    info = dict(two.info, partial=jnp.array([1.0, 0.0]))
+    two = two.replace(step_count=jnp.full((2,), n - 1, jnp.int32), info=info)
+    out = jax.jit(wrapped.step)(two, jnp.zeros((2, 12)))
+    np.testing.assert_array_equal(np.asarray(out.done), [1.0, 1.0])
+    np.testing.assert_array_equal(np.asarray(out.info["episode_done"]), [0.0, 1.0])
+    np.testing.assert_array_equal(np.asarray(out.info["partial"]), [0.0, 0.0])
+    np.testing.assert_array_equal(np.asarray(out.step_count), [0, 0])
+    assert float(out.info["episode_metrics"]["length"][0]) == 0.0
+
+
 def test_non_finite_state_is_terminated_and_sanitised(env, jit_reset, jit_step):
     s = jit_reset(jax.random.PRNGKey(0))
     bad = s.replace(pipeline_state=s.pipeline_state.replace(qvel=s.pipeline_state.qvel.at[0].set(jnp.nan)))

@@ -168,3 +168,37 @@ def test_evaluate_writes_tables_and_plots(smoke_run, tmp_path):
     assert {row["axis"] for row in summary["robustness"]} == {"frontal", "sagittal"}
     assert summary["paper_layout"]["episodes"] == 2
     assert "mjx_vs_mujoco" in summary
+
+
+def test_evaluation_layouts_are_fixed_and_full():
+    from mjx_biped import load_config
+    from mjx_biped.evaluate import evaluation_layouts
+
+    sc_cfg = load_config("random_relative").env.scenario
+    a = evaluation_layouts(sc_cfg, 30, 4)
+    b = evaluation_layouts(sc_cfg, 30, 4)
+    assert len(a) == 30 and all(int(np.sum(sc.obstacle_active)) == 4 for sc in a)
+    for x, y in zip(a, b):
+        np.testing.assert_array_equal(x.obstacles_xy, y.obstacles_xy)
+    assert len({tuple(np.round(sc.goal_xy, 4)) for sc in a}) == 30
+    two = evaluation_layouts(sc_cfg, 5, 2)
+    assert all(int(np.sum(sc.obstacle_active)) == 2 for sc in two)
+
+
+SHIPPED = sorted((ROOT / "assets" / "policies").glob("*.npz"))
+
+
+@pytest.mark.parametrize("path", SHIPPED, ids=[p.stem for p in SHIPPED])
+def test_shipped_policy_still_walks_to_the_goal(path):
+    """A change to the model, observation or control loop that breaks a shipped policy fails here."""
+    from mjx_biped import scenario as scenario_lib
+    from mjx_biped.numpy_policy import NumpyPolicy
+    from mjx_biped.rollout import MujocoRunner
+
+    policy = NumpyPolicy(path)
+    cfg = policy.config().env
+    runner = MujocoRunner(cfg, policy)
+    rng = np.random.default_rng(0)
+    results = [runner.episode(scenario_lib.paper_scenario(cfg.scenario), rng) for _ in range(5)]
+    # measured 2026-12-12: 100 of 100 paper-layout episodes for random_relative_122M
+    assert sum(r.success for r in results) >= 4, [(r.success, r.final_distance) for r in results]

@@ -135,6 +135,9 @@ def test_sigkill_then_resume_continues(tmp_path):
     steps = [float(row["env_steps"]) for row in _csv(out / "metrics.csv")]
     assert steps == sorted(set(steps)) and steps[-1] == total
     assert len(rows_before) >= len([s for s in steps if s <= killed_at])
+    # the wall-clock continues too (time-to-success must count the earlier session)
+    walls = {float(row["env_steps"]): float(row["wall_time_s"]) for row in _csv(out / "metrics.csv")}
+    assert walls[total] > walls[killed_at], "wall-clock restarted at the resume"
 
 
 def test_resume_rejects_changed_env(smoke_run, tmp_path):
