@@ -17,6 +17,7 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import jax
+import jax.numpy as jnp
 
 CPU_MAX_BATCH = 32  # no hang seen at <= 64 in any CPU run here; half of it for margin
 
@@ -26,29 +27,28 @@ def default_max_batch() -> int | None:
     return CPU_MAX_BATCH if jax.default_backend() == "cpu" else None
 
 
-def chunk_size(batch: int, max_batch: int | None) -> int:
-    """Largest divisor of ``batch`` that is at most ``max_batch`` (``batch`` when unlimited)."""
-    if max_batch is None or batch <= max_batch:
-        return batch
-    return max(d for d in range(1, max_batch + 1) if batch % d == 0)
-
-
 def vmap_chunked(fn: Callable, max_batch: int | None = None) -> Callable:
     """``jax.vmap(fn)`` over the leading axis, run as sequential chunks of at most ``max_batch``.
 
     ``max_batch=None`` picks ``default_max_batch()`` when the function is traced.
-    Results equal ``jax.vmap(fn)``'s; only the order of work differs.
+    A batch that is not a multiple of the chunk is padded with copies of its
+    last element, whose results are dropped. Results equal ``jax.vmap(fn)``'s.
     """
     batched = jax.vmap(fn)
 
     def run(*args):
         limit = default_max_batch() if max_batch is None else max_batch
         batch = jax.tree.leaves(args)[0].shape[0]
-        size = chunk_size(batch, limit)
-        if size == batch:
+        if limit is None or batch <= limit:
             return batched(*args)
-        split = jax.tree.map(lambda x: x.reshape((batch // size, size) + x.shape[1:]), args)
-        out = jax.lax.map(lambda a: batched(*a), split)
-        return jax.tree.map(lambda x: x.reshape((batch,) + x.shape[2:]), out)
+        chunks = -(-batch // limit)
+        pad = chunks * limit - batch
+
+        def split(x):
+            x = jnp.concatenate([x, jnp.repeat(x[-1:], pad, axis=0)]) if pad else x
+            return x.reshape((chunks, limit) + x.shape[1:])
+
+        out = jax.lax.map(lambda a: batched(*a), jax.tree.map(split, args))
+        return jax.tree.map(lambda x: x.reshape((chunks * limit,) + x.shape[2:])[:batch], out)
 
     return run

@@ -1,31 +1,27 @@
-"""vmap_chunked: same results as vmap, chunk sizes that divide the batch."""
+"""vmap_chunked: the same results as jax.vmap, whatever the batch and chunk sizes."""
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from mjx_biped.batching import CPU_MAX_BATCH, chunk_size, default_max_batch, vmap_chunked
-
-CASES = [(8, None, 8), (8, 16, 8), (100, 32, 25), (128, 32, 32), (97, 32, 1)]
+from mjx_biped.batching import CPU_MAX_BATCH, default_max_batch, vmap_chunked
 
 
-@pytest.mark.parametrize(("batch", "limit", "want"), CASES)
-def test_chunk_size_divides_the_batch(batch, limit, want):
-    assert chunk_size(batch, limit) == want
+def _fn(x, tree):
+    # a batched Cholesky, the kernel that motivates the chunking
+    m = x[:, None] * x[None, :] + 3.0 * jnp.eye(3)
+    return {"chol": jnp.linalg.cholesky(m), "s": tree["a"] * x.sum()}
 
 
-def test_chunked_equals_vmap_on_pytrees():
-    def fn(x, tree):
-        # a batched Cholesky, the kernel that motivates the chunking
-        m = x[:, None] * x[None, :] + 3.0 * jnp.eye(3)
-        return {"chol": jnp.linalg.cholesky(m), "s": tree["a"] * x.sum()}
-
-    xs = jax.random.normal(jax.random.PRNGKey(0), (12, 3))
-    tree = {"a": jnp.arange(12.0)}
-    want = jax.vmap(fn)(xs, tree)
-    got = jax.jit(vmap_chunked(fn, max_batch=4))(xs, tree)
+@pytest.mark.parametrize(("batch", "limit"), [(12, 4), (13, 4), (3, 4), (7, 1)])
+def test_chunked_equals_vmap_on_pytrees(batch, limit):
+    xs = jax.random.normal(jax.random.PRNGKey(batch), (batch, 3))
+    tree = {"a": jnp.arange(float(batch))}
+    want = jax.vmap(_fn)(xs, tree)
+    got = jax.jit(vmap_chunked(_fn, max_batch=limit))(xs, tree)
     for k in want:
+        assert got[k].shape == want[k].shape
         np.testing.assert_allclose(np.asarray(got[k]), np.asarray(want[k]), rtol=1e-6, atol=1e-6)
 
 
