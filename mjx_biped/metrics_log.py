@@ -93,7 +93,7 @@ class MetricsLog:
         steps = row["env_steps"]
         frac = steps / self.total if self.total else 1.0
         rate = (steps - start_step) / elapsed_s if elapsed_s > 0 else float("nan")
-        eta = (self.total - steps) / rate if rate and rate > 0 else float("nan")
+        eta = max(self.total - steps, 0) / rate if rate and rate > 0 else float("nan")  # last call may overshoot
         parts = [
             f"[{100 * frac:5.1f}%] {_fmt_steps(steps)}/{_fmt_steps(self.total)} steps",
             f"{_fmt_steps(row.get('sps', float('nan')))} sps",

@@ -32,3 +32,7 @@ def test_progress_line_has_eta_and_rates(tmp_path):
            "episode/success": 0.0, "episode/collision": 0.25, "episode/fall": 0.5}  # fmt: skip
     line = log.progress(row, elapsed_s=5.0, start_step=0)
     assert "25.0%" in line and "ETA 00:00:15" in line and "collision 0.25" in line
+    # the last call may run past the target: the ETA stays at zero, never negative
+    over = log.progress({**row, "env_steps": 1014.0}, elapsed_s=20.0, start_step=0)
+    assert "101.4%" in over and "ETA 00:00:00" in over
+    log.close()
