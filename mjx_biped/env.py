@@ -129,7 +129,11 @@ class BipedEnv:
 
     # ------------------------------------------------------------ reset
     def reset(self, rng: jax.Array, scenario: scenario_lib.Scenario | None = None) -> EnvState:
-        """A new episode: scenario, random clock phase, slightly perturbed half-sitting pose."""
+        """A new episode: scenario, random clock phase, slightly perturbed half-sitting pose.
+
+        A given ``scenario`` sets obstacle positions, activity and the goal; its obstacle radii reach
+        the physics only for ``scenario.kind == "random"`` (the paper kind keeps the model's radius).
+        """
         cfg, info = self.config, self.model_info
         rng, k_sc, k_phase, k_q, k_yaw = jax.random.split(rng, 5)
         sc = self.sample_scenario(k_sc) if scenario is None else jax.tree.map(jnp.asarray, scenario)
