@@ -119,8 +119,8 @@ class BipedEnv:
         return sc
 
     def _model_for(self, sc: scenario_lib.Scenario) -> mjx.Model:
-        """The MJX model with this scenario's obstacle radii (random layouts only)."""
-        if self._paper is not None or self.model_info.num_obstacles == 0:
+        """The MJX model with this scenario's obstacle radii (as C MuJoCo's ``MujocoRunner.place``)."""
+        if self.model_info.num_obstacles == 0:
             return self.mjx_model
         g = jnp.asarray(self.model_info.obstacle_geoms)
         size = self.mjx_model.geom_size.at[g, 0].set(sc.obstacle_radius)
@@ -129,11 +129,7 @@ class BipedEnv:
 
     # ------------------------------------------------------------ reset
     def reset(self, rng: jax.Array, scenario: scenario_lib.Scenario | None = None) -> EnvState:
-        """A new episode: scenario, random clock phase, slightly perturbed half-sitting pose.
-
-        A given ``scenario`` sets obstacle positions, activity and the goal; its obstacle radii reach
-        the physics only for ``scenario.kind == "random"`` (the paper kind keeps the model's radius).
-        """
+        """A new episode: scenario, random clock phase, slightly perturbed half-sitting pose."""
         cfg, info = self.config, self.model_info
         rng, k_sc, k_phase, k_q, k_yaw = jax.random.split(rng, 5)
         sc = self.sample_scenario(k_sc) if scenario is None else jax.tree.map(jnp.asarray, scenario)

@@ -195,9 +195,7 @@ def compare_mjx(policy, cfg, base, layouts, episodes, seed, output, rates, rrate
     from mjx_biped.mjx_rollout import run_episodes
     from mjx_biped.mjx_rollout import summarize as mjx_summary
 
-    # a random-kind env applies each given layout's obstacle radii to the MJX model; the paper kind keeps
-    # the model's fixed radius (it never changes there), which would be wrong for the random layouts
-    env = BipedEnv(dataclasses.replace(cfg, scenario=dataclasses.replace(cfg.scenario, kind="random")))
+    env = BipedEnv(cfg)
 
     def pi(obs):
         return policy.forward(obs, jnp, jnp.float32)
