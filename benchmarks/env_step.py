@@ -146,7 +146,7 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
 
     def hung(signum, frame):
-        # XLA's CPU runtime was seen to stop making progress here (batch 256, JAX 0.10.2): fail fast and say so
+        # a safety net: CPU runs stalled here before mjx_biped/batching.py chunked large batches; fail fast, say so
         print(f"error: no result within {args.timeout} s (stalled XLA run?); rows so far: {rows}", file=sys.stderr)
         os._exit(3)
 

@@ -61,7 +61,7 @@ def evaluation_layouts(scenario_cfg, count: int, num_obstacles: int) -> list[sce
     sampler could not place every obstacle (``min_gap``) are skipped rather than counted as easier layouts.
     """
     want = min(num_obstacles, scenario_cfg.max_obstacles)
-    rcfg = dataclasses.replace(scenario_cfg, min_obstacles=want, max_obstacles=scenario_cfg.max_obstacles)
+    rcfg = dataclasses.replace(scenario_cfg, min_obstacles=want)
     layouts, seed = [], RANDOM_SEED_BASE
     while len(layouts) < count:
         if seed - RANDOM_SEED_BASE > 100 * (count + 1):

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mjx_biped.config import Config, config_to_dict, dump_config
+from mjx_biped.config import Config, dump_config
 from mjx_biped.numpy_policy import FORMAT_VERSION
 from mjx_biped.observation import observation_size
 
@@ -62,7 +62,6 @@ def export_policy(params: tuple, cfg: Config, out: str | Path, extra_meta: dict 
         "format_version": np.int32(FORMAT_VERSION),
         "meta_json": np.array(json.dumps(meta)),
         "config_yaml": np.array(dump_config(cfg)),
-        "config_json": np.array(json.dumps(config_to_dict(cfg))),
         "obs_mean": mean,
         "obs_std": std,
         "num_layers": np.int32(len(layers)),

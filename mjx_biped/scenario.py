@@ -39,7 +39,7 @@ def paper_scenario(cfg) -> Scenario:
     )
 
 
-def displaced(scenario: Scenario, obstacle_offset=None, goal_offset=None, xp=np) -> Scenario:
+def displaced(scenario: Scenario, obstacle_offset=None, goal_offset=None) -> Scenario:
     """Shift obstacles by ``obstacle_offset`` ((N, 2) or (2,)) and the goal by ``goal_offset``."""
     obs = scenario.obstacles_xy
     goal = scenario.goal_xy

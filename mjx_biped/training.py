@@ -279,8 +279,8 @@ class Trainer:
         if out is not None:
             ckdir = out / "checkpoints"
             if self.resume:
-                ts, start_step = restore_train_state(ckdir, ts)
-                wall_before = float(ckpt.read_meta(ckdir, start_step)[1].get("wall_time_s", 0.0))
+                ts, meta = restore_train_state(ckdir, ts)
+                start_step, wall_before = int(meta["env_steps"]), float(meta.get("wall_time_s", 0.0))
                 self._log(f"resumed {ckdir} at {start_step:,} env steps ({wall_before:.0f} s of training before)")
             if main:
                 out.mkdir(parents=True, exist_ok=True)
@@ -288,6 +288,8 @@ class Trainer:
                 mngr = ckpt.manager(ckdir, keep=t.keep_checkpoints)
             else:
                 out = None
+        run_wall = lambda: wall_before + clock()  # what metrics and checkpoints record
+        steps_per_call = lay.iterations_per_call * lay.steps_per_iteration
         log = None
         if out is not None:
             log = MetricsLog(out, t.num_timesteps, resume_step=start_step if self.resume else None)
@@ -326,9 +328,8 @@ class Trainer:
                 call_times.append(dt)
                 if call == 0:
                     first_step_s = clock()
-                steps += lay.iterations_per_call * lay.steps_per_iteration
-                sps = lay.iterations_per_call * lay.steps_per_iteration / dt
-                row = self._row(steps, wall_before + clock(), sps, sums, loss_m)
+                steps += steps_per_call
+                row = self._row(steps, run_wall(), steps_per_call / dt, sums, loss_m)
                 if evaluate is not None and (steps - last_eval >= t.eval_every_steps or call == num_calls - 1):
                     ev = jax.device_get(evaluate(_params_of(_unreplicate(rep)), eval_key))
                     row.update({f"eval/{k}_rate" if k in ("success", "collision", "fall") else f"eval/{k}": float(v)
@@ -343,14 +344,14 @@ class Trainer:
                     on_progress(row)
                 last = call == num_calls - 1 or stop.flag
                 if mngr is not None and (steps - last_ckpt >= t.checkpoint_every_steps or last):
-                    self._save(mngr, rep, steps, wall_before + clock())
+                    self._save(mngr, rep, steps, run_wall())
                     last_ckpt = steps
                 if stop.flag:
                     self._log("SIGTERM: checkpoint saved, stopping")
                     break
         except KeyboardInterrupt:
             if mngr is not None and steps > last_ckpt:
-                self._save(mngr, rep, steps, wall_before + clock())
+                self._save(mngr, rep, steps, run_wall())
                 self._log(f"interrupted: checkpoint saved at {steps:,} env steps")
             raise
         finally:
@@ -374,7 +375,7 @@ class Trainer:
                 "run_wall_time_s": wall_before + result.wall_time_s,
                 "time_to_first_step_s": first_step_s,
                 "compile_estimate_s": call_times[0] - steady if math.isfinite(steady) else None,
-                "steady_sps": lay.iterations_per_call * lay.steps_per_iteration / steady if steady > 0 else None,
+                "steady_sps": steps_per_call / steady if steady > 0 else None,
                 "device": self.devices[0].device_kind,
                 "num_devices": lay.num_devices,
                 "final": {k: v for k, v in metrics.items() if isinstance(v, float) and math.isfinite(v)},
@@ -431,13 +432,14 @@ def _params_of(ts: TrainState) -> tuple:
     return (ts.normalizer, ts.params.policy, ts.params.value)
 
 
-def restore_train_state(ckdir: Path, target: TrainState, step: int | None = None) -> tuple[TrainState, int]:
+def restore_train_state(ckdir: Path, target: TrainState, step: int | None = None) -> tuple[TrainState, dict]:
+    """(train state, checkpoint metadata); ``meta["env_steps"]`` is checked against the saved counter."""
     tree = dict(target._asdict(), env_steps=np.asarray(0, np.int64))
     state, meta = ckpt.restore(ckdir, tree, step)
     steps = int(np.asarray(state.pop("env_steps")))
     if steps != int(meta["env_steps"]):
         raise ckpt.CheckpointError(f"{ckdir}: step counter {steps} disagrees with its metadata {meta['env_steps']}")
-    return TrainState(**state), steps
+    return TrainState(**state), meta
 
 
 def _resume_config(output: Path, cfg: Config | None) -> Config:
