@@ -13,6 +13,8 @@ EPILOG = """examples:
   python train.py --config configs/smoke.yaml --output runs/smoke
   python train.py --num-envs 4096 --set ppo.learning_rate=1e-4 --set env.obs_mode=relative
   python train.py --resume runs/paper               # continue a killed run
+  python train.py --config paper --set env.scenario.paper_jitter=0.25 --init-from runs/paper --output runs/paperj
+                                                    # fine-tune a trained policy on a changed task
 
 Any config field can be overridden with --set SECTION.FIELD=VALUE (YAML syntax
 for the value, e.g. env.sim.kp=[200,200,200,250,80,80])."""
@@ -31,6 +33,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, help="random seed (train.seed)")
     p.add_argument("--output", type=Path, help="run directory for checkpoints, logs and plots (default: runs/CONFIG)")
     p.add_argument("--resume", type=Path, metavar="DIR", help="continue the run in DIR from its latest checkpoint")
+    p.add_argument("--init-from", type=Path, metavar="DIR",
+                   help="start a new run from DIR's latest checkpoint (networks, normaliser, optimizer)")  # fmt: skip
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a config field")
     p.add_argument("--no-export", action="store_true", help="do not export policy.npz at the end")
     g = p.add_argument_group("multi-host (jax.distributed); num_envs is per host")
@@ -84,7 +88,7 @@ def main(argv: list[str] | None = None) -> int:
     from mjx_biped.training import Trainer
 
     try:
-        trainer = Trainer(cfg, output, resume=resume, verbose=not args.quiet)
+        trainer = Trainer(cfg, output, resume=resume, verbose=not args.quiet, init_from=args.init_from)
         result = trainer.run()
     except (ConfigError, CheckpointError) as e:
         print(f"error: {e}", file=sys.stderr)

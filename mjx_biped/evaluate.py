@@ -100,7 +100,8 @@ def evaluate(policy_path: Path, output: Path, episodes: int = 100, sweep_episode
 
     output.mkdir(parents=True, exist_ok=True)
     policy = NumpyPolicy(policy_path)
-    cfg = policy.config().env
+    # one protocol for every policy: the paper's start, facing +x (training may randomise the heading)
+    cfg = dataclasses.replace(policy.config().env, init_yaw_noise=0.0)
     runner = MujocoRunner(cfg, policy)
     summary: dict = {
         "policy": str(policy_path),

@@ -142,12 +142,21 @@ class Trainer:
     """Builds the compiled training step once; :meth:`run` drives it."""
 
     def __init__(
-        self, cfg: Config | None, output: str | Path | None = None, resume: bool = False, verbose: bool = True
+        self,
+        cfg: Config | None,
+        output: str | Path | None = None,
+        resume: bool = False,
+        verbose: bool = True,
+        init_from: str | Path | None = None,
     ):
         self._clock = Stopwatch()  # time to first step counts env build and compile
         self.verbose = verbose
         self.output = Path(output) if output is not None else None
         self.resume = resume
+        if resume and init_from is not None:
+            raise ConfigError("--init-from", "a resume continues its own checkpoint; pass one of --resume, --init-from")
+        # warm start (fine-tuning, curriculum): networks, normaliser and optimizer of another run, a new run
+        self.init_from = _checkpoint_dir(Path(init_from)) if init_from is not None else None
         if resume:
             if self.output is None:
                 raise ConfigError("", "--resume needs the run directory")
@@ -288,6 +297,9 @@ class Trainer:
                 mngr = ckpt.manager(ckdir, keep=t.keep_checkpoints)
             else:
                 out = None
+        init_steps = None
+        if self.init_from is not None and not self.resume:
+            ts, init_steps = self._warm_start(ts)
         run_wall = lambda: wall_before + clock()  # what metrics and checkpoints record
         steps_per_call = lay.iterations_per_call * lay.steps_per_iteration
         log = None
@@ -378,10 +390,25 @@ class Trainer:
                 "steady_sps": steps_per_call / steady if steady > 0 else None,
                 "device": self.devices[0].device_kind,
                 "num_devices": lay.num_devices,
+                "init_from": None if self.init_from is None else str(self.init_from),
+                "init_env_steps": init_steps,
                 "final": {k: v for k, v in metrics.items() if isinstance(v, float) and math.isfinite(v)},
             }
             (out / "summary.json").write_text(json.dumps(summary, indent=2))
         return result
+
+    def _warm_start(self, ts: TrainState) -> tuple[TrainState, int]:
+        """``ts`` with the networks, normaliser and optimizer of ``init_from`` (this run's RNG kept)."""
+        _, meta = ckpt.read_meta(self.init_from)
+        sizes = (meta.get("obs_size"), meta.get("action_size"))
+        if sizes != (self.obs_size, self.act_size):
+            raise ConfigError(
+                "--init-from",
+                f"{self.init_from} has observation/action sizes {sizes}, this config {(self.obs_size, self.act_size)}",
+            )
+        restored, meta = restore_train_state(self.init_from, ts)
+        self._log(f"initialised from {self.init_from} ({int(meta['env_steps']):,} env steps there); counting from 0")
+        return restored._replace(rng=ts.rng), int(meta["env_steps"])
 
     def _row(self, steps: int, wall: float, sps: float, sums: dict, loss_m: dict) -> dict[str, float]:
         n_ep = float(sums["episodes"])
@@ -440,6 +467,11 @@ def restore_train_state(ckdir: Path, target: TrainState, step: int | None = None
     if steps != int(meta["env_steps"]):
         raise ckpt.CheckpointError(f"{ckdir}: step counter {steps} disagrees with its metadata {meta['env_steps']}")
     return TrainState(**state), meta
+
+
+def _checkpoint_dir(path: Path) -> Path:
+    """A run directory's ``checkpoints/`` or the checkpoint directory itself."""
+    return path / "checkpoints" if (path / "checkpoints").is_dir() else path
 
 
 def _resume_config(output: Path, cfg: Config | None) -> Config:

@@ -22,8 +22,9 @@ case "$mode" in
   train)
     name=$1; secs=$2; shift 2
     run=runs/$name
-    # to resume: copy an earlier call's NAME.tgz to .in/ here, carry .in, pass --resume runs/NAME
-    if [ -f ".in/$name.tgz" ]; then tar xzf ".in/$name.tgz"; fi
+    # to resume or warm-start: copy earlier calls' NAME.tgz to .in/ here, carry .in,
+    # pass --resume runs/NAME or --init-from runs/OTHER
+    for t in .in/*.tgz; do [ -f "$t" ] && tar xzf "$t"; done
     timeout -s TERM -k 60 "$secs" python3 train.py --output "$run" "$@" 2>&1 | grep -v "Failed to import" | tee "$OUT/train_$name.log"
     tar czf "$OUT/$name.tgz" "$run"
     cp "$run"/learning_curves.png "$run"/summary.json "$run"/policy.npz "$OUT"/ 2>/dev/null

@@ -190,3 +190,29 @@ def test_two_virtual_devices_split_envs_and_resume(tmp_path):
     bad = _train(["--config", "smoke", "--output", str(tmp_path / "odd"), "--num-envs", "3",
                   "--set", "ppo.batch_size=3"], cwd=tmp_path, env=env, timeout=300)  # fmt: skip
     assert bad.returncode == 2 and "cannot be split over 2 devices" in bad.stderr
+
+
+def test_init_from_warm_starts_a_changed_task(smoke_run):
+    import jax
+
+    from mjx_biped.config import ConfigError, load_config
+    from mjx_biped.training import Trainer, init_train_state, restore_train_state
+
+    run, _ = smoke_run
+    cfg = load_config(run / "config.yaml", [("env.episode_length", 50)])  # another task, same networks
+    trainer = Trainer(cfg, None, verbose=False, init_from=run)
+    fresh = init_train_state(cfg, trainer.networks, trainer.obs_size, trainer.optimizer, jax.random.PRNGKey(5))
+    warm, steps = trainer._warm_start(fresh)
+    saved, _ = restore_train_state(run / "checkpoints", fresh)
+    assert steps == 2560
+    for a, b in zip(jax.tree.leaves((warm.params, warm.normalizer, warm.optimizer)),
+                    jax.tree.leaves((saved.params, saved.normalizer, saved.optimizer))):  # fmt: skip
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    np.testing.assert_array_equal(np.asarray(warm.rng), np.asarray(fresh.rng))
+
+    other = load_config(run / "config.yaml", [("env.obs_mode", "relative")])
+    t2 = Trainer(other, None, verbose=False, init_from=run)
+    with pytest.raises(ConfigError, match="observation/action sizes"):
+        t2._warm_start(init_train_state(other, t2.networks, t2.obs_size, t2.optimizer, jax.random.PRNGKey(0)))
+    with pytest.raises(ConfigError, match="--init-from"):
+        Trainer(cfg, run, resume=True, verbose=False, init_from=run)
