@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # One device call: check the stack, benchmark, train, export; logs under $OUT.
 # Usage (on the GPU machine, repo root):  bash scripts/gpu_session.sh MODE
-#   MODE bench            env throughput table only
+#   MODE bench ARGS...    env throughput table (benchmarks/env_step.py ARGS)
+#   MODE scaling ARGS...  training vs env throughput (benchmarks/train_scaling.py ARGS)
 #   MODE train NAME SECS ARGS...   train for at most SECS seconds, then export
 #   (carry .whl and .commit: `git rev-parse --short HEAD > .commit`)
 set -uo pipefail
@@ -18,6 +19,9 @@ mode=${1:-bench}; shift || true
 case "$mode" in
   bench)
     python3 benchmarks/env_step.py "$@" 2>&1 | grep -v "Failed to import" | tee "$OUT/bench.log"
+    ;;
+  scaling)
+    python3 benchmarks/train_scaling.py "$@" 2>&1 | grep -v "Failed to import" | tee "$OUT/scaling.log"
     ;;
   train)
     name=$1; secs=$2; shift 2
