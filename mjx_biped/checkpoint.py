@@ -90,7 +90,9 @@ def restore(directory: str | Path, target: Any, step: int | None = None) -> tupl
     """Restore the pytree shaped like ``target`` (arrays or ShapeDtypeStructs) and the meta."""
     ocp = _ocp()
     step, meta = read_meta(directory, step)
-    abstract = jax.tree.map(lambda x: jax.ShapeDtypeStruct(np.shape(x), np.asarray(x).dtype), target)
+    # an explicit sharding: without it orbax reuses the saved one, so a GPU checkpoint would not load on a CPU
+    here = jax.sharding.SingleDeviceSharding(jax.local_devices()[0])
+    abstract = jax.tree.map(lambda x: jax.ShapeDtypeStruct(np.shape(x), np.asarray(x).dtype, sharding=here), target)
     mngr = manager(directory, read_only=True)
     try:
         restored = mngr.restore(step, args=ocp.args.Composite(state=ocp.args.StandardRestore(abstract)))
