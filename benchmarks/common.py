@@ -24,6 +24,9 @@ def device_name() -> str:
 
 
 def commit() -> str:
+    # set by scripts/gpu_session.sh from the carried .commit: the GPU machine's tree has no or a stale .git
+    if os.environ.get("MJX_BIPED_COMMIT"):
+        return os.environ["MJX_BIPED_COMMIT"]
     try:
         out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True,
                              cwd=Path(__file__).resolve().parent)  # fmt: skip
@@ -31,9 +34,7 @@ def commit() -> str:
                                text=True, cwd=Path(__file__).resolve().parent).stdout.strip()  # fmt: skip
         return out.stdout.strip() + ("+dirty" if dirty else "")
     except (OSError, subprocess.CalledProcessError):
-        # the GPU machine gets the tree without .git: scripts/gpu_session.sh callers write .commit
-        stamp = Path(__file__).resolve().parent.parent / ".commit"
-        return stamp.read_text().strip() if stamp.exists() else os.environ.get("MJX_BIPED_COMMIT", "unknown")
+        return "unknown"
 
 
 def command_line() -> str:

@@ -14,7 +14,7 @@ mkdir -p "$OUT"
 export PYTHONPATH=/tmp/site:$PWD PYTHONUNBUFFERED=1 NCCL_NVLS_ENABLE=0
 # two runs sharing one GPU: XLA_PYTHON_CLIENT_PREALLOCATE=false for both
 export XLA_PYTHON_CLIENT_PREALLOCATE=${XLA_PYTHON_CLIENT_PREALLOCATE:-true} XLA_PYTHON_CLIENT_MEM_FRACTION=${XLA_PYTHON_CLIENT_MEM_FRACTION:-0.9}
-export MJX_BIPED_RESULTS="$OUT/RESULTS.md"
+export MJX_BIPED_RESULTS="$OUT/RESULTS.md" MJX_BIPED_COMMIT=$(cat .commit 2>/dev/null || echo "unknown (.commit not carried)")
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader
 python3 -c "import jax, mujoco, brax; print('jax', jax.__version__, jax.devices(), 'mujoco', mujoco.__version__, 'brax', brax.__version__)" 2>&1 | grep -v "Failed to import"
 mode=${1:-bench}; shift || true

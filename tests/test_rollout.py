@@ -200,5 +200,5 @@ def test_shipped_policy_still_walks_to_the_goal(path):
     runner = MujocoRunner(cfg, policy)
     rng = np.random.default_rng(0)
     results = [runner.episode(scenario_lib.paper_scenario(cfg.scenario), rng) for _ in range(5)]
-    # measured 2026-12-12: 100 of 100 paper-layout episodes for random_relative_122M
+    # measured 2026-12-12: 100 of 100 paper-layout episodes for each shipped policy (benchmarks/RESULTS.md)
     assert sum(r.success for r in results) >= 4, [(r.success, r.final_distance) for r in results]
