@@ -30,7 +30,7 @@ def train_rate(config: str, num_envs: int, calls: int, overrides: list[str]) -> 
     import jax
 
     lay = Layout.of(probe, jax.local_device_count())
-    steps = lay.steps_per_iteration * lay.iterations_per_call * calls
+    steps = lay.steps_per_call * calls
     cfg = load_config(config, [("train.num_envs", num_envs), ("train.num_timesteps", steps),
                                ("train.eval_every_steps", 0), *overrides])  # fmt: skip
     times = []

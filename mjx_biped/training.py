@@ -79,6 +79,11 @@ class Layout:
     steps_per_iteration: int
     iterations_per_call: int
 
+    @property
+    def steps_per_call(self) -> int:
+        """Env steps of one compiled training call (all devices)."""
+        return self.steps_per_iteration * self.iterations_per_call
+
     @staticmethod
     def of(cfg: Config, num_devices: int) -> Layout:
         p, t = cfg.ppo, cfg.train
@@ -301,7 +306,7 @@ class Trainer:
         if self.init_from is not None and not self.resume:
             ts, init_steps = self._warm_start(ts)
         run_wall = lambda: wall_before + clock()  # what metrics and checkpoints record
-        steps_per_call = lay.iterations_per_call * lay.steps_per_iteration
+        steps_per_call = lay.steps_per_call
         log = None
         if out is not None:
             log = MetricsLog(out, t.num_timesteps, resume_step=start_step if self.resume else None)
@@ -499,15 +504,20 @@ def _first_difference(a: dict, b: dict, prefix: str = "") -> str:
     return prefix.rstrip(".") or "?"
 
 
-def train(config: Config, output: str | Path | None = None, resume: bool = False, verbose: bool = True) -> TrainResult:
-    """Train ``config`` (optionally writing logs/checkpoints to ``output``)."""
-    return Trainer(config, output, resume=resume, verbose=verbose).run()
+def train(
+    config: Config,
+    output: str | Path | None = None,
+    resume: bool = False,
+    verbose: bool = True,
+    init_from: str | Path | None = None,
+) -> TrainResult:
+    """Train ``config`` (optionally writing logs/checkpoints to ``output``; see :class:`Trainer`)."""
+    return Trainer(config, output, resume=resume, verbose=verbose, init_from=init_from).run()
 
 
 def params_from_checkpoint(directory: str | Path, step: int | None = None) -> tuple[Config, tuple, dict]:
     """(config, (normalizer, policy, value), meta) of a checkpoint, without building the env."""
-    directory = Path(directory)
-    ckdir = directory / "checkpoints" if (directory / "checkpoints").is_dir() else directory
+    ckdir = _checkpoint_dir(Path(directory))
     step, meta = ckpt.read_meta(ckdir, step)
     cfg = config_from_dict(meta["config"])
     networks = make_networks(cfg, meta["obs_size"], meta["action_size"])
