@@ -22,7 +22,7 @@ from flax import struct
 with contextlib.redirect_stdout(io.StringIO()):  # mjx prints a line when its optional warp backend is absent
     from mujoco import mjx
 
-from mjx_biped import contacts, observation, rewards
+from mjx_biped import contacts, observation, rewards, termination
 from mjx_biped import scenario as scenario_lib
 from mjx_biped.clock import build_clock_tables, clock_observation
 from mjx_biped.config import Config, EnvConfig
@@ -185,7 +185,7 @@ class BipedEnv:
 
     def step(self, state: EnvState, action: jax.Array) -> EnvState:
         cfg, info = self.config, self.model_info
-        rcfg, tcfg = cfg.reward, cfg.termination
+        rcfg = cfg.reward
         action = jnp.clip(action, -1.0, 1.0)
         data = self.physics_step(state, action)
         sc = state.scenario
@@ -217,20 +217,11 @@ class BipedEnv:
         contact = data._impl.contact
         self_hit = contacts.any_touching(contact.geom, contact.dist, self._self_table, jnp)
         obstacle_hit = contacts.any_touching(contact.geom, contact.dist, self._obstacle_table, jnp)
-        fall = (base_z < tcfg.min_height) | (base_z > tcfg.max_height)
         finite = jnp.all(jnp.isfinite(qpos)) & jnp.all(jnp.isfinite(qvel))
         distance = jnp.linalg.norm(base_xy - sc.goal_xy)
-        collided = state.collided | obstacle_hit
-        reached = distance < cfg.scenario.success_radius
-        success = state.success | (reached & ~collided & ~fall & ~self_hit & finite)
-
-        terminated = fall | ~finite
-        if tcfg.self_collision:
-            terminated |= self_hit
-        if tcfg.obstacle_contact:
-            terminated |= obstacle_hit
-        if tcfg.on_success:
-            terminated |= reached
+        out = termination.step_outcome(base_z, finite, self_hit, obstacle_hit, distance, state.collided,
+                                       state.success, cfg.termination, cfg.scenario.success_radius)  # fmt: skip
+        terminated = out.terminated
         step_count = state.step_count + 1
         truncated = (step_count >= cfg.episode_length) & ~terminated
         reward = reward + rcfg.termination_penalty * terminated.astype(reward.dtype)
@@ -246,8 +237,8 @@ class BipedEnv:
             min_clearance=jnp.where(finite, scenario_lib.clearance(base_xy, sc, jnp), 0.0),
             collision=obstacle_hit.astype(jnp.float32),
             self_collision=self_hit.astype(jnp.float32),
-            fall=(fall | ~finite).astype(jnp.float32),
-            success=success.astype(jnp.float32),
+            fall=out.fall.astype(jnp.float32),
+            success=out.success.astype(jnp.float32),
         )
         info_out = dict(state.info)
         info_out["truncation"] = truncated.astype(jnp.float32)
@@ -262,8 +253,8 @@ class BipedEnv:
             step_count=step_count,
             prev_action=action,
             prev_torque=data.actuator_force,
-            collided=collided,
-            success=success,
+            collided=out.collided,
+            success=out.success,
         )
 
     # ------------------------------------------------------------ helpers

@@ -7,7 +7,8 @@ Writes to DIR:
   paper_layout.{md,csv}       success / collision / fall over N episodes (random initial phase)
   robustness.{md,csv,png}     obstacles or destination displaced along the frontal (y) or
                               sagittal (x) axis by 0 .. 1.5 m (SPEC section 8)
-  random_layouts.{md,csv}     unseen randomized layouts (fixed evaluation seeds), and
+  random_layouts.{md,csv}     unseen randomized layouts (fixed evaluation seeds; ``--layouts-set
+                              lateral_range=1.4`` and the like draw them unlike the training ones), and
   random_trajectories.png     a few of them drawn
   mjx_vs_mujoco.md            success rate of the same policy and layouts in MJX and in C MuJoCo (--mjx)
   summary.json                everything above as numbers
@@ -24,11 +25,13 @@ import dataclasses
 import json
 import sys
 import time
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
 from mjx_biped import scenario as scenario_lib
+from mjx_biped.config import ConfigError, config_from_dict, config_to_dict
 from mjx_biped.numpy_policy import NumpyPolicy, PolicyFileError
 from mjx_biped.rollout import MujocoRunner, summarize
 
@@ -95,11 +98,12 @@ RATE_COLUMNS = ["episodes", "success_rate", "collision_rate", "fall_rate", "mean
 
 def evaluate(policy_path: Path, output: Path, episodes: int = 100, sweep_episodes: int = 20,
              magnitudes=DEFAULT_MAGNITUDES, random_layouts: int = 100, random_obstacles: int = 4,
-             seed: int = 0, mjx: bool = False, log=print) -> dict:  # fmt: skip
+             seed: int = 0, mjx: bool = False, log=print, layout_overrides: Sequence[str] = ()) -> dict:  # fmt: skip
     from mjx_biped.plotting import robustness_plot, trajectory_plot
 
-    output.mkdir(parents=True, exist_ok=True)
     policy = NumpyPolicy(policy_path)
+    layout_cfg = _layout_config(policy, layout_overrides)  # checked before any output or episode
+    output.mkdir(parents=True, exist_ok=True)
     # one protocol for every policy: the paper's start, facing +x (training may randomise the heading)
     cfg = dataclasses.replace(policy.config().env, init_yaw_noise=0.0)
     runner = MujocoRunner(cfg, policy)
@@ -107,6 +111,7 @@ def evaluate(policy_path: Path, output: Path, episodes: int = 100, sweep_episode
         "policy": str(policy_path),
         "obs_mode": cfg.obs_mode,
         "success_radius": cfg.scenario.success_radius,
+        "layout_overrides": list(layout_overrides),
     }
     t0 = time.monotonic()
 
@@ -141,7 +146,7 @@ def evaluate(policy_path: Path, output: Path, episodes: int = 100, sweep_episode
     robustness_plot(rows, output / "robustness.png", title="displacements of the paper layout")
 
     # 3. randomized layouts never seen in training
-    layouts = evaluation_layouts(cfg.scenario, random_layouts, random_obstacles)
+    layouts = evaluation_layouts(layout_cfg, random_layouts, random_obstacles)
     rng = np.random.default_rng(seed + 1)
     res = [runner.episode(sc, rng) for sc in layouts]
     rrates = _rates(res)
@@ -218,6 +223,14 @@ def compare_mjx(policy, cfg, base, layouts, episodes, seed, output, rates, rrate
     return {"paper": paper, "random": rand, "rows": rows}
 
 
+def _layout_config(policy: NumpyPolicy, overrides: Sequence[str]):
+    """The policy's scenario settings with ``KEY=VALUE`` overrides, for layouts unlike its training ones."""
+    if not overrides:
+        return policy.config().env.scenario
+    dotted = [f"env.scenario.{o}" for o in overrides]
+    return config_from_dict(config_to_dict(policy.config()), dotted).env.scenario
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m mjx_biped.evaluate", description="Evaluate an exported policy")
     p.add_argument("--policy", type=Path, required=True)
@@ -229,6 +242,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--random-obstacles", type=int, default=4, help="obstacles per random layout")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--mjx", action="store_true", help="also run the same layouts in MJX (needs JAX)")
+    p.add_argument("--layouts-set", action="append", default=[], metavar="KEY=VALUE",
+                   help="scenario setting of the random layouts, e.g. lateral_range=1.4 (repeatable)")  # fmt: skip
     args = p.parse_args(argv)
     try:
         mags = tuple(float(m) for m in args.magnitudes.split(",") if m.strip())
@@ -239,8 +254,8 @@ def main(argv: list[str] | None = None) -> int:
             p.error(f"--{name.replace('_', '-')} must be >= 1")
     try:
         summary = evaluate(args.policy, args.output, args.episodes, args.sweep_episodes, mags, args.random_layouts,
-                           args.random_obstacles, args.seed, args.mjx)  # fmt: skip
-    except PolicyFileError as e:
+                           args.random_obstacles, args.seed, args.mjx, layout_overrides=args.layouts_set)  # fmt: skip
+    except (PolicyFileError, ConfigError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     print(f"wrote {args.output} in {summary['wall_time_s']:.0f} s")

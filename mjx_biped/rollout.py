@@ -22,7 +22,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from mjx_biped import contacts, observation
+from mjx_biped import contacts, observation, termination
 from mjx_biped import scenario as scenario_lib
 from mjx_biped.clock import clock_observation, clock_period
 from mjx_biped.numpy_policy import NumpyPolicy, PolicyFileError
@@ -110,7 +110,6 @@ class MujocoRunner:
 
     def episode(self, sc: scenario_lib.Scenario, rng: np.random.Generator, frame_fn=None) -> EpisodeResult:
         cfg, d = self.cfg, self.data
-        tcfg = cfg.termination
         phase = self.reset(sc, rng)
         prev = np.zeros(12)
         path = [d.qpos[0:2].copy()]
@@ -125,22 +124,22 @@ class MujocoRunner:
             phase = (phase + 1) % self.period
             steps = step + 1
             geom, dist = contacts.mujoco_contacts(d)
-            self_hit = bool(contacts.any_touching(geom, dist, self.self_table)) if len(dist) else False
-            obstacle_hit = bool(contacts.any_touching(geom, dist, self.obstacle_table)) if len(dist) else False
-            z = d.qpos[2]
-            fall = bool(z < tcfg.min_height or z > tcfg.max_height or not np.all(np.isfinite(d.qpos)))
-            collided |= obstacle_hit
-            self_hit_any |= self_hit
-            fell |= fall
+            self_hit = np.bool_(len(dist) and contacts.any_touching(geom, dist, self.self_table))
+            obstacle_hit = np.bool_(len(dist) and contacts.any_touching(geom, dist, self.obstacle_table))
+            finite = np.all(np.isfinite(d.qpos)) & np.all(np.isfinite(d.qvel))
+            distance = np.linalg.norm(d.qpos[0:2] - sc.goal_xy)
+            out = termination.step_outcome(d.qpos[2], finite, self_hit, obstacle_hit, distance, np.bool_(collided),
+                                           np.bool_(success), cfg.termination, cfg.scenario.success_radius)  # fmt: skip
+            if out.success and not success:
+                t_goal = steps * cfg.sim.control_dt
+            collided, success = bool(out.collided), bool(out.success)
+            self_hit_any |= bool(self_hit)
+            fell |= bool(out.fall)
             path.append(d.qpos[0:2].copy())
             min_clear = min(min_clear, float(scenario_lib.clearance(d.qpos[0:2], sc)))
-            reached = np.linalg.norm(d.qpos[0:2] - sc.goal_xy) < cfg.scenario.success_radius
-            if reached and not (collided or fall or self_hit) and not success:
-                success, t_goal = True, steps * cfg.sim.control_dt
             if frame_fn is not None:
                 frame_fn(self.model, d)
-            terminated = fall or (tcfg.self_collision and self_hit) or (tcfg.obstacle_contact and obstacle_hit)
-            if terminated or (tcfg.on_success and reached):
+            if out.terminated:
                 break
         path = np.array(path)
         return EpisodeResult(

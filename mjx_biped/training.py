@@ -162,6 +162,7 @@ class Trainer:
             raise ConfigError("--init-from", "a resume continues its own checkpoint; pass one of --resume, --init-from")
         # warm start (fine-tuning, curriculum): networks, normaliser and optimizer of another run, a new run
         self.init_from = _checkpoint_dir(Path(init_from)) if init_from is not None else None
+        self._origin: dict = {"init_from": None, "init_env_steps": None}  # warm-start source, kept across resumes
         if resume:
             if self.output is None:
                 raise ConfigError("", "--resume needs the run directory")
@@ -295,6 +296,8 @@ class Trainer:
             if self.resume:
                 ts, meta = restore_train_state(ckdir, ts)
                 start_step, wall_before = int(meta["env_steps"]), float(meta.get("wall_time_s", 0.0))
+                # a resumed warm start still names the run it started from
+                self._origin = {k: meta.get(k) for k in ("init_from", "init_env_steps")}
                 self._log(f"resumed {ckdir} at {start_step:,} env steps ({wall_before:.0f} s of training before)")
             if main:
                 out.mkdir(parents=True, exist_ok=True)
@@ -302,9 +305,9 @@ class Trainer:
                 mngr = ckpt.manager(ckdir, keep=t.keep_checkpoints)
             else:
                 out = None
-        init_steps = None
         if self.init_from is not None and not self.resume:
             ts, init_steps = self._warm_start(ts)
+            self._origin = {"init_from": str(self.init_from), "init_env_steps": init_steps}
         run_wall = lambda: wall_before + clock()  # what metrics and checkpoints record
         steps_per_call = lay.steps_per_call
         log = None
@@ -395,8 +398,7 @@ class Trainer:
                 "steady_sps": steps_per_call / steady if steady > 0 else None,
                 "device": self.devices[0].device_kind,
                 "num_devices": lay.num_devices,
-                "init_from": None if self.init_from is None else str(self.init_from),
-                "init_env_steps": init_steps,
+                **self._origin,
                 "final": {k: v for k, v in metrics.items() if isinstance(v, float) and math.isfinite(v)},
             }
             (out / "summary.json").write_text(json.dumps(summary, indent=2))
@@ -431,6 +433,7 @@ class Trainer:
             "config": config_to_dict(self.cfg),
             "obs_size": self.obs_size,
             "action_size": self.act_size,
+            **self._origin,
         }
         ckpt.save(mngr, steps, state, meta)
         self._log(f"checkpoint {steps:,}")

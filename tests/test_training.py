@@ -90,9 +90,10 @@ def _flatten(tree, prefix=""):
 
 
 @pytest.mark.timeout(1200)
-def test_sigkill_then_resume_continues(tmp_path):
+def test_sigkill_then_resume_continues(smoke_run, tmp_path):
     out = tmp_path / "run"
-    args = ["--config", "smoke", "--output", str(out), "--no-export",
+    origin, _ = smoke_run  # a warm start, so the resume must also keep where it started from
+    args = ["--config", "smoke", "--output", str(out), "--no-export", "--init-from", str(origin),
             "--set", "train.num_timesteps=100000", "--set", "train.log_every_steps=640",
             "--set", "train.checkpoint_every_steps=1280", "--set", "train.keep_checkpoints=10",
             "--set", "env.episode_length=40"]  # fmt: skip
@@ -138,6 +139,8 @@ def test_sigkill_then_resume_continues(tmp_path):
     # the wall-clock continues too (time-to-success must count the earlier session)
     walls = {float(row["env_steps"]): float(row["wall_time_s"]) for row in _csv(out / "metrics.csv")}
     assert walls[total] > walls[killed_at], "wall-clock restarted at the resume"
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["init_from"] == str(origin / "checkpoints") and summary["init_env_steps"] == 2560
 
 
 def test_resume_rejects_changed_env(smoke_run, tmp_path):

@@ -1,0 +1,84 @@
+"""benchmarks/plot_results.py: RESULTS.md blocks are read back exactly and plotted per block."""
+
+import sys
+
+import pytest
+from conftest import ROOT
+
+sys.path.insert(0, str(ROOT / "benchmarks"))
+import plot_results  # noqa: E402
+
+TEXT = """# Benchmark results
+
+Some prose | with a pipe.
+
+## Env throughput (benchmarks/env_step.py)
+
+- date: 2026-12-12 17:15 UTC
+- commit: 9b4d504 (note)
+- device: GPU A
+
+| num_envs | env ctrl steps/s | MJX / C MuJoCo |
+|---|---|---|
+| 4096 | 224,824 | 1.64 |
+| 16384 | 406,989 | - |
+
+Reading: prose.
+
+| another | table |
+|---|---|
+| 1 | 2 |
+
+## Training throughput vs num_envs (benchmarks/train_scaling.py)
+
+- date: 2026-12-12 22:40 UTC
+- commit: e157432
+
+| num_envs | training env steps/s |
+|---|---|
+| 1024 | 73,131 |
+
+## Env throughput (benchmarks/env_step.py)
+
+- date: 2026-12-12 22:38 UTC
+- commit: e157432
+
+| num_envs | env ctrl steps/s | MJX / C MuJoCo |
+|---|---|---|
+| 256 | 26,967 | 0.218 |
+"""
+
+
+def test_blocks_are_read_with_fields_and_first_table_only():
+    blocks = plot_results.read_blocks(TEXT)
+    assert [b.title.split()[0] for b in blocks] == ["Env", "Training", "Env"]
+    first = blocks[0]
+    assert first.fields["commit"] == "9b4d504 (note)" and first.label == "2026-12-12 17:15, 9b4d504"
+    assert first.rows == [["4096", "224,824", "1.64"], ["16384", "406,989", "-"]]  # not the prose table
+    assert first.values("env ctrl steps/s") == [224824.0, 406989.0]
+    ratio = first.values(first.column("mjx /"))
+    assert ratio[0] == 1.64 and ratio[1] != ratio[1]  # "-" is NaN, not an error
+
+
+def test_select_by_title_and_date_and_ambiguous_columns():
+    blocks = plot_results.read_blocks(TEXT)
+    env = plot_results.select(blocks, "env throughput", [])
+    assert len(env) == 2
+    late = plot_results.select(blocks, "env throughput", ["2026-12-12 22"])
+    assert [b.fields["commit"] for b in late] == ["e157432"]
+    with pytest.raises(ValueError, match="matches"):
+        env[0].column("env")  # num_envs and env ctrl steps/s
+
+
+def test_cli_plots_each_block_and_reports_bad_input(tmp_path, capsys):
+    results = tmp_path / "RESULTS.md"
+    results.write_text(TEXT)
+    out = tmp_path / "env.png"
+    rc = plot_results.main(["--results", str(results), "--title", "Env throughput", "--column", "env ctrl",
+                            "--out", str(out)])  # fmt: skip
+    assert rc == 0 and out.stat().st_size > 1000
+    assert "2 block(s)" in capsys.readouterr().out
+    rc = plot_results.main(["--results", str(results), "--title", "Nothing", "--column", "x", "--out", str(out)])
+    assert rc == 2 and "no block" in capsys.readouterr().err
+    rc = plot_results.main(["--results", str(results), "--title", "Env", "--column", "gone", "--out", str(out)])
+    assert rc == 2 and "matches nothing" in capsys.readouterr().err
