@@ -108,7 +108,7 @@ def bench_physics(cfg, num_envs: int, steps: int, repeats: int) -> dict:
     return {"compile_s": compile_s, "phys_sps": phys, "standing": ok}
 
 
-def bench_mujoco_cpu(cfg, num_envs: int, steps: int, threads: int) -> dict:
+def bench_mujoco_cpu(cfg, num_envs: int, steps: int, threads: int, repeats: int = 1) -> dict:
     import mujoco
     from mujoco import rollout
 
@@ -126,15 +126,19 @@ def bench_mujoco_cpu(cfg, num_envs: int, steps: int, threads: int) -> dict:
     init = np.tile(state0, (num_envs, 1))
     ctrl = np.tile(info.default_pose, (num_envs, n, 1))
     rollout.rollout(model, data, init[:2], ctrl[:2, :10])  # warm the pool
-    t0 = time.perf_counter()
-    states, _ = rollout.rollout(model, data, init, ctrl)
-    dt = time.perf_counter() - t0
-    return {"phys_sps": num_envs * n / dt, "threads": threads}
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        rollout.rollout(model, data, init, ctrl)
+        times.append(time.perf_counter() - t0)
+    return {"phys_sps": num_envs * n / float(np.median(times)), "threads": threads}
 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--config", default="paper")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="config override, e.g. env.termination.detection=distance")  # fmt: skip
     p.add_argument("--num-envs", type=int, nargs="+", default=[64, 256])
     p.add_argument("--steps", type=int, default=20, help="control steps per timed call")
     p.add_argument("--repeats", type=int, default=3)
@@ -155,7 +159,7 @@ def main(argv=None) -> int:
 
     from mjx_biped.config import load_config
 
-    cfg = load_config(args.config)
+    cfg = load_config(args.config, args.set)
     rows = []
     for n in args.num_envs:
         if args.timeout and hasattr(signal, "SIGALRM"):

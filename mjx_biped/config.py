@@ -187,12 +187,21 @@ class TerminationConfig:
     obstacle_contact: bool = True
     # stop the episode once the destination is reached (evaluation style)
     on_success: bool = False
+    # how leg-leg and leg-obstacle touches are found: "contacts" (MuJoCo contact pairs, also solved
+    # for) or "distance" (capsule distances; the pairs leave the physics, which steps faster in MJX)
+    detection: Literal["contacts", "distance"] = "contacts"
 
     def validate(self) -> None:
         _require(
             0 < self.min_height < self.max_height,
             "min_height",
             f"need 0 < min_height < max_height, got {self.min_height}, {self.max_height}",
+        )
+        _require(
+            self.detection == "contacts" or (self.self_collision and self.obstacle_contact),
+            "detection",
+            "'distance' leaves the legs' pairs out of the physics, so the episode must end at the first "
+            "touch: it needs self_collision and obstacle_contact true",
         )
 
 

@@ -77,6 +77,9 @@ class BipedEnv:
         ngeom = self.mj_model.ngeom
         self._self_table = jnp.asarray(contacts.pair_table(ngeom, info.self_pairs))
         self._obstacle_table = jnp.asarray(contacts.pair_table(ngeom, info.obstacle_pairs))
+        self._by_distance = config.termination.detection == "distance"
+        self._geom_radius = jnp.asarray(self.mj_model.geom_size[:, 0], jnp.float32)
+        self._geom_half = jnp.asarray(self.mj_model.geom_size[:, 1], jnp.float32)
         self._default_pose = jnp.asarray(info.default_pose, dtype=jnp.float32)
         self._init_qpos = jnp.asarray(info.init_qpos, dtype=jnp.float32)
         self._max_force = info.robot_mass * GRAVITY / 2.0
@@ -120,8 +123,8 @@ class BipedEnv:
 
     def _model_for(self, sc: scenario_lib.Scenario) -> mjx.Model:
         """The MJX model with this scenario's obstacle radii (as C MuJoCo's ``MujocoRunner.place``)."""
-        if self.model_info.num_obstacles == 0:
-            return self.mjx_model
+        if self.model_info.num_obstacles == 0 or self._by_distance:
+            return self.mjx_model  # with distance checks the obstacles take no part in the physics
         g = jnp.asarray(self.model_info.obstacle_geoms)
         size = self.mjx_model.geom_size.at[g, 0].set(sc.obstacle_radius)
         rbound = self.mjx_model.geom_rbound.at[g].set(sc.obstacle_radius + size[g, 1])
@@ -214,9 +217,7 @@ class BipedEnv:
         )
         reward = rewards.total_reward(terms, rcfg)
 
-        contact = data._impl.contact
-        self_hit = contacts.any_touching(contact.geom, contact.dist, self._self_table, jnp)
-        obstacle_hit = contacts.any_touching(contact.geom, contact.dist, self._obstacle_table, jnp)
+        self_hit, obstacle_hit = self._touches(data, sc)
         finite = jnp.all(jnp.isfinite(qpos)) & jnp.all(jnp.isfinite(qvel))
         distance = jnp.linalg.norm(base_xy - sc.goal_xy)
         out = termination.step_outcome(base_z, finite, self_hit, obstacle_hit, distance, state.collided,
@@ -258,6 +259,19 @@ class BipedEnv:
         )
 
     # ------------------------------------------------------------ helpers
+    def _touches(self, data: mjx.Data, sc: scenario_lib.Scenario) -> tuple[jax.Array, jax.Array]:
+        """(self-collision, obstacle contact) at the last substep's collision pass."""
+        info = self.model_info
+        if not self._by_distance:
+            c = data._impl.contact
+            return contacts.hits_by_contacts(c.geom, c.dist, self._self_table, self._obstacle_table, jnp)
+        radius = self._geom_radius
+        if info.num_obstacles:
+            radius = radius.at[info.obstacle_geoms].set(sc.obstacle_radius)
+        # geom poses are those of the last substep's kinematics, the pass its contacts would come from
+        return contacts.hits_by_distance(data.geom_xpos, data.geom_xmat, radius, self._geom_half,
+                                         sorted(info.self_pairs), sorted(info.obstacle_pairs), jnp)  # fmt: skip
+
     def _observe(self, data: mjx.Data, phase: jax.Array, sc: scenario_lib.Scenario) -> jax.Array:
         info = self.model_info
         clock_obs = clock_observation(phase, self.clock.period, jnp)

@@ -111,6 +111,11 @@ def build_model(env_cfg) -> tuple[mujoco.MjModel, ModelInfo]:
     for g in obstacle_geoms:
         set_obstacle_radius(model, int(g), env_cfg.scenario.obstacle_radius)
     info = _model_info(model, obstacle_geoms)
+    if env_cfg.termination.detection == "distance":
+        # touches are measured, not simulated: the episode ends at the first one anyway
+        for g in sorted({g for pair in info.self_pairs | info.obstacle_pairs for g in pair}):
+            model.geom_contype[g] = 0
+            model.geom_conaffinity[g] = 0
     return model, info
 
 

@@ -101,6 +101,16 @@ class MujocoRunner:
             self.cfg.obs_mode, d.qpos, d.qvel, clock_obs, sc, info.leg_qpos_adr, info.leg_qvel_adr
         )
 
+    def touches(self) -> tuple[np.bool_, np.bool_]:
+        """(self-collision, obstacle contact) after the last ``mj_step``, by the config's detection."""
+        m, d, info = self.model, self.data, self.info
+        if self.cfg.termination.detection == "distance":
+            hits = contacts.hits_by_distance(d.geom_xpos, d.geom_xmat, m.geom_size[:, 0], m.geom_size[:, 1],
+                                             sorted(info.self_pairs), sorted(info.obstacle_pairs))  # fmt: skip
+        else:
+            hits = contacts.hits_by_contacts(*contacts.mujoco_contacts(d), self.self_table, self.obstacle_table)
+        return np.bool_(hits[0]), np.bool_(hits[1])
+
     def apply(self, action: np.ndarray, prev_action: np.ndarray) -> None:
         sim = self.cfg.sim
         target = sim.target_smoothing * action + (1.0 - sim.target_smoothing) * prev_action
@@ -123,9 +133,7 @@ class MujocoRunner:
             prev = action
             phase = (phase + 1) % self.period
             steps = step + 1
-            geom, dist = contacts.mujoco_contacts(d)
-            self_hit = np.bool_(len(dist) and contacts.any_touching(geom, dist, self.self_table))
-            obstacle_hit = np.bool_(len(dist) and contacts.any_touching(geom, dist, self.obstacle_table))
+            self_hit, obstacle_hit = self.touches()
             finite = np.all(np.isfinite(d.qpos)) & np.all(np.isfinite(d.qvel))
             distance = np.linalg.norm(d.qpos[0:2] - sc.goal_xy)
             out = termination.step_outcome(d.qpos[2], finite, self_hit, obstacle_hit, distance, np.bool_(collided),

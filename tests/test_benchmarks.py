@@ -1,4 +1,4 @@
-"""benchmarks/plot_results.py: RESULTS.md blocks are read back exactly and plotted per block."""
+"""Benchmark helpers: RESULTS.md blocks read back and plotted per block; the contact-pair model edits."""
 
 import sys
 
@@ -6,6 +6,7 @@ import pytest
 from conftest import ROOT
 
 sys.path.insert(0, str(ROOT / "benchmarks"))
+import contact_cost  # noqa: E402
 import plot_results  # noqa: E402
 
 TEXT = """# Benchmark results
@@ -82,3 +83,18 @@ def test_cli_plots_each_block_and_reports_bad_input(tmp_path, capsys):
     assert rc == 2 and "no block" in capsys.readouterr().err
     rc = plot_results.main(["--results", str(results), "--title", "Env", "--column", "gone", "--out", str(out)])
     assert rc == 2 and "matches nothing" in capsys.readouterr().err
+
+
+def test_distance_detection_leaves_only_the_floor_pairs():
+    import mujoco
+
+    from mjx_biped import load_config
+    from mjx_biped.robot_model import build_model
+
+    cfg = load_config("paper")
+    far = load_config("paper", [("env.termination.detection", "distance")])
+    assert contact_cost.contact_slots(cfg) == 8 + 9 + 24  # foot-floor, leg-leg, leg-obstacle
+    assert contact_cost.contact_slots(far) == 8
+    model, _ = build_model(far.env)
+    floor = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "floor")
+    assert model.geom_contype[floor] == 1  # the feet still stand on the floor
