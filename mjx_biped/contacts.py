@@ -1,9 +1,12 @@
-"""Contact classification shared by MJX and C MuJoCo.
+"""Touch detection shared by MJX and C MuJoCo.
 
-A contact counts when its distance is negative (penetration) and its geom
-pair is in a table built from the model: leg-crossing pairs (self-collision)
-and robot-part-vs-obstacle pairs. The same tables and rule serve the MJX env
-(static contact slots) and the plain-MuJoCo rollout (``data.contact``).
+Two ways, chosen by ``termination.detection``. ``contacts``: a contact counts
+when its distance is negative (penetration) and its geom pair is in a table
+built from the model: leg-crossing pairs (self-collision) and
+robot-part-vs-obstacle pairs; the MJX env reads its static contact slots, the
+plain-MuJoCo rollout ``data.contact``. ``distance``: the same pairs (all
+capsules) measured directly from the geom poses, with the pairs left out of
+the physics.
 """
 
 from __future__ import annotations

@@ -68,6 +68,7 @@ class MujocoRunner:
         ngeom = self.model.ngeom
         self.self_table = contacts.pair_table(ngeom, self.info.self_pairs)
         self.obstacle_table = contacts.pair_table(ngeom, self.info.obstacle_pairs)
+        self.pairs = (sorted(self.info.self_pairs), sorted(self.info.obstacle_pairs))
 
     def place(self, sc: scenario_lib.Scenario) -> None:
         """Move obstacles, resize them and put the destination marker."""
@@ -103,10 +104,10 @@ class MujocoRunner:
 
     def touches(self) -> tuple[np.bool_, np.bool_]:
         """(self-collision, obstacle contact) after the last ``mj_step``, by the config's detection."""
-        m, d, info = self.model, self.data, self.info
+        m, d = self.model, self.data
         if self.cfg.termination.detection == "distance":
-            hits = contacts.hits_by_distance(d.geom_xpos, d.geom_xmat, m.geom_size[:, 0], m.geom_size[:, 1],
-                                             sorted(info.self_pairs), sorted(info.obstacle_pairs))  # fmt: skip
+            size = m.geom_size
+            hits = contacts.hits_by_distance(d.geom_xpos, d.geom_xmat, size[:, 0], size[:, 1], *self.pairs)
         else:
             hits = contacts.hits_by_contacts(*contacts.mujoco_contacts(d), self.self_table, self.obstacle_table)
         return np.bool_(hits[0]), np.bool_(hits[1])
