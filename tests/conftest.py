@@ -79,3 +79,30 @@ def smoke_run(tmp_path_factory):
     r = run_train(["--config", "smoke", "--output", str(out), *TINY], cwd=out.parent)
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-3000:]
     return out, r.stdout
+
+
+def check_touch_detection(env, reset, step) -> None:
+    """Crossed legs end the episode as self-collision; an obstacle at the right shin as a collision,
+    with the radius of the episode's scenario (a thin one a little further away is no touch)."""
+    import jax
+    import jax.numpy as jnp
+
+    from mjx_biped.robot_model import LEG_JOINTS
+
+    info = env.model_info
+    s = reset(jax.random.PRNGKey(0))
+    free = step(s, jnp.zeros(12))
+    assert float(free.done) == 0.0 and float(free.metrics["collision"]) == 0.0
+    q = s.pipeline_state.qpos
+    q = q.at[info.leg_qpos_adr[LEG_JOINTS.index("R_HIP_R")]].set(0.349)
+    q = q.at[info.leg_qpos_adr[LEG_JOINTS.index("L_HIP_R")]].set(-0.349)
+    out = step(s.replace(pipeline_state=s.pipeline_state.replace(qpos=q)), jnp.zeros(12))
+    assert float(out.metrics["self_collision"]) == 1.0 and float(out.done) == 1.0
+    sc = s.scenario._replace(obstacles_xy=s.scenario.obstacles_xy.at[0].set(jnp.array([0.05, -0.096])))
+    out2 = step(reset(jax.random.PRNGKey(0), sc), jnp.zeros(12))
+    assert float(out2.metrics["collision"]) == 1.0 and float(out2.done) == 1.0
+    assert float(out2.metrics["self_collision"]) == 0.0
+    thin = sc._replace(obstacle_radius=sc.obstacle_radius.at[0].set(0.01),
+                       obstacles_xy=sc.obstacles_xy.at[0].set(jnp.array([0.05, -0.25])))  # fmt: skip
+    out3 = step(reset(jax.random.PRNGKey(0), thin), jnp.zeros(12))
+    assert float(out3.metrics["collision"]) == 0.0

@@ -5,7 +5,7 @@ import dataclasses
 import mujoco
 import numpy as np
 import pytest
-from conftest import ROOT
+from conftest import ROOT, check_touch_detection
 
 from mjx_biped import contacts
 
@@ -90,28 +90,9 @@ def test_distance_detection_gives_the_same_c_mujoco_episodes():
 @pytest.mark.timeout(900)
 def test_mjx_env_with_distance_detection_ends_at_self_and_obstacle_touches():
     import jax
-    import jax.numpy as jnp
 
     from mjx_biped import load_config, make_env
-    from mjx_biped.robot_model import LEG_JOINTS
 
     env = make_env(load_config("paper", [("env.termination.detection", "distance")]))
-    assert env.mjx_model.ngeom == env.mj_model.ngeom
-    reset, step = jax.jit(env.reset), jax.jit(env.step)
-    info = env.model_info
-    s = reset(jax.random.PRNGKey(0))
-    free = step(s, jnp.zeros(12))
-    assert float(free.done) == 0.0 and float(free.metrics["collision"]) == 0.0
-    q = s.pipeline_state.qpos
-    q = q.at[info.leg_qpos_adr[LEG_JOINTS.index("R_HIP_R")]].set(0.349)
-    q = q.at[info.leg_qpos_adr[LEG_JOINTS.index("L_HIP_R")]].set(-0.349)
-    out = step(s.replace(pipeline_state=s.pipeline_state.replace(qpos=q)), jnp.zeros(12))
-    assert float(out.metrics["self_collision"]) == 1.0 and float(out.done) == 1.0
-    # an obstacle at the right shin, with the radius of this episode's scenario (not the model's)
-    sc = s.scenario._replace(obstacles_xy=s.scenario.obstacles_xy.at[0].set(jnp.array([0.05, -0.096])))
-    out2 = step(reset(jax.random.PRNGKey(0), sc), jnp.zeros(12))
-    assert float(out2.metrics["collision"]) == 1.0 and float(out2.done) == 1.0
-    thin = sc._replace(obstacle_radius=sc.obstacle_radius.at[0].set(0.01),
-                       obstacles_xy=sc.obstacles_xy.at[0].set(jnp.array([0.05, -0.25])))  # fmt: skip
-    out3 = step(reset(jax.random.PRNGKey(0), thin), jnp.zeros(12))
-    assert float(out3.metrics["collision"]) == 0.0
+    assert env._data0._impl.contact.dist.shape[-1] == 8  # the foot-floor slots only
+    check_touch_detection(env, jax.jit(env.reset), jax.jit(env.step))

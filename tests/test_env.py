@@ -4,10 +4,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from conftest import check_touch_detection
 
 from mjx_biped import observation
 from mjx_biped import scenario as scenario_lib
-from mjx_biped.robot_model import LEG_JOINTS
 
 
 def _tree_equal(a, b):
@@ -117,18 +117,7 @@ def test_non_finite_state_is_terminated_and_sanitised(env, jit_reset, jit_step):
 
 
 def test_self_and_obstacle_collisions_detected_in_mjx(env, jit_reset, jit_step):
-    info = env.model_info
-    s = jit_reset(jax.random.PRNGKey(0))
-    q = s.pipeline_state.qpos
-    q = q.at[info.leg_qpos_adr[LEG_JOINTS.index("R_HIP_R")]].set(0.349)
-    q = q.at[info.leg_qpos_adr[LEG_JOINTS.index("L_HIP_R")]].set(-0.349)
-    out = jit_step(s.replace(pipeline_state=s.pipeline_state.replace(qpos=q)), jnp.zeros(12))
-    assert float(out.metrics["self_collision"]) == 1.0 and float(out.done) == 1.0
-    sc = s.scenario._replace(obstacles_xy=s.scenario.obstacles_xy.at[0].set(jnp.array([0.05, -0.096])))
-    s2 = env.reset(jax.random.PRNGKey(0), scenario=sc)
-    out2 = jit_step(s2, jnp.zeros(12))
-    assert float(out2.metrics["collision"]) == 1.0 and float(out2.done) == 1.0
-    assert float(out2.metrics["self_collision"]) == 0.0
+    check_touch_detection(env, jit_reset, jit_step)
 
 
 def test_episode_truncates_at_length(env, jit_reset, jit_step):
