@@ -49,6 +49,7 @@ def main(argv=None) -> int:
 
     from mjx_biped.config import load_config
 
+    substeps = load_config(args.config).env.sim.substeps
     rows = []
     for n in args.num_envs:
         base = None
@@ -68,8 +69,8 @@ def main(argv=None) -> int:
     print(table)
     if not args.no_record:
         append_results("Contact cost (benchmarks/contact_cost.py)", table,
-                       f"{args.steps} control steps x 5 substeps per timed call, median of {args.repeats}; env = "
-                       "training wrapper, random actions; bare mjx.step and C MuJoCo: standing robot")  # fmt: skip
+                       f"{args.steps} control steps x {substeps} substeps per timed call, median of {args.repeats}; "
+                       "env = training wrapper, random actions; bare mjx.step, C MuJoCo: standing robot")  # fmt: skip
     return 0
 
 

@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from mjx_biped import scenario as scenario_lib
-from mjx_biped.config import ConfigError, config_from_dict, config_to_dict
+from mjx_biped.config import Config, ConfigError, config_from_dict, config_to_dict
 from mjx_biped.numpy_policy import NumpyPolicy, PolicyFileError
 from mjx_biped.rollout import MujocoRunner, summarize
 
@@ -102,10 +102,11 @@ def evaluate(policy_path: Path, output: Path, episodes: int = 100, sweep_episode
     from mjx_biped.plotting import robustness_plot, trajectory_plot
 
     policy = NumpyPolicy(policy_path)
-    layout_cfg = _layout_config(policy, layout_overrides)  # checked before any output or episode
+    trained = policy.config()
+    layout_cfg = _layout_config(trained, layout_overrides)  # checked before any output or episode
     output.mkdir(parents=True, exist_ok=True)
     # one protocol for every policy: the paper's start, facing +x (training may randomise the heading)
-    cfg = dataclasses.replace(policy.config().env, init_yaw_noise=0.0)
+    cfg = dataclasses.replace(trained.env, init_yaw_noise=0.0)
     runner = MujocoRunner(cfg, policy)
     summary: dict = {
         "policy": str(policy_path),
@@ -223,12 +224,12 @@ def compare_mjx(policy, cfg, base, layouts, episodes, seed, output, rates, rrate
     return {"paper": paper, "random": rand, "rows": rows}
 
 
-def _layout_config(policy: NumpyPolicy, overrides: Sequence[str]):
-    """The policy's scenario settings with ``KEY=VALUE`` overrides, for layouts unlike its training ones."""
+def _layout_config(trained: Config, overrides: Sequence[str]):
+    """The training config's scenario settings with ``KEY=VALUE`` overrides, for layouts unlike its own."""
     if not overrides:
-        return policy.config().env.scenario
+        return trained.env.scenario
     dotted = [f"env.scenario.{o}" for o in overrides]
-    return config_from_dict(config_to_dict(policy.config()), dotted).env.scenario
+    return config_from_dict(config_to_dict(trained), dotted).env.scenario
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -190,16 +190,16 @@ def test_layout_overrides_widen_the_random_layouts_and_reject_bad_keys(tmp_path)
     from mjx_biped.evaluate import _layout_config, evaluation_layouts
     from mjx_biped.numpy_policy import NumpyPolicy
 
-    policy = NumpyPolicy(SHIPPED[0])
-    own = _layout_config(policy, [])
-    wide = _layout_config(policy, ["lateral_range=1.4", "goal_distance=[3.0, 4.0]"])
-    assert own == policy.config().env.scenario and wide.lateral_range == 1.4 and wide.goal_distance == (3.0, 4.0)
+    trained = NumpyPolicy(SHIPPED[0]).config()
+    own = _layout_config(trained, [])
+    wide = _layout_config(trained, ["lateral_range=1.4", "goal_distance=[3.0, 4.0]"])
+    assert own == trained.env.scenario and wide.lateral_range == 1.4 and wide.goal_distance == (3.0, 4.0)
     lays = evaluation_layouts(wide, 40, 4)
     lateral = np.concatenate([np.abs(sc.obstacles_xy[1:] @ np.array([-sc.goal_xy[1], sc.goal_xy[0]]))
                               / np.linalg.norm(sc.goal_xy) for sc in lays])  # fmt: skip
     assert lateral.max() > 0.8 + 0.1 and all(np.linalg.norm(sc.goal_xy) >= 3.0 - 1e-5 for sc in lays)
     with pytest.raises(ConfigError, match="lateral_rang"):
-        _layout_config(policy, ["lateral_rang=1.4"])
+        _layout_config(trained, ["lateral_rang=1.4"])
     r = subprocess.run([sys.executable, "-m", "mjx_biped.evaluate", "--policy", str(SHIPPED[0]), "--output",
                         str(tmp_path / "e"), "--layouts-set", "goal_distance=[4, 3]"],
                        capture_output=True, text=True, timeout=120)  # fmt: skip
