@@ -47,6 +47,7 @@ env:
     max_height: 1.4
     self_collision: true
     obstacle_contact: true   # chosen: touching an obstacle ends a training episode
+    detection: distance      # chosen: touches from capsule distances, leg pairs out of the physics (1.5x faster, RESULTS.md)
 ppo:
   policy_hidden: [256, 256]
   value_hidden: [256, 256]

@@ -17,6 +17,8 @@ env:
     radius_range: [0.08, 0.14]
     lateral_range: 0.8
     min_gap: 0.55
+  termination:
+    detection: distance   # leg pairs out of the physics, touches from capsule distances (RESULTS.md)
 ppo:
   policy_hidden: [256, 256]
   value_hidden: [256, 256]

@@ -3,6 +3,8 @@
 env:
   episode_length: 100
   obs_mode: paper
+  termination:
+    detection: distance
 ppo:
   policy_hidden: [64, 64]
   value_hidden: [64, 64]

@@ -91,8 +91,9 @@ def test_distance_detection_leaves_only_the_floor_pairs():
     from mjx_biped import load_config
     from mjx_biped.robot_model import build_model
 
-    cfg = load_config("paper")
-    far = load_config("paper", [("env.termination.detection", "distance")])
+    cfg = load_config("paper", [("env.termination.detection", "contacts")])
+    far = load_config("paper")
+    assert far.env.termination.detection == "distance"  # the shipped configs' choice
     assert contact_cost.contact_slots(cfg) == 8 + 9 + 24  # foot-floor, leg-leg, leg-obstacle
     assert contact_cost.contact_slots(far) == 8
     model, _ = build_model(far.env)

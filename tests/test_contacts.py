@@ -88,11 +88,12 @@ def test_distance_detection_gives_the_same_c_mujoco_episodes():
 
 
 @pytest.mark.timeout(900)
-def test_mjx_env_with_distance_detection_ends_at_self_and_obstacle_touches():
+def test_mjx_env_with_contact_detection_ends_at_self_and_obstacle_touches():
+    # the configs use distance (the session env of test_env.py); this is the other mode
     import jax
 
     from mjx_biped import load_config, make_env
 
-    env = make_env(load_config("paper", [("env.termination.detection", "distance")]))
-    assert env._data0._impl.contact.dist.shape[-1] == 8  # the foot-floor slots only
+    env = make_env(load_config("paper", [("env.termination.detection", "contacts")]))
+    assert env._data0._impl.contact.dist.shape[-1] == 8 + 9 + 24  # foot-floor, leg-leg, leg-obstacle
     check_touch_detection(env, jax.jit(env.reset), jax.jit(env.step))

@@ -117,6 +117,7 @@ def test_non_finite_state_is_terminated_and_sanitised(env, jit_reset, jit_step):
 
 
 def test_self_and_obstacle_collisions_detected_in_mjx(env, jit_reset, jit_step):
+    assert env._data0._impl.contact.dist.shape[-1] == 8  # distance detection: foot-floor slots only
     check_touch_detection(env, jit_reset, jit_step)
 
 

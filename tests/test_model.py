@@ -95,8 +95,11 @@ def _crossed_legs_qpos(info):
     return q
 
 
-def test_contacts_detected_in_c_mujoco(paper_cfg):
-    model, info = build_model(paper_cfg.env)
+def test_contacts_detected_in_c_mujoco():
+    from mjx_biped import load_config
+
+    # the pairs exist in the physics only with contact detection (the configs use distance)
+    model, info = build_model(load_config("paper", [("env.termination.detection", "contacts")]).env)
     self_t = contacts.pair_table(model.ngeom, info.self_pairs)
     obs_t = contacts.pair_table(model.ngeom, info.obstacle_pairs)
     d = mujoco.MjData(model)
