@@ -8,8 +8,10 @@ Writes to DIR:
   robustness.{md,csv,png}     obstacles or destination displaced along the frontal (y) or
                               sagittal (x) axis by 0 .. 1.5 m (SPEC section 8)
   random_layouts.{md,csv}     unseen randomized layouts (fixed evaluation seeds; ``--layouts-set
-                              lateral_range=1.4`` and the like draw them unlike the training ones), and
+                              lateral_range=1.4`` and the like draw them unlike the training ones),
+                              with the side and size of each path's largest detour, and
   random_trajectories.png     a few of them drawn
+  random_layouts_seeds.{md,csv}  the same layouts again with other episode-noise seeds (--noise-seeds)
   mjx_vs_mujoco.md            success rate of the same policy and layouts in MJX and in C MuJoCo (--mjx)
   summary.json                everything above as numbers
 
@@ -77,6 +79,34 @@ def evaluation_layouts(scenario_cfg, count: int, num_obstacles: int) -> list[sce
     return layouts
 
 
+def lateral_excursion(path_xy: np.ndarray, start_xy: np.ndarray, goal_xy: np.ndarray) -> float:
+    """Signed largest distance of a path from the start-goal line, positive on its left.
+
+    ``e_t = u x (p_t - s)`` (2-D cross product) with ``u = (g - s) / |g - s|``; returns the ``e_t`` of
+    largest magnitude: which way round the obstacles the policy went, and how far.
+    """
+    start = np.asarray(start_xy, dtype=np.float64)
+    u = np.asarray(goal_xy, dtype=np.float64) - start
+    u /= np.linalg.norm(u)
+    rel = np.asarray(path_xy, dtype=np.float64) - start
+    e = u[0] * rel[:, 1] - u[1] * rel[:, 0]
+    return float(e[np.argmax(np.abs(e))])
+
+
+def detour_stats(layouts, results) -> dict:
+    """How the paths went round the obstacles: share on the left, median and smallest size (m)."""
+    e = np.array([lateral_excursion(r.path_xy, sc.start_xy, sc.goal_xy) for sc, r in zip(layouts, results)])
+    return {"detour_left_fraction": float(np.mean(e > 0)), "detour_median_m": float(np.median(np.abs(e))),
+            "detour_min_m": float(np.min(np.abs(e)))}  # fmt: skip
+
+
+def _run_layouts(runner: MujocoRunner, layouts, noise_seed: int) -> tuple[list, dict]:
+    """One episode per layout, initial phase and pose noise from ``noise_seed``: results and rates."""
+    rng = np.random.default_rng(noise_seed)
+    res = [runner.episode(sc, rng) for sc in layouts]
+    return res, {**_rates(res), **detour_stats(layouts, res)}
+
+
 def write_table(rows: list[dict], stem: Path, columns: list[str]) -> None:
     with stem.with_suffix(".csv").open("w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=columns, extrasaction="ignore")
@@ -94,11 +124,13 @@ def write_table(rows: list[dict], stem: Path, columns: list[str]) -> None:
 
 
 RATE_COLUMNS = ["episodes", "success_rate", "collision_rate", "fall_rate", "mean_time_to_goal_s"]
+DETOUR_COLUMNS = ["detour_left_fraction", "detour_median_m", "detour_min_m"]
 
 
 def evaluate(policy_path: Path, output: Path, episodes: int = 100, sweep_episodes: int = 20,
              magnitudes=DEFAULT_MAGNITUDES, random_layouts: int = 100, random_obstacles: int = 4,
-             seed: int = 0, mjx: bool = False, log=print, layout_overrides: Sequence[str] = ()) -> dict:  # fmt: skip
+             seed: int = 0, mjx: bool = False, log=print, layout_overrides: Sequence[str] = (),
+             noise_seeds: Sequence[int] = ()) -> dict:  # fmt: skip
     from mjx_biped.plotting import robustness_plot, trajectory_plot
 
     policy = NumpyPolicy(policy_path)
@@ -148,15 +180,23 @@ def evaluate(policy_path: Path, output: Path, episodes: int = 100, sweep_episode
 
     # 3. randomized layouts never seen in training
     layouts = evaluation_layouts(layout_cfg, random_layouts, random_obstacles)
-    rng = np.random.default_rng(seed + 1)
-    res = [runner.episode(sc, rng) for sc in layouts]
-    rrates = _rates(res)
+    res, rrates = _run_layouts(runner, layouts, seed + 1)
     rrates["obstacles_per_layout"] = float(np.mean([np.sum(sc.obstacle_active) for sc in layouts]))
     summary["random_layouts"] = rrates
-    write_table([rrates], output / "random_layouts", [*RATE_COLUMNS, "obstacles_per_layout"])
+    write_table([rrates], output / "random_layouts", [*RATE_COLUMNS, "obstacles_per_layout", *DETOUR_COLUMNS])
     _random_grid(layouts[:6], res[:6], cfg.scenario.success_radius, output / "random_trajectories.png")
     log(f"random layouts: success {rrates['success_rate']:.2f} collision {rrates['collision_rate']:.2f} "
-        f"fall {rrates['fall_rate']:.2f} ({random_layouts} layouts)")  # fmt: skip
+        f"fall {rrates['fall_rate']:.2f} ({random_layouts} layouts); largest detour on the left in "
+        f"{rrates['detour_left_fraction']:.0%}, median {rrates['detour_median_m']:.2f} m")  # fmt: skip
+    if noise_seeds:
+        # the same layouts with other initial phases and pose noise: how much of the rate is luck
+        seed_rows = [{"noise_seed": seed + 1, **rrates}]
+        for s in noise_seeds:
+            seed_rows.append({"noise_seed": s, **_run_layouts(runner, layouts, s)[1]})
+            log(f"  noise seed {s}: success {seed_rows[-1]['success_rate']:.2f} collision "
+                f"{seed_rows[-1]['collision_rate']:.2f} fall {seed_rows[-1]['fall_rate']:.2f}")  # fmt: skip
+        summary["random_layouts_noise_seeds"] = seed_rows
+        write_table(seed_rows, output / "random_layouts_seeds", ["noise_seed", *RATE_COLUMNS, *DETOUR_COLUMNS])
 
     # 4. the same policy and layouts in MJX
     if mjx:
@@ -242,6 +282,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--random-layouts", type=int, default=100)
     p.add_argument("--random-obstacles", type=int, default=4, help="obstacles per random layout")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--noise-seeds", type=int, nargs="+", default=[], metavar="N",
+                   help="run the random layouts again with these episode-noise seeds")  # fmt: skip
     p.add_argument("--mjx", action="store_true", help="also run the same layouts in MJX (needs JAX)")
     p.add_argument("--layouts-set", action="append", default=[], metavar="KEY=VALUE",
                    help="scenario setting of the random layouts, e.g. lateral_range=1.4 (repeatable)")  # fmt: skip
@@ -255,7 +297,8 @@ def main(argv: list[str] | None = None) -> int:
             p.error(f"--{name.replace('_', '-')} must be >= 1")
     try:
         summary = evaluate(args.policy, args.output, args.episodes, args.sweep_episodes, mags, args.random_layouts,
-                           args.random_obstacles, args.seed, args.mjx, layout_overrides=args.layouts_set)  # fmt: skip
+                           args.random_obstacles, args.seed, args.mjx, layout_overrides=args.layouts_set,
+                           noise_seeds=args.noise_seeds)  # fmt: skip
     except (PolicyFileError, ConfigError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

@@ -148,7 +148,8 @@ def test_evaluate_writes_tables_and_plots(smoke_run, tmp_path):
     out = tmp_path / "eval"
     r = subprocess.run([sys.executable, "-m", "mjx_biped.evaluate", "--policy", str(run / "policy.npz"),
                         "--output", str(out), "--episodes", "2", "--sweep-episodes", "1", "--magnitudes", "0,1.5",
-                        "--random-layouts", "2", "--mjx"], capture_output=True, text=True, timeout=1100)  # fmt: skip
+                        "--random-layouts", "2", "--mjx", "--noise-seeds", "7"],
+                       capture_output=True, text=True, timeout=1100)  # fmt: skip
     assert r.returncode == 0, r.stderr[-3000:]
     for name in (
         "trajectory.png",
@@ -159,6 +160,7 @@ def test_evaluate_writes_tables_and_plots(smoke_run, tmp_path):
         "robustness.png",
         "random_layouts.md",
         "random_trajectories.png",
+        "random_layouts_seeds.md",
         "mjx_vs_mujoco.md",
         "summary.json",
     ):
@@ -168,6 +170,27 @@ def test_evaluate_writes_tables_and_plots(smoke_run, tmp_path):
     assert {row["axis"] for row in summary["robustness"]} == {"frontal", "sagittal"}
     assert summary["paper_layout"]["episodes"] == 2
     assert "mjx_vs_mujoco" in summary
+    assert [row["noise_seed"] for row in summary["random_layouts_noise_seeds"]] == [1, 7]
+    assert all(row["episodes"] == 2 for row in summary["random_layouts_noise_seeds"])
+    assert 0.0 <= summary["random_layouts"]["detour_left_fraction"] <= 1.0
+    assert summary["random_layouts"]["detour_median_m"] >= summary["random_layouts"]["detour_min_m"] >= 0.0
+
+
+def test_lateral_excursion_sign_and_size():
+    from mjx_biped.evaluate import lateral_excursion
+
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        start, goal = rng.uniform(-2, 2, 2), rng.uniform(-2, 2, 2)
+        path = start + rng.normal(size=(50, 2)).cumsum(axis=0) * 0.1
+        # independent: complex numbers, Im((p - s) conj(u)) is the offset left of the line
+        u = complex(*(goal - start)) / abs(complex(*(goal - start)))
+        e = np.array([((complex(*p) - complex(*start)) * u.conjugate()).imag for p in path])
+        want = e[np.argmax(np.abs(e))]
+        assert lateral_excursion(path, start, goal) == pytest.approx(want, abs=1e-12)
+    line = np.array([[0.0, 0.0], [1.0, 0.3], [2.0, -0.1], [3.0, 0.0]])
+    assert lateral_excursion(line, [0, 0], [3, 0]) == pytest.approx(0.3)  # left of +x is +y
+    assert lateral_excursion(line, [3, 0], [0, 0]) == pytest.approx(-0.3)  # walking the other way
 
 
 def test_evaluation_layouts_are_fixed_and_full():
@@ -221,5 +244,5 @@ def test_shipped_policy_still_walks_to_the_goal(path):
     runner = MujocoRunner(cfg, policy)
     rng = np.random.default_rng(0)
     results = [runner.episode(scenario_lib.paper_scenario(cfg.scenario), rng) for _ in range(5)]
-    # measured 2026-12-12: 100 of 100 paper-layout episodes for each shipped policy (benchmarks/RESULTS.md)
+    # measured 2026-12-12/13: 100 of 100 paper-layout episodes for each shipped policy (benchmarks/RESULTS.md)
     assert sum(r.success for r in results) >= 4, [(r.success, r.final_distance) for r in results]
