@@ -295,6 +295,8 @@ def main(argv: list[str] | None = None) -> int:
     for name in ("episodes", "sweep_episodes", "random_layouts"):
         if getattr(args, name) < 1:
             p.error(f"--{name.replace('_', '-')} must be >= 1")
+    if any(n < 0 for n in args.noise_seeds):
+        p.error(f"--noise-seeds must be >= 0, got {args.noise_seeds}")
     try:
         summary = evaluate(args.policy, args.output, args.episodes, args.sweep_episodes, mags, args.random_layouts,
                            args.random_obstacles, args.seed, args.mjx, layout_overrides=args.layouts_set,

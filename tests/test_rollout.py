@@ -227,6 +227,11 @@ def test_layout_overrides_widen_the_random_layouts_and_reject_bad_keys(tmp_path)
                         str(tmp_path / "e"), "--layouts-set", "goal_distance=[4, 3]"],
                        capture_output=True, text=True, timeout=120)  # fmt: skip
     assert r.returncode == 2 and "goal_distance" in r.stderr and not (tmp_path / "e" / "paper_layout.md").exists()
+    from mjx_biped.evaluate import main
+
+    with pytest.raises(SystemExit) as e:
+        main(["--policy", str(SHIPPED[0]), "--output", str(tmp_path / "f"), "--noise-seeds", "5", "-1"])
+    assert e.value.code == 2 and not (tmp_path / "f").exists()
 
 
 SHIPPED = sorted((ROOT / "assets" / "policies").glob("*.npz"))
