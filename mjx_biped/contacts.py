@@ -82,11 +82,14 @@ def capsule_gaps(xpos, xmat, radius, half_length, pairs, xp=np):
 
 
 def hits_by_distance(xpos, xmat, radius, half_length, self_pairs, obstacle_pairs, xp=np):
-    """(self-collision, obstacle contact) from capsule distances, for models whose pairs are left out."""
+    """(self-collision, obstacle contact) from capsule distances, for models whose pairs are left out.
+
+    ``self_pairs``, ``obstacle_pairs``: collections of geom id pairs (``ModelInfo``'s frozensets).
+    """
 
     def hit(pairs):
         if len(pairs) == 0:
             return xp.asarray(False)
-        return xp.any(capsule_gaps(xpos, xmat, radius, half_length, pairs, xp) < 0.0)
+        return xp.any(capsule_gaps(xpos, xmat, radius, half_length, sorted(pairs), xp) < 0.0)
 
     return hit(self_pairs), hit(obstacle_pairs)

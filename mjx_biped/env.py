@@ -78,7 +78,6 @@ class BipedEnv:
         self._self_table = jnp.asarray(contacts.pair_table(ngeom, info.self_pairs))
         self._obstacle_table = jnp.asarray(contacts.pair_table(ngeom, info.obstacle_pairs))
         self._by_distance = config.termination.detection == "distance"
-        self._pairs = (sorted(info.self_pairs), sorted(info.obstacle_pairs))
         self._geom_radius = jnp.asarray(self.mj_model.geom_size[:, 0], jnp.float32)
         self._geom_half = jnp.asarray(self.mj_model.geom_size[:, 1], jnp.float32)
         self._default_pose = jnp.asarray(info.default_pose, dtype=jnp.float32)
@@ -270,7 +269,8 @@ class BipedEnv:
         if info.num_obstacles:
             radius = radius.at[info.obstacle_geoms].set(sc.obstacle_radius)
         # geom poses are those of the last substep's kinematics, the pass its contacts would come from
-        return contacts.hits_by_distance(data.geom_xpos, data.geom_xmat, radius, self._geom_half, *self._pairs, jnp)
+        return contacts.hits_by_distance(data.geom_xpos, data.geom_xmat, radius, self._geom_half, info.self_pairs,
+                                         info.obstacle_pairs, jnp)  # fmt: skip
 
     def _observe(self, data: mjx.Data, phase: jax.Array, sc: scenario_lib.Scenario) -> jax.Array:
         info = self.model_info

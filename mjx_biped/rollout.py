@@ -68,7 +68,6 @@ class MujocoRunner:
         ngeom = self.model.ngeom
         self.self_table = contacts.pair_table(ngeom, self.info.self_pairs)
         self.obstacle_table = contacts.pair_table(ngeom, self.info.obstacle_pairs)
-        self.pairs = (sorted(self.info.self_pairs), sorted(self.info.obstacle_pairs))
 
     def place(self, sc: scenario_lib.Scenario) -> None:
         """Move obstacles, resize them and put the destination marker."""
@@ -107,7 +106,9 @@ class MujocoRunner:
         m, d = self.model, self.data
         if self.cfg.termination.detection == "distance":
             size = m.geom_size
-            hits = contacts.hits_by_distance(d.geom_xpos, d.geom_xmat, size[:, 0], size[:, 1], *self.pairs)
+            info = self.info
+            hits = contacts.hits_by_distance(d.geom_xpos, d.geom_xmat, size[:, 0], size[:, 1], info.self_pairs,
+                                             info.obstacle_pairs)  # fmt: skip
         else:
             hits = contacts.hits_by_contacts(*contacts.mujoco_contacts(d), self.self_table, self.obstacle_table)
         return np.bool_(hits[0]), np.bool_(hits[1])
