@@ -16,7 +16,9 @@ Writes to DIR:
   summary.json                everything above as numbers
 
 Success: the base gets within ``success_radius`` (0.3 m) of the destination
-before touching an obstacle, colliding with itself or falling.
+before touching an obstacle, colliding with itself or falling. Every episode
+uses the training config's physics unless ``--sim-set`` changes it (e.g. a
+policy trained with a small solver budget, evaluated with a larger one).
 """
 
 from __future__ import annotations
@@ -130,21 +132,25 @@ DETOUR_COLUMNS = ["detour_left_fraction", "detour_median_m", "detour_min_m"]
 def evaluate(policy_path: Path, output: Path, episodes: int = 100, sweep_episodes: int = 20,
              magnitudes=DEFAULT_MAGNITUDES, random_layouts: int = 100, random_obstacles: int = 4,
              seed: int = 0, mjx: bool = False, log=print, layout_overrides: Sequence[str] = (),
-             noise_seeds: Sequence[int] = ()) -> dict:  # fmt: skip
+             noise_seeds: Sequence[int] = (), sim_overrides: Sequence[str] = ()) -> dict:  # fmt: skip
     from mjx_biped.plotting import robustness_plot, trajectory_plot
 
     policy = NumpyPolicy(policy_path)
     trained = policy.config()
-    layout_cfg = _layout_config(trained, layout_overrides)  # checked before any output or episode
+    # both checked before any output or episode
+    layout_cfg = _override(trained, "scenario", layout_overrides)
+    sim_cfg = _override(trained, "sim", sim_overrides)
     output.mkdir(parents=True, exist_ok=True)
     # one protocol for every policy: the paper's start, facing +x (training may randomise the heading)
-    cfg = dataclasses.replace(trained.env, init_yaw_noise=0.0)
+    cfg = dataclasses.replace(trained.env, init_yaw_noise=0.0, sim=sim_cfg)
     runner = MujocoRunner(cfg, policy)
     summary: dict = {
         "policy": str(policy_path),
         "obs_mode": cfg.obs_mode,
         "success_radius": cfg.scenario.success_radius,
         "layout_overrides": list(layout_overrides),
+        "sim_overrides": list(sim_overrides),
+        "solver": {"iterations": sim_cfg.solver_iterations, "ls_iterations": sim_cfg.ls_iterations},
     }
     t0 = time.monotonic()
 
@@ -264,12 +270,12 @@ def compare_mjx(policy, cfg, base, layouts, episodes, seed, output, rates, rrate
     return {"paper": paper, "random": rand, "rows": rows}
 
 
-def _layout_config(trained: Config, overrides: Sequence[str]):
-    """The training config's scenario settings with ``KEY=VALUE`` overrides, for layouts unlike its own."""
+def _override(trained: Config, section: str, overrides: Sequence[str]):
+    """The training config's ``env.<section>`` with ``KEY=VALUE`` overrides (validated as a whole config)."""
     if not overrides:
-        return trained.env.scenario
-    dotted = [f"env.scenario.{o}" for o in overrides]
-    return config_from_dict(config_to_dict(trained), dotted).env.scenario
+        return getattr(trained.env, section)
+    dotted = [f"env.{section}.{o}" for o in overrides]
+    return getattr(config_from_dict(config_to_dict(trained), dotted).env, section)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -287,6 +293,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--mjx", action="store_true", help="also run the same layouts in MJX (needs JAX)")
     p.add_argument("--layouts-set", action="append", default=[], metavar="KEY=VALUE",
                    help="scenario setting of the random layouts, e.g. lateral_range=1.4 (repeatable)")  # fmt: skip
+    p.add_argument("--sim-set", action="append", default=[], metavar="KEY=VALUE",
+                   help="physics setting unlike the training one, e.g. ls_iterations=8 (repeatable; "
+                        "C MuJoCo and --mjx both)")  # fmt: skip
     args = p.parse_args(argv)
     try:
         mags = tuple(float(m) for m in args.magnitudes.split(",") if m.strip())
@@ -300,7 +309,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         summary = evaluate(args.policy, args.output, args.episodes, args.sweep_episodes, mags, args.random_layouts,
                            args.random_obstacles, args.seed, args.mjx, layout_overrides=args.layouts_set,
-                           noise_seeds=args.noise_seeds)  # fmt: skip
+                           noise_seeds=args.noise_seeds, sim_overrides=args.sim_set)  # fmt: skip
     except (PolicyFileError, ConfigError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

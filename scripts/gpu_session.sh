@@ -3,7 +3,7 @@
 # Usage (on the GPU machine, repo root):  bash scripts/gpu_session.sh MODE
 #   MODE bench ARGS...    env throughput table (benchmarks/env_step.py ARGS)
 #   MODE scaling ARGS...  training vs env throughput (benchmarks/train_scaling.py ARGS)
-#   MODE contact ARGS...  detection contacts vs distance (benchmarks/contact_cost.py ARGS)
+#   MODE variants ARGS... config variants side by side (benchmarks/variants.py ARGS)
 #   MODE train NAME SECS ARGS...   train for at most SECS seconds, then export
 #   MODE setup            install the wheels only
 #   (carry .whl and .commit: `git rev-parse --short HEAD > .commit`)
@@ -28,8 +28,8 @@ case "$mode" in
   scaling)
     python3 benchmarks/train_scaling.py "$@" 2>&1 | quiet | tee "$OUT/scaling.log"
     ;;
-  contact)
-    python3 benchmarks/contact_cost.py "$@" 2>&1 | quiet | tee "$OUT/contact.log"
+  variants)
+    python3 benchmarks/variants.py "$@" 2>&1 | quiet | tee "$OUT/variants.log"
     ;;
   train)
     name=$1; secs=$2; shift 2

@@ -6,8 +6,8 @@ import pytest
 from conftest import ROOT
 
 sys.path.insert(0, str(ROOT / "benchmarks"))
-import contact_cost  # noqa: E402
 import plot_results  # noqa: E402
+import variants  # noqa: E402
 
 TEXT = """# Benchmark results
 
@@ -94,8 +94,21 @@ def test_distance_detection_leaves_only_the_floor_pairs():
     cfg = load_config("paper", [("env.termination.detection", "contacts")])
     far = load_config("paper")
     assert far.env.termination.detection == "distance"  # the shipped configs' choice
-    assert contact_cost.contact_slots(cfg) == 8 + 9 + 24  # foot-floor, leg-leg, leg-obstacle
-    assert contact_cost.contact_slots(far) == 8
+    assert variants.contact_slots(cfg) == 8 + 9 + 24  # foot-floor, leg-leg, leg-obstacle
+    assert variants.contact_slots(far) == 8
     model, _ = build_model(far.env)
     floor = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "floor")
     assert model.geom_contype[floor] == 1  # the feet still stand on the floor
+
+
+def test_variants_are_checked_before_any_measurement(capsys):
+    assert variants.parse_variant("env.sim.ls_iterations=2, env.sim.solver_iterations=3") == [
+        "env.sim.ls_iterations=2",
+        "env.sim.solver_iterations=3",
+    ]
+    for bad in (["--variant", "ls_iterations"], ["--variant", "env.sim.ls_iterations=8", "--variant",
+                                                  "env.sim.ls_iterations=0"]):  # fmt: skip
+        with pytest.raises(SystemExit) as e:
+            variants.main([*bad, "--no-record"])
+        assert e.value.code == 2
+    assert "ls_iterations: must be >= 1" in capsys.readouterr().err

@@ -148,7 +148,7 @@ def test_evaluate_writes_tables_and_plots(smoke_run, tmp_path):
     out = tmp_path / "eval"
     r = subprocess.run([sys.executable, "-m", "mjx_biped.evaluate", "--policy", str(run / "policy.npz"),
                         "--output", str(out), "--episodes", "2", "--sweep-episodes", "1", "--magnitudes", "0,1.5",
-                        "--random-layouts", "2", "--mjx", "--noise-seeds", "7"],
+                        "--random-layouts", "2", "--mjx", "--noise-seeds", "7", "--sim-set", "ls_iterations=3"],
                        capture_output=True, text=True, timeout=1100)  # fmt: skip
     assert r.returncode == 0, r.stderr[-3000:]
     for name in (
@@ -171,6 +171,7 @@ def test_evaluate_writes_tables_and_plots(smoke_run, tmp_path):
     assert summary["paper_layout"]["episodes"] == 2
     assert "mjx_vs_mujoco" in summary
     assert [row["noise_seed"] for row in summary["random_layouts_noise_seeds"]] == [1, 7]
+    assert summary["sim_overrides"] == ["ls_iterations=3"] and summary["solver"]["ls_iterations"] == 3
     assert all(row["episodes"] == 2 for row in summary["random_layouts_noise_seeds"])
     assert 0.0 <= summary["random_layouts"]["detour_left_fraction"] <= 1.0
     assert summary["random_layouts"]["detour_median_m"] >= summary["random_layouts"]["detour_min_m"] >= 0.0
@@ -210,19 +211,23 @@ def test_evaluation_layouts_are_fixed_and_full():
 
 def test_layout_overrides_widen_the_random_layouts_and_reject_bad_keys(tmp_path):
     from mjx_biped.config import ConfigError
-    from mjx_biped.evaluate import _layout_config, evaluation_layouts
+    from mjx_biped.evaluate import _override, evaluation_layouts
     from mjx_biped.numpy_policy import NumpyPolicy
 
     trained = NumpyPolicy(SHIPPED[0]).config()
-    own = _layout_config(trained, [])
-    wide = _layout_config(trained, ["lateral_range=1.4", "goal_distance=[3.0, 4.0]"])
+    own = _override(trained, "scenario", [])
+    wide = _override(trained, "scenario", ["lateral_range=1.4", "goal_distance=[3.0, 4.0]"])
     assert own == trained.env.scenario and wide.lateral_range == 1.4 and wide.goal_distance == (3.0, 4.0)
     lays = evaluation_layouts(wide, 40, 4)
     lateral = np.concatenate([np.abs(sc.obstacles_xy[1:] @ np.array([-sc.goal_xy[1], sc.goal_xy[0]]))
                               / np.linalg.norm(sc.goal_xy) for sc in lays])  # fmt: skip
     assert lateral.max() > 0.8 + 0.1 and all(np.linalg.norm(sc.goal_xy) >= 3.0 - 1e-5 for sc in lays)
     with pytest.raises(ConfigError, match="lateral_rang"):
-        _layout_config(trained, ["lateral_rang=1.4"])
+        _override(trained, "scenario", ["lateral_rang=1.4"])
+    sim = _override(trained, "sim", ["ls_iterations=2", "solver_iterations=3"])
+    assert (sim.ls_iterations, sim.solver_iterations) == (2, 3) and sim.kp == trained.env.sim.kp
+    with pytest.raises(ConfigError, match="ls_iterations"):
+        _override(trained, "sim", ["ls_iterations=0"])
     r = subprocess.run([sys.executable, "-m", "mjx_biped.evaluate", "--policy", str(SHIPPED[0]), "--output",
                         str(tmp_path / "e"), "--layouts-set", "goal_distance=[4, 3]"],
                        capture_output=True, text=True, timeout=120)  # fmt: skip
