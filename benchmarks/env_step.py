@@ -131,7 +131,9 @@ def bench_mujoco_cpu(cfg, num_envs: int, steps: int, threads: int, repeats: int 
         t0 = time.perf_counter()
         rollout.rollout(model, data, init, ctrl)
         times.append(time.perf_counter() - t0)
-    return {"phys_sps": num_envs * n / float(np.median(times)), "threads": threads}
+    # the host may be shared: the best sample is the conservative baseline for an MJX / C ratio
+    return {"phys_sps": num_envs * n / float(np.median(times)), "best_phys_sps": num_envs * n / min(times),
+            "threads": threads}  # fmt: skip
 
 
 def main(argv=None) -> int:

@@ -58,6 +58,7 @@ def main(argv=None) -> int:
     p.add_argument("--num-envs", type=int, nargs="+", default=[64])
     p.add_argument("--steps", type=int, default=10, help="control steps per timed call")
     p.add_argument("--repeats", type=int, default=3)
+    p.add_argument("--cpu-repeats", type=int, default=5, help="C MuJoCo samples (median and best reported)")
     p.add_argument("--threads", type=int, default=os.cpu_count(), help="C MuJoCo rollout threads")
     p.add_argument("--no-record", action="store_true")
     args = p.parse_args(argv)
@@ -76,20 +77,21 @@ def main(argv=None) -> int:
         for name, cfg in zip(names, cfgs):
             env = bench_env(cfg, n, args.steps, args.repeats)
             ph = bench_physics(cfg, n, args.steps, args.repeats)
-            cpu = bench_mujoco_cpu(cfg, n, args.steps, args.threads, repeats=args.repeats)
+            cpu = bench_mujoco_cpu(cfg, n, args.steps, args.threads, repeats=args.cpu_repeats)
             base = base or env["ctrl_sps"]
             rows.append([n, name, contact_slots(cfg), env["ctrl_sps"], env["ctrl_sps"] / base, ph["phys_sps"],
-                         cpu["phys_sps"], ph["phys_sps"] / cpu["phys_sps"]])  # fmt: skip
+                         cpu["phys_sps"], cpu["best_phys_sps"], ph["phys_sps"] / cpu["best_phys_sps"]])  # fmt: skip
             print(" | ".join(f"{v:,.3g}" if isinstance(v, float) else str(v) for v in rows[-1]), flush=True)
     headers = ["num_envs", "variant", "MJX contact slots", "env ctrl steps/s", "env vs first",
-               "bare mjx.step physics steps/s", f"C MuJoCo rollout physics steps/s ({args.threads} threads)",
-               "MJX / C MuJoCo"]  # fmt: skip
+               "bare mjx.step physics steps/s", f"C MuJoCo rollout physics steps/s ({args.threads} threads), median",
+               "C MuJoCo, best", "MJX / C MuJoCo best"]  # fmt: skip
     table = markdown_table(headers, rows)
     print(table)
     if not args.no_record:
         append_results("Config variants (benchmarks/variants.py)", table,
                        f"{args.steps} control steps x {substeps} substeps per timed call, median of {args.repeats}; "
-                       "env = training wrapper, random actions; bare mjx.step, C MuJoCo: standing robot")  # fmt: skip
+                       "env = training wrapper, random actions; bare mjx.step, C MuJoCo: standing robot; "
+                       f"C MuJoCo median and best of {args.cpu_repeats}")  # fmt: skip
     return 0
 
 

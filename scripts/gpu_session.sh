@@ -4,6 +4,7 @@
 #   MODE bench ARGS...    env throughput table (benchmarks/env_step.py ARGS)
 #   MODE scaling ARGS...  training vs env throughput (benchmarks/train_scaling.py ARGS)
 #   MODE variants ARGS... config variants side by side (benchmarks/variants.py ARGS)
+#   MODE breakdown ARGS... stages of one mjx.step (benchmarks/step_breakdown.py ARGS)
 #   MODE train NAME SECS ARGS...   train for at most SECS seconds, then export
 #   MODE setup            install the wheels only
 #   (carry .whl and .commit: `git rev-parse --short HEAD > .commit`)
@@ -27,6 +28,9 @@ case "$mode" in
     ;;
   scaling)
     python3 benchmarks/train_scaling.py "$@" 2>&1 | quiet | tee "$OUT/scaling.log"
+    ;;
+  breakdown)
+    python3 benchmarks/step_breakdown.py "$@" 2>&1 | quiet | tee -a "$OUT/breakdown.log"
     ;;
   variants)
     python3 benchmarks/variants.py "$@" 2>&1 | quiet | tee "$OUT/variants.log"

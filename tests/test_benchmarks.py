@@ -1,4 +1,4 @@
-"""Benchmark helpers: RESULTS.md blocks read back and plotted per block; the contact-pair model edits."""
+"""Benchmark helpers: RESULTS.md blocks read back and plotted per block; config variants; the step breakdown."""
 
 import sys
 
@@ -7,6 +7,7 @@ from conftest import ROOT
 
 sys.path.insert(0, str(ROOT / "benchmarks"))
 import plot_results  # noqa: E402
+import step_breakdown  # noqa: E402
 import variants  # noqa: E402
 
 TEXT = """# Benchmark results
@@ -112,3 +113,14 @@ def test_variants_are_checked_before_any_measurement(capsys):
             variants.main([*bad, "--no-record"])
         assert e.value.code == 2
     assert "ls_iterations: must be >= 1" in capsys.readouterr().err
+
+
+def test_step_breakdown_times_every_stage_of_the_step():
+    from mjx_biped import load_config
+
+    rows = step_breakdown.breakdown(load_config("paper"), num_envs=2, repeats=1, inner=1, warm_steps=2)
+    names = [r[0] for r in rows]
+    assert names[: len(step_breakdown.stages())] == [n for n, _ in step_breakdown.stages()]
+    stage_rows = rows[: len(step_breakdown.stages())]
+    assert all(r[1] > 0 for r in stage_rows) and sum(r[2] for r in stage_rows) == pytest.approx(1.0)
+    assert names[-3:] == ["sum of stages", "full mjx.step (fused)", "-> physics steps/s"] and rows[-1][1] > 0
