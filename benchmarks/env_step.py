@@ -172,10 +172,10 @@ def main(argv=None) -> int:
             ph = bench_physics(cfg, n, args.steps, args.repeats)
             row += [ph["phys_sps"], ph["compile_s"]]
         if args.cpu_baseline:
-            c = bench_mujoco_cpu(cfg, n, args.steps, args.threads)
-            row += [c["phys_sps"]]
+            c = bench_mujoco_cpu(cfg, n, args.steps, args.threads, repeats=args.repeats)
+            row += [c["best_phys_sps"]]
             if not args.no_physics:
-                row += [ph["phys_sps"] / c["phys_sps"]]
+                row += [ph["phys_sps"] / c["best_phys_sps"]]
         rows.append(row)
         print(" ".join(f"{v:,.0f}" if isinstance(v, float) and v > 100 else str(v) for v in row), flush=True)
     if hasattr(signal, "SIGALRM"):
@@ -184,7 +184,7 @@ def main(argv=None) -> int:
     if not args.no_physics:
         headers += ["bare mjx.step physics steps/s", "mjx compile s"]
     if args.cpu_baseline:
-        headers += [f"C MuJoCo rollout physics steps/s ({args.threads} threads)"]
+        headers += [f"C MuJoCo rollout physics steps/s ({args.threads} threads, best of {args.repeats})"]
         if not args.no_physics:
             headers += ["MJX / C MuJoCo"]
     table = markdown_table(headers, rows)

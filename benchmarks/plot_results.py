@@ -5,10 +5,14 @@ that measured it. This reads the Markdown blocks the benchmark scripts
 append (``## title``, ``- date:``/``- commit:``/``- device:`` lines, one
 table) and plots chosen columns against the first one. Every selected block
 is its own series, labelled with its date and commit: numbers of different
-runs are shown side by side, never merged into one curve.
+runs are shown side by side, never merged into one curve. Tables whose
+first column names things (the stages of step_breakdown.py) are drawn as
+grouped bars with ``--bars``.
 
     python benchmarks/plot_results.py --title "Env throughput" --date "2026-12-12 22:38" \\
         --column "env physics" --column "bare mjx.step" --column "C MuJoCo" --out docs/images/env_h100.png
+    python benchmarks/plot_results.py --title "Step breakdown" --date "2026-12-13 02:36" --bars \\
+        --column "ms per batch" --skip-row "steps/s" --legend "4 / 8 iterations" --legend "2 / 2" --out b.png
 """
 
 from __future__ import annotations
@@ -107,13 +111,56 @@ def plot(blocks: list[Block], patterns: list[str], out: Path, ylabel: str = "ste
     return _save(fig, out, 110)
 
 
+def bar_series(blocks: list[Block], patterns: list[str], legends: list[str],
+               skip_rows: list[str]) -> tuple[list[str], list[tuple[str, list[float]]]]:  # fmt: skip
+    """Row names (those of the first block, less ``skip_rows``) and one labelled value list per block and column."""
+    keep = lambda name: not any(s.lower() in name.lower() for s in skip_rows)  # noqa: E731
+    names = [r[0] for r in blocks[0].rows if keep(r[0])]
+    series = []
+    for bi, block in enumerate(blocks):
+        by_name = {r[0]: r for r in block.rows}
+        for pattern in patterns:
+            col = block.column(pattern)
+            i = block.columns.index(col)
+            label = legends[bi] if bi < len(legends) else block.label
+            label = label if len(patterns) == 1 else f"{col} ({label})"
+            series.append((label, [_number(by_name[n][i]) if n in by_name else float("nan") for n in names]))
+    return names, series
+
+
+def bars(blocks: list[Block], patterns: list[str], out: Path, xlabel: str, legends: list[str],
+         skip_rows: list[str]) -> Path:  # fmt: skip
+    """Grouped horizontal bars: one group per row name of the first block, one bar per block and column."""
+    import numpy as np
+
+    from mjx_biped.plotting import _plt, _save
+
+    names, series = bar_series(blocks, patterns, legends, skip_rows)
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(8, 0.3 * len(names) * (1 + 0.5 * (len(series) - 1)) + 1.5))
+    height = 0.8 / len(series)
+    y = np.arange(len(names))
+    for k, (label, vals) in enumerate(series):
+        ax.barh(y + (k - (len(series) - 1) / 2) * height, vals, height=height, color=f"C{k}", label=label)
+    ax.set_yticks(y, names, fontsize=8)
+    ax.invert_yaxis()
+    ax.set_xlabel(xlabel)
+    ax.grid(alpha=0.3, axis="x")
+    ax.legend(fontsize=8)
+    ax.set_title(f"{blocks[0].title}\n{blocks[0].fields.get('device', '')}", fontsize=9)
+    return _save(fig, out, 110)
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--results", type=Path, default=RESULTS)
     p.add_argument("--title", required=True, help="part of the block heading, e.g. 'Env throughput'")
     p.add_argument("--date", action="append", default=[], help="date prefix of a block to plot (repeatable)")
     p.add_argument("--column", action="append", required=True, help="part of a column name to plot (repeatable)")
-    p.add_argument("--ylabel", default="steps / s")
+    p.add_argument("--ylabel", default="steps / s", help="value axis label")
+    p.add_argument("--bars", action="store_true", help="grouped bars by the first column's names")
+    p.add_argument("--skip-row", action="append", default=[], help="with --bars: leave out rows named like this")
+    p.add_argument("--legend", action="append", default=[], help="with --bars: a name per block, in order")
     p.add_argument("--out", type=Path, required=True)
     args = p.parse_args(argv)
     if not args.results.is_file():
@@ -131,7 +178,11 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    print(f"{plot(blocks, args.column, args.out, args.ylabel)}: {len(blocks)} block(s): "
+    if args.bars:
+        path = bars(blocks, args.column, args.out, args.ylabel, args.legend, args.skip_row)
+    else:
+        path = plot(blocks, args.column, args.out, args.ylabel)
+    print(f"{path}: {len(blocks)} block(s): "
           + "; ".join(b.label for b in blocks))  # fmt: skip
     return 0
 

@@ -6,6 +6,7 @@ import pytest
 from conftest import ROOT
 
 sys.path.insert(0, str(ROOT / "benchmarks"))
+import env_step  # noqa: E402
 import plot_results  # noqa: E402
 import step_breakdown  # noqa: E402
 import variants  # noqa: E402
@@ -86,6 +87,42 @@ def test_cli_plots_each_block_and_reports_bad_input(tmp_path, capsys):
     assert rc == 2 and "matches nothing" in capsys.readouterr().err
 
 
+BREAKDOWN = """
+## Step breakdown (benchmarks/step_breakdown.py)
+
+- date: 2026-12-13 02:36 UTC
+- commit: d84a63b
+
+| stage | ms per batch of 32768 | share |
+|---|---|---|
+| kinematics | 1.36 | 6% |
+| solver | 8.03 | 36% |
+| -> physics steps/s | 2,746,868 |  |
+
+## Step breakdown (benchmarks/step_breakdown.py)
+
+- date: 2026-12-13 02:37 UTC
+- commit: d84a63b
+
+| stage | ms per batch of 32768 | share |
+|---|---|---|
+| solver | 5.21 | 25% |
+| kinematics | 1.79 | 9% |
+"""
+
+
+def test_bars_group_rows_by_name_across_blocks(tmp_path, capsys):
+    blocks = plot_results.read_blocks(BREAKDOWN)
+    names, series = plot_results.bar_series(blocks, ["ms per"], ["4 / 8", "2 / 2"], ["steps/s"])
+    assert names == ["kinematics", "solver"]  # the skipped row is gone, the order is the first block's
+    assert series == [("4 / 8", [1.36, 8.03]), ("2 / 2", [1.79, 5.21])]  # matched by name, not position
+    results, out = tmp_path / "RESULTS.md", tmp_path / "b.png"
+    results.write_text(BREAKDOWN)
+    rc = plot_results.main(["--results", str(results), "--title", "Step breakdown", "--bars", "--column", "ms per",
+                            "--skip-row", "steps/s", "--out", str(out)])  # fmt: skip
+    assert rc == 0 and out.stat().st_size > 1000 and "2 block(s)" in capsys.readouterr().out
+
+
 def test_distance_detection_leaves_only_the_floor_pairs():
     import mujoco
 
@@ -124,3 +161,10 @@ def test_step_breakdown_times_every_stage_of_the_step():
     stage_rows = rows[: len(step_breakdown.stages())]
     assert all(r[1] > 0 for r in stage_rows) and sum(r[2] for r in stage_rows) == pytest.approx(1.0)
     assert names[-3:] == ["sum of stages", "full mjx.step (fused)", "-> physics steps/s"] and rows[-1][1] > 0
+
+
+def test_cpu_baseline_reports_median_and_best_sample():
+    from mjx_biped import load_config
+
+    c = env_step.bench_mujoco_cpu(load_config("paper"), num_envs=4, steps=2, threads=2, repeats=3)
+    assert c["best_phys_sps"] >= c["phys_sps"] > 0 and c["threads"] == 2
