@@ -1,5 +1,6 @@
 """NumPy-only policy and plain-MuJoCo rollout, MJX <-> MuJoCo parity, evaluation outputs."""
 
+import dataclasses
 import json
 import subprocess
 import sys
@@ -226,6 +227,10 @@ def test_layout_overrides_widen_the_random_layouts_and_reject_bad_keys(tmp_path)
         _override(trained, "scenario", ["lateral_rang=1.4"])
     sim = _override(trained, "sim", ["ls_iterations=2", "solver_iterations=3"])
     assert (sim.ls_iterations, sim.solver_iterations) == (2, 3) and sim.kp == trained.env.sim.kp
+    from mjx_biped.rollout import MujocoRunner
+
+    opt = MujocoRunner(dataclasses.replace(trained.env, sim=sim), None).model.opt  # what C MuJoCo then runs
+    assert (opt.iterations, opt.ls_iterations) == (3, 2)
     with pytest.raises(ConfigError, match="ls_iterations"):
         _override(trained, "sim", ["ls_iterations=0"])
     r = subprocess.run([sys.executable, "-m", "mjx_biped.evaluate", "--policy", str(SHIPPED[0]), "--output",
