@@ -50,11 +50,11 @@ def stages():
     ]
 
 
-def _time(fn, x, repeats: int, inner: int) -> float:
-    """Median seconds of one call (``inner`` calls per timed sample, outputs discarded)."""
+def _time(fn, x, repeats: int, inner: int):
+    """(median seconds of one call, ``fn(x)``); ``inner`` calls per timed sample."""
     import jax
 
-    jax.block_until_ready(fn(x))
+    out = jax.block_until_ready(fn(x))
     samples = []
     for _ in range(repeats):
         t0 = time.perf_counter()
@@ -62,7 +62,7 @@ def _time(fn, x, repeats: int, inner: int) -> float:
             out = fn(x)
         jax.block_until_ready(out)
         samples.append((time.perf_counter() - t0) / inner)
-    return float(np.median(samples))
+    return float(np.median(samples)), out
 
 
 def varied_states(cfg, num_envs: int, warm_steps: int, seed: int = 0):
@@ -92,13 +92,11 @@ def breakdown(cfg, num_envs: int, repeats: int, inner: int, warm_steps: int) -> 
 
     m, d = varied_states(cfg, num_envs, warm_steps)
     rows = []
-    full = _time(jax.jit(vmap_chunked(lambda x: mjx.step(m, x))), d, repeats, inner)
+    full, _ = _time(jax.jit(vmap_chunked(lambda x: mjx.step(m, x))), d, repeats, inner)
     x = d
     for name, fn in stages():
-        f = jax.jit(vmap_chunked(lambda one, fn=fn: fn(m, one)))
-        t = _time(f, x, repeats, inner)
+        t, x = _time(jax.jit(vmap_chunked(lambda one, fn=fn: fn(m, one))), x, repeats, inner)  # x: the next input
         rows.append([name, t * 1e3, None])
-        x = f(x)
     total = sum(r[1] for r in rows)
     for r in rows:
         r[2] = r[1] / total

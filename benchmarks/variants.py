@@ -70,16 +70,17 @@ def main(argv=None) -> int:
     except ConfigError as e:
         p.error(str(e))
     names = [",".join(s.rsplit(".", 1)[-1] for s in v) for v in args.variant]
+    slots = [contact_slots(c) for c in cfgs]
     substeps = cfgs[0].env.sim.substeps
     rows = []
     for n in args.num_envs:
         base = None
-        for name, cfg in zip(names, cfgs):
+        for name, cfg, slot in zip(names, cfgs, slots):
             env = bench_env(cfg, n, args.steps, args.repeats)
             ph = bench_physics(cfg, n, args.steps, args.repeats)
             cpu = bench_mujoco_cpu(cfg, n, args.steps, args.threads, repeats=args.cpu_repeats)
             base = base or env["ctrl_sps"]
-            rows.append([n, name, contact_slots(cfg), env["ctrl_sps"], env["ctrl_sps"] / base, ph["phys_sps"],
+            rows.append([n, name, slot, env["ctrl_sps"], env["ctrl_sps"] / base, ph["phys_sps"],
                          cpu["phys_sps"], cpu["best_phys_sps"], ph["phys_sps"] / cpu["best_phys_sps"]])  # fmt: skip
             print(" | ".join(f"{v:,.3g}" if isinstance(v, float) else str(v) for v in rows[-1]), flush=True)
     headers = ["num_envs", "variant", "MJX contact slots", "env ctrl steps/s", "env vs first",

@@ -103,12 +103,10 @@ class MujocoRunner:
 
     def touches(self) -> tuple[np.bool_, np.bool_]:
         """(self-collision, obstacle contact) after the last ``mj_step``, by the config's detection."""
-        m, d = self.model, self.data
+        m, d, info = self.model, self.data, self.info
         if self.cfg.termination.detection == "distance":
-            size = m.geom_size
-            info = self.info
-            hits = contacts.hits_by_distance(d.geom_xpos, d.geom_xmat, size[:, 0], size[:, 1], info.self_pairs,
-                                             info.obstacle_pairs)  # fmt: skip
+            hits = contacts.hits_by_distance(d.geom_xpos, d.geom_xmat, m.geom_size[:, 0], m.geom_size[:, 1],
+                                             info.self_pairs, info.obstacle_pairs)  # fmt: skip
         else:
             hits = contacts.hits_by_contacts(*contacts.mujoco_contacts(d), self.self_table, self.obstacle_table)
         return np.bool_(hits[0]), np.bool_(hits[1])
