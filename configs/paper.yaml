@@ -2,10 +2,12 @@
 # obstacle and destination positions in the observation, 2 x 256 ReLU actor
 # and critic with tanh actions, 400-step episodes, 96 M env steps.
 # Values not given by the paper are ours and marked "chosen".
+# `python train.py --num-envs 2048` trains it from scratch in one run.
 env:
   episode_length: 400
   obs_mode: paper
   init_joint_noise: 0.02
+  init_yaw_noise: 0.1        # chosen: +-6 deg start heading noise, so the policy closes the loop on its pose
   sim:
     physics_dt: 0.005        # chosen: 5 substeps per 25 ms control step (reference: 1 ms)
     control_dt: 0.025        # 40 Hz policy
@@ -31,9 +33,11 @@ env:
     goal_weight: 0.95
     obstacle_weight: -0.2
     start_weight: -0.5
-    goal_k: 0.25             # chosen: near-linear pull over the whole course (0.5 let a 62 M-step run walk away, see RESULTS.md)
+    goal_k: 0.6              # chosen: pull over the whole course, 0.57 per m near the goal (0.25 walks past it, RESULTS.md)
     obstacle_k: 4.0          # chosen: obstacle push is local (e^-1 at 0.25 m)
     start_k: 1.5             # chosen: leaving the start pays within ~1 m
+    arrival_weight: 0.5      # chosen: a sharp second destination term (e^-1 at 0.2 m): arrive and stay there
+    arrival_k: 5.0
   scenario:
     kind: paper
     max_obstacles: 4
@@ -70,5 +74,14 @@ train:
   log_every_steps: 2000000
   checkpoint_every_steps: 10000000
   keep_checkpoints: 3
-  eval_every_steps: 8000000
+  eval_every_steps: 4000000
   eval_episodes: 128
+# Once the policy arrives and stays in 90 % of the evaluation episodes, the layout
+# moves by up to +-0.25 m every episode: robustness to the paper's displacements.
+curriculum:
+  stages:
+    - name: paper layout
+      success: 0.9
+    - name: jittered layout
+      set:
+        scenario.paper_jitter: 0.25

@@ -11,7 +11,7 @@ env:
   scenario:
     kind: random
     max_obstacles: 4
-    min_obstacles: 0
+    obstacle_count: [0, 4]
     goal_distance: [2.5, 3.5]
     goal_bearing_deg: 25.0
     radius_range: [0.08, 0.14]

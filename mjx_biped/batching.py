@@ -30,7 +30,7 @@ def default_max_batch() -> int | None:
 def vmap_chunked(fn: Callable, max_batch: int | None = None) -> Callable:
     """``jax.vmap(fn)`` over the leading axis, run as sequential chunks of at most ``max_batch``.
 
-    ``max_batch=None`` picks ``default_max_batch()`` when the function is traced.
+    ``max_batch=None`` picks ``default_max_batch()`` when the function is traced; 0 never chunks.
     A batch that is not a multiple of the chunk is padded with copies of its
     last element, whose results are dropped. Results equal ``jax.vmap(fn)``'s.
     """
@@ -39,7 +39,7 @@ def vmap_chunked(fn: Callable, max_batch: int | None = None) -> Callable:
     def run(*args):
         limit = default_max_batch() if max_batch is None else max_batch
         batch = jax.tree.leaves(args)[0].shape[0]
-        if limit is None or batch <= limit:
+        if not limit or batch <= limit:
             return batched(*args)
         chunks = -(-batch // limit)
         pad = chunks * limit - batch

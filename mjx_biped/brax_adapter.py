@@ -25,27 +25,20 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
+from mjx_biped import episode, physics
 from mjx_biped.batching import vmap_chunked
-from mjx_biped.env import METRIC_KEYS, BipedEnv, EnvState
+from mjx_biped.env import METRIC_KEYS, PHYSICS_KEYS, BipedEnv, EnvState
 
-# per-episode statistics: return and length, sticky failure flags, success and
-# distance at the end, closest approach, and the sum of every reward term
-_FLAG_KEYS = ("distance_to_goal", "min_clearance", "success", "collision", "fall", "self_collision")
+# per-episode statistics published when an episode ends: return and length, the outcome (one-hot, exactly
+# one is 1), first arrival and its time (0 where not reached), final distance, closest approach, the sum of
+# every reward term
+OUTCOME_KEYS = episode.OUTCOMES
+_TERMS = [k for k in METRIC_KEYS if k not in ("distance_to_goal", "min_clearance", "outcome", "reached", "collision",
+                                              "self_collision", "fall", *PHYSICS_KEYS)]  # fmt: skip
 EPISODE_KEYS = (
-    "return",
-    "length",
-    "success",
-    "collision",
-    "fall",
-    "self_collision",
-    "final_distance",
-    "min_clearance",
-    *[f"term/{k}" for k in METRIC_KEYS if k not in _FLAG_KEYS],
-)
-
-
-def _zeros_like_episode(batch_shape) -> dict[str, jax.Array]:
-    return {k: jnp.zeros(batch_shape) for k in EPISODE_KEYS}
+    "return", "length", *OUTCOME_KEYS, "reached", "time_to_reach_s", "final_distance", "min_clearance",
+    *[f"term/{k}" for k in _TERMS],
+)  # fmt: skip
 
 
 class TrainingWrapper:
@@ -54,9 +47,10 @@ class TrainingWrapper:
     def __init__(self, env: BipedEnv, stagger: bool = False):
         self.env = env
         self.stagger = stagger
-        # chunked on the CPU, where large batched LAPACK calls can deadlock (batching.py)
-        self._reset = vmap_chunked(env.reset)
-        self._step = vmap_chunked(env.step)
+        # chunked on the CPU, where large batched LAPACK calls can deadlock (batching.py); warp has no LAPACK
+        limit = 0 if env.impl == "warp" else None
+        self._reset = vmap_chunked(env.reset, limit)
+        self._step = vmap_chunked(env.step, limit)
 
     @property
     def observation_size(self) -> int:
@@ -74,14 +68,18 @@ class TrainingWrapper:
     def unwrapped(self) -> BipedEnv:
         return self.env
 
-    def reset(self, rng: jax.Array) -> EnvState:
-        """``rng``: (batch, 2) keys, one per env."""
-        state = self._reset(rng)
+    def reset(self, rng: jax.Array, task=None) -> EnvState:
+        """``rng``: (batch, 2) keys, one per env; ``task``: batched task values (default: the config's)."""
         batch = rng.shape[:-1]
+        if task is None:
+            task = jax.tree.map(lambda x: jnp.broadcast_to(x, batch + x.shape), self.env.default_task())
+        state = self._reset(rng, None, task)
         info = dict(state.info)
-        info["acc"] = _zeros_like_episode(batch)
-        info["episode_metrics"] = _zeros_like_episode(batch)
+        info["stats"] = episode.new_stats(state.metrics["distance_to_goal"], state.metrics["min_clearance"], jnp)
+        info["terms"] = {k: jnp.zeros(batch) for k in _TERMS}
+        info["episode_metrics"] = {k: jnp.zeros(batch) for k in EPISODE_KEYS}
         info["episode_done"] = jnp.zeros(batch)
+        info["physics"] = jnp.zeros(batch + (len(PHYSICS_KEYS),))
         info["partial"] = jnp.zeros(batch)
         if self.stagger:
             # reset keys are consumed by env.reset; fold in a constant for an independent draw
@@ -93,40 +91,44 @@ class TrainingWrapper:
         return state.replace(info=info)
 
     def step(self, state: EnvState, action: jax.Array) -> EnvState:
-        acc_prev = state.info["acc"]
         nstate = self._step(state, action)
         m = nstate.metrics
-        acc = dict(acc_prev)
-        acc["return"] = acc_prev["return"] + nstate.reward
-        acc["length"] = acc_prev["length"] + 1.0
-        for k in ("collision", "fall", "self_collision"):
-            acc[k] = jnp.maximum(acc_prev[k], m[k])
-        acc["success"] = m["success"]
-        acc["final_distance"] = m["distance_to_goal"]
-        first = acc_prev["length"] == 0
-        acc["min_clearance"] = jnp.where(
-            first, m["min_clearance"], jnp.minimum(acc_prev["min_clearance"], m["min_clearance"])
-        )
-        for k in EPISODE_KEYS:
-            if k.startswith("term/"):
-                acc[k] = acc_prev[k] + m[k[5:]]
+        stats = episode.update_stats(state.info["stats"], m["outcome"], nstate.flags, nstate.reward,
+                                     m["distance_to_goal"], m["min_clearance"], self.env.dt, jnp)  # fmt: skip
+        terms = {k: state.info["terms"][k] + m[k] for k in _TERMS}
         done = nstate.done > 0
         counted = done & (state.info["partial"] == 0)
+        finished = {
+            "return": stats["return"],
+            "length": stats["length"],
+            **{name: (stats["outcome"] == code).astype(jnp.float32) for code, name in enumerate(OUTCOME_KEYS)},
+            "reached": stats["reached"].astype(jnp.float32),
+            "time_to_reach_s": jnp.where(stats["reached"], stats["time_to_reach_s"], 0.0),
+            "final_distance": stats["final_distance"],
+            "min_clearance": stats["min_clearance"],
+            **{f"term/{k}": v for k, v in terms.items()},
+        }
+        episode_metrics = {k: jnp.where(counted, finished[k], state.info["episode_metrics"][k]) for k in EPISODE_KEYS}
+
+        # a finished env starts over with a key of its own and the task values it ran with
+        keys = jax.vmap(lambda k: jax.random.split(k)[1])(nstate.rng)
+        fresh = self._reset(keys, None, nstate.task)
 
         def pick(new, old):
             d = done.reshape(done.shape + (1,) * (new.ndim - done.ndim))
             return jnp.where(d, new, old)
 
-        episode_metrics = {k: jnp.where(counted, acc[k], state.info["episode_metrics"][k]) for k in EPISODE_KEYS}
-        acc = {k: jnp.where(done, 0.0, v) for k, v in acc.items()}
-
-        keys = jax.vmap(lambda k: jax.random.split(k)[1])(nstate.rng)
-        fresh = self._reset(keys)
-        # the reset state carries on; reward, done, metrics describe the step just taken
-        merged = jax.tree.map(pick, fresh.replace(info=nstate.info), nstate)
+        rest = jax.tree.map(pick, fresh.replace(pipeline_state=None, info=None),
+                            nstate.replace(pipeline_state=None, info=None))  # fmt: skip
+        pipeline = physics.merge(done, fresh.pipeline_state, nstate.pipeline_state)
+        blank = episode.new_stats(fresh.metrics["distance_to_goal"], fresh.metrics["min_clearance"], jnp)
         info = dict(nstate.info)
-        info["acc"] = acc
+        info["stats"] = jax.tree.map(pick, blank, stats)
+        info["terms"] = {k: jnp.where(done, 0.0, v) for k, v in terms.items()}
         info["episode_metrics"] = episode_metrics
         info["episode_done"] = counted.astype(jnp.float32)
+        info["physics"] = jnp.stack([m[k] for k in PHYSICS_KEYS], axis=-1)
         info["partial"] = jnp.where(done, 0.0, state.info["partial"])
-        return merged.replace(reward=nstate.reward, done=nstate.done, metrics=nstate.metrics, info=info)
+        # the reset state carries on; reward, done, metrics describe the step just taken
+        return rest.replace(pipeline_state=pipeline, reward=nstate.reward, done=nstate.done, metrics=nstate.metrics,
+                            info=info)  # fmt: skip

@@ -83,6 +83,9 @@ def read_meta(directory: str | Path, step: int | None = None) -> tuple[int, dict
             f"{directory / str(step)} has format {meta.get('format_version') if isinstance(meta, dict) else '?'}, "
             f"this version reads format {FORMAT_VERSION}"
         )
+    from mjx_biped.provenance import check_versions
+
+    check_versions(meta.get("versions"), f"checkpoint {directory / str(step)}")
     return step, meta
 
 

@@ -68,10 +68,9 @@ def main(argv: list[str] | None = None) -> int:
         else:
             cfg = load_config(args.config, _cli_overrides(args))
             output, resume = args.output or Path("runs") / cfg.name, False
-            if (output / "checkpoints").is_dir() and any((output / "checkpoints").iterdir()):
-                raise ConfigError(
-                    "--output", f"{output} already holds checkpoints: use --resume {output} or another --output"
-                )
+            from mjx_biped.training import check_new_run_dir
+
+            check_new_run_dir(output)
     except ConfigError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
@@ -88,7 +87,8 @@ def main(argv: list[str] | None = None) -> int:
     from mjx_biped.training import Trainer
 
     try:
-        trainer = Trainer(cfg, output, resume=resume, verbose=not args.quiet, init_from=args.init_from)
+        trainer = Trainer(cfg, output, resume=resume, verbose=not args.quiet, init_from=args.init_from,
+                          export=not args.no_export)  # fmt: skip
         result = trainer.run()
     except (ConfigError, CheckpointError) as e:
         print(f"error: {e}", file=sys.stderr)
@@ -96,10 +96,6 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
-    if not args.no_export and result.output is not None:
-        from mjx_biped.export import export_policy
-
-        result.policy_path = export_policy(result.params, cfg, output / "policy.npz")
     print(f"done: {result.env_steps:,} env steps in {result.wall_time_s:.1f} s "
           f"(first step after {result.time_to_first_step_s:.1f} s); outputs in {output}")  # fmt: skip
     return 0

@@ -50,6 +50,13 @@ class SimConfig:
     action_scale: float = 0.5
     # target = smoothing * action + (1 - smoothing) * previous action
     target_smoothing: float = 0.5
+    # MJX backend: "auto" takes warp on a CUDA GPU when warp-lang is installed, jax otherwise
+    impl: Literal["auto", "jax", "warp"] = "auto"
+    # Warp contact / constraint buffers per env (0: the most the model can produce, robot_model.buffer_sizes)
+    naconmax: int = 0
+    njmax: int = 0
+    # Warp's CUDA graph capture (warp: recapture when buffers move; warp_staged: capture once)
+    graph_mode: Literal["warp", "warp_staged", "jax", "none"] = "warp"
 
     @property
     def substeps(self) -> int:
@@ -71,6 +78,8 @@ class SimConfig:
         _require(all(k >= 0 for k in self.kp + self.kd), "kp", "gains must be >= 0")
         _require(self.action_scale > 0, "action_scale", "must be > 0")
         _require(0 < self.target_smoothing <= 1, "target_smoothing", "must be in (0, 1]")
+        _require(self.naconmax >= 0, "naconmax", "must be >= 0 (0: sized from the model)")
+        _require(self.njmax >= 0, "njmax", "must be >= 0 (0: sized from the model)")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -110,6 +119,9 @@ class RewardConfig:
     goal_k: float = 0.25
     obstacle_k: float = 4.0
     start_k: float = 1.5
+    # a second, sharp destination term: arriving and staying pays (0 = off, as in the paper)
+    arrival_weight: float = 0.0
+    arrival_k: float = 5.0
     # penalty added once when the episode ends early (fall, collision)
     termination_penalty: float = 0.0
     target_height: float = 0.80
@@ -118,7 +130,7 @@ class RewardConfig:
     max_foot_speed: float = 0.2
 
     def validate(self) -> None:
-        for name in ("goal_k", "obstacle_k", "start_k"):
+        for name in ("goal_k", "obstacle_k", "start_k", "arrival_k"):
             _require(getattr(self, name) >= 0, name, "must be >= 0")
         _require(self.target_height > 0, "target_height", "must be > 0")
         _require(self.max_foot_speed > 0, "max_foot_speed", "must be > 0")
@@ -127,34 +139,49 @@ class RewardConfig:
 
 @dataclasses.dataclass(frozen=True)
 class ScenarioConfig:
-    """Obstacle layout (SPEC section 6)."""
+    """Obstacle layout, destination and start (SPEC section 6)."""
 
     kind: Literal["paper", "random"] = "paper"
-    # obstacle slots in the model; random layouts use 0..max_obstacles of them
+    # obstacle slots in the model (the observation's size); a layout uses some of them
     max_obstacles: int = 4
-    min_obstacles: int = 0
+    # random layouts: fewest and most active obstacles (uniform, inclusive)
+    obstacle_count: tuple[int, int] = (0, 4)
     # paper layout (x, y) per obstacle, destination, obstacle radius
     paper_obstacles: tuple[tuple[float, float], ...] = ((1.5, 0.0), (1.0, -0.7), (2.3, 0.5), (2.3, -0.6))
     paper_destination: tuple[float, float] = (3.0, 0.0)
     obstacle_radius: float = 0.1
     # training-time jitter (+- m, uniform) of the paper layout's obstacles and goal; 0 = the paper
     paper_jitter: float = 0.0
-    # random layouts
+    # random layouts: destination distance (m) and bearing (+- deg) from the start
     goal_distance: tuple[float, float] = (2.5, 3.5)
     goal_bearing_deg: float = 25.0
+    # start heading: the destination's bearing +- this (deg, uniform); 0 faces the destination
+    start_heading_deg: float = 0.0
     radius_range: tuple[float, float] = (0.08, 0.14)
+    # obstacles lie within lateral_range of the start-destination line, the first within first_lateral
+    # (it blocks the straight way), along the line between clearance_start and distance - clearance_goal
     lateral_range: float = 0.8
+    first_lateral: float = 0.2
     clearance_start: float = 0.8
     clearance_goal: float = 0.5
+    # the other obstacles' band reaches this far behind the start and beyond the destination
+    spread: float = 0.0
+    # no obstacle surface within this distance (m) of the start or the destination
+    keep_clear: float = 0.0
     min_gap: float = 0.55
+    # share of random layouts whose obstacles stand in a wall beside the first one, closing one side
+    wall_probability: float = 0.0
+    # free space between neighbours in such a wall (m): too narrow to walk through
+    wall_gap: tuple[float, float] = (0.03, 0.2)
     success_radius: float = 0.3
 
     def validate(self) -> None:
         _require(self.max_obstacles >= 0, "max_obstacles", "must be >= 0")
+        lo, hi = self.obstacle_count
         _require(
-            0 <= self.min_obstacles <= self.max_obstacles,
-            "min_obstacles",
-            f"must be in [0, max_obstacles={self.max_obstacles}]",
+            0 <= lo <= hi <= self.max_obstacles,
+            "obstacle_count",
+            f"must be (low, high) with 0 <= low <= high <= max_obstacles={self.max_obstacles}, got {[lo, hi]}",
         )
         if self.kind == "paper":
             _require(
@@ -169,10 +196,17 @@ class ScenarioConfig:
         _require(self.paper_jitter >= 0, "paper_jitter", "must be >= 0")
         lo, hi = self.goal_distance
         _require(0 < lo <= hi, "goal_distance", "must be (low, high) with 0 < low <= high")
+        _require(0 <= self.goal_bearing_deg <= 180, "goal_bearing_deg", "must be in [0, 180]")
+        _require(0 <= self.start_heading_deg <= 180, "start_heading_deg", "must be in [0, 180]")
         rlo, rhi = self.radius_range
         _require(0 < rlo <= rhi, "radius_range", "must be (low, high) with 0 < low <= high")
+        for name in ("lateral_range", "first_lateral", "clearance_start", "clearance_goal", "spread", "keep_clear",
+                     "min_gap"):  # fmt: skip
+            _require(getattr(self, name) >= 0, name, "must be >= 0")
+        _require(0 <= self.wall_probability <= 1, "wall_probability", "must be in [0, 1]")
+        glo, ghi = self.wall_gap
+        _require(0 <= glo <= ghi, "wall_gap", "must be (low, high) with 0 <= low <= high")
         _require(self.success_radius > 0, "success_radius", "must be > 0")
-        _require(self.min_gap >= 0, "min_gap", "must be >= 0")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -185,8 +219,6 @@ class TerminationConfig:
     # obstacle contact ends a training episode: a collision is a failure in
     # evaluation, and ending it makes the lost future reward the penalty
     obstacle_contact: bool = True
-    # stop the episode once the destination is reached (evaluation style)
-    on_success: bool = False
     # how leg-leg and leg-obstacle touches are found: "contacts" (MuJoCo contact pairs, also solved
     # for) or "distance" (capsule distances; the pairs leave the physics, which steps faster in MJX)
     detection: Literal["contacts", "distance"] = "contacts"
@@ -291,11 +323,63 @@ class TrainConfig:
         _require(self.eval_episodes >= 1, "eval_episodes", "must be >= 1")
 
 
+# Env fields a curriculum may move during a run: traced inputs of the env (EnvState.task), so a new
+# value needs no recompile. Everything else (physics, observation, slot count) is static.
+TASK_FIELDS = (
+    "init_joint_noise", "init_yaw_noise",
+    *[f"reward.{f.name}" for f in dataclasses.fields(RewardConfig)],
+    *[f"scenario.{n}" for n in (
+        "obstacle_count", "obstacle_radius", "paper_jitter", "goal_distance", "goal_bearing_deg",
+        "start_heading_deg", "radius_range", "lateral_range", "first_lateral", "clearance_start",
+        "clearance_goal", "spread", "keep_clear", "min_gap", "wall_probability", "wall_gap",
+    )],
+)  # fmt: skip
+
+# a mapping of TASK_FIELDS names to values, stored as sorted (name, value) pairs
+Overrides = typing.NewType("Overrides", tuple)
+
+
+@dataclasses.dataclass(frozen=True)
+class StageConfig:
+    """One curriculum stage: task values, and when the next stage takes over."""
+
+    name: str = ""
+    # env task values from this stage on (names from TASK_FIELDS, e.g. reward.goal_k); later stages keep them
+    set: Overrides = Overrides(())
+    # the stage ends after max_steps env steps in it (0: no limit), or as soon as the trainer's
+    # evaluation success reaches `success` (0: not used) once it has run min_steps env steps
+    min_steps: int = 0
+    max_steps: int = 0
+    success: float = 0.0
+
+    def validate(self) -> None:
+        _require(self.min_steps >= 0, "min_steps", "must be >= 0")
+        _require(self.max_steps >= 0, "max_steps", "must be >= 0")
+        _require(0 <= self.success <= 1, "success", f"must be in [0, 1], got {self.success}")
+        _require(self.max_steps == 0 or self.min_steps <= self.max_steps, "min_steps", "must be <= max_steps")
+
+
+@dataclasses.dataclass(frozen=True)
+class CurriculumConfig:
+    """Stages that move task values during one run (mjx_biped.curriculum); none = the env config as is."""
+
+    stages: tuple[StageConfig, ...] = ()
+
+    def validate(self) -> None:
+        for i, st in enumerate(self.stages[:-1]):
+            _require(
+                st.max_steps > 0 or st.success > 0,
+                f"stages[{i}]",
+                "a stage before the last needs max_steps or success to end",
+            )
+
+
 @dataclasses.dataclass(frozen=True)
 class Config:
     env: EnvConfig = EnvConfig()
     ppo: PPOConfig = PPOConfig()
     train: TrainConfig = TrainConfig()
+    curriculum: CurriculumConfig = CurriculumConfig()
     name: str = "custom"
 
     def validate(self) -> None:
@@ -306,6 +390,35 @@ class Config:
             f"ppo.batch_size * ppo.num_minibatches = {p.batch_size * p.num_minibatches} "
             f"must be a multiple of num_envs = {t.num_envs}",
         )
+        for i, st in enumerate(self.curriculum.stages):
+            _require(
+                st.success == 0 or t.eval_every_steps > 0,
+                f"curriculum.stages[{i}].success",
+                "needs the trainer's evaluation: set train.eval_every_steps > 0",
+            )
+            try:
+                stage_env(self.env, self.curriculum, i)
+            except ConfigError as e:
+                raise ConfigError(f"curriculum.stages[{i}].set.{e.field}", e.message) from None
+        _require(
+            self.env.sim.impl != "warp" or self.env.termination.detection == "distance",
+            "env.sim.impl",
+            "warp needs env.termination.detection=distance (the obstacles take no part in its physics)",
+        )
+
+
+def stage_env(env: EnvConfig, curriculum: CurriculumConfig, stage: int) -> EnvConfig:
+    """The env config in effect during ``stage``: the base env with every stage's ``set`` up to it."""
+    pairs = [kv for st in curriculum.stages[: stage + 1] for kv in st.set]
+    return apply_env_overrides(env, pairs) if pairs else env
+
+
+def apply_env_overrides(env: EnvConfig, pairs) -> EnvConfig:
+    """``env`` with dotted (name, value) pairs set, validated like a YAML config (errors name the field)."""
+    data = config_to_dict(env)
+    for key, value in pairs:
+        _set_dotted(data, key, value)
+    return _build(EnvConfig, data)
 
 
 # ---------------------------------------------------------------- building
@@ -318,6 +431,14 @@ def _type_name(tp: Any) -> str:
 def _coerce(value: Any, tp: Any, field: str) -> Any:
     """Check ``value`` against the annotation ``tp`` and convert YAML lists to tuples."""
     origin = typing.get_origin(tp)
+    if tp is Overrides:
+        if not isinstance(value, Mapping):
+            raise ConfigError(field, f"expected a mapping of task fields to values, got {type(value).__name__}")
+        for key in value:
+            if key not in TASK_FIELDS:
+                raise ConfigError(f"{field}.{key}", f"not a task field a curriculum can move (known: "
+                                                    f"{', '.join(TASK_FIELDS)})")  # fmt: skip
+        return Overrides(tuple(sorted((str(k), _freeze(v)) for k, v in value.items())))
     if dataclasses.is_dataclass(tp):
         if not isinstance(value, Mapping):
             raise ConfigError(field, f"expected a mapping, got {type(value).__name__}")
@@ -361,7 +482,26 @@ def _coerce(value: Any, tp: Any, field: str) -> Any:
     raise ConfigError(field, f"unsupported field type {_type_name(tp)}")
 
 
+def _freeze(value: Any) -> Any:
+    return tuple(_freeze(v) for v in value) if isinstance(value, (list, tuple)) else value
+
+
+def _migrate(cls: type, data: Mapping[str, Any], prefix: str) -> dict:
+    """Keys of earlier versions (configs stored in checkpoints and shipped policies) in today's form."""
+    data = dict(data)
+    if cls is ScenarioConfig and "min_obstacles" in data:
+        if "obstacle_count" in data:
+            raise ConfigError(f"{prefix}.min_obstacles", "give obstacle_count only (min_obstacles is its old form)")
+        data["obstacle_count"] = [data.pop("min_obstacles"), data.get("max_obstacles", ScenarioConfig.max_obstacles)]
+    if cls is TerminationConfig and "on_success" in data:
+        if data.pop("on_success"):
+            raise ConfigError(f"{prefix}.on_success", "is gone: an episode runs to its end, success means arriving "
+                                                      "and staying")  # fmt: skip
+    return data
+
+
 def _build(cls: type, data: Mapping[str, Any], prefix: str = "") -> Any:
+    data = _migrate(cls, data, prefix)
     hints = typing.get_type_hints(cls)
     names = {f.name for f in dataclasses.fields(cls)}
     kwargs = {}

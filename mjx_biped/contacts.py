@@ -1,47 +1,17 @@
-"""Touch detection shared by MJX and C MuJoCo.
+"""Touch detection shared by MJX and C MuJoCo: capsule distances from the geom poses.
 
-Two ways, chosen by ``termination.detection``. ``contacts``: a contact counts
-when its distance is negative (penetration) and its geom pair is in a table
-built from the model: leg-crossing pairs (self-collision) and
-robot-part-vs-obstacle pairs; the MJX env reads its static contact slots, the
-plain-MuJoCo rollout ``data.contact``. ``distance``: the same pairs (all
-capsules) measured directly from the geom poses, with the pairs left out of
-the physics.
+The pairs that matter, leg against leg (crossing: self-collision) and leg
+part against obstacle, are all capsules, so a touch is a negative surface gap
+between two segments, computed the same way from either backend's geom poses
+(equal to MuJoCo's capsule-capsule contact distance). ``termination.detection``
+only chooses whether those pairs also take part in the physics (``contacts``:
+legs and obstacles push back) or are left out of it (``distance``: cheaper in
+MJX; the episode ends at the first touch anyway).
 """
 
 from __future__ import annotations
 
 import numpy as np
-
-
-def pair_table(ngeom: int, pairs) -> np.ndarray:
-    """(ngeom + 1, ngeom + 1) symmetric bool table; index -1 (empty slot) is False."""
-    table = np.zeros((ngeom + 1, ngeom + 1), dtype=bool)
-    for a, b in pairs:
-        table[a, b] = table[b, a] = True
-    return table
-
-
-def touching(geom, dist, table, xp=np):
-    """True where a contact slot holds a listed pair in penetration."""
-    return table[geom[..., 0], geom[..., 1]] & (dist < 0.0)
-
-
-def any_touching(geom, dist, table, xp=np):
-    return xp.any(touching(geom, dist, table, xp), axis=-1)
-
-
-def mujoco_contacts(data) -> tuple[np.ndarray, np.ndarray]:
-    """(ncon, 2) geom ids and (ncon,) distances of a C MuJoCo ``MjData``."""
-    n = data.ncon
-    return np.asarray(data.contact.geom[:n]).reshape(n, 2), np.asarray(data.contact.dist[:n])
-
-
-def hits_by_contacts(geom, dist, self_table, obstacle_table, xp=np):
-    """(self-collision, obstacle contact) from the contact slots of one physics step."""
-    if np.shape(dist)[-1] == 0:
-        return xp.asarray(False), xp.asarray(False)
-    return any_touching(geom, dist, self_table, xp), any_touching(geom, dist, obstacle_table, xp)
 
 
 def segment_distance(p1, q1, p2, q2, xp=np):
@@ -81,10 +51,11 @@ def capsule_gaps(xpos, xmat, radius, half_length, pairs, xp=np):
     return segment_distance(p1, q1, p2, q2, xp) - radius[pairs[:, 0]] - radius[pairs[:, 1]]
 
 
-def hits_by_distance(xpos, xmat, radius, half_length, self_pairs, obstacle_pairs, xp=np):
-    """(self-collision, obstacle contact) from capsule distances, for models whose pairs are left out.
+def touches(xpos, xmat, radius, half_length, self_pairs, obstacle_pairs, xp=np):
+    """(self-collision, obstacle contact): any listed capsule pair in penetration.
 
-    ``self_pairs``, ``obstacle_pairs``: collections of geom id pairs (``ModelInfo``'s frozensets).
+    ``self_pairs``, ``obstacle_pairs``: collections of geom id pairs (``ModelInfo``'s frozensets);
+    ``radius`` must hold the episode's obstacle radii (inactive obstacles are parked far below).
     """
 
     def hit(pairs):

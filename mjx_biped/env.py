@@ -4,38 +4,42 @@
 are pure functions of their inputs: the env object holds only static config,
 the compiled MuJoCo/MJX models and precomputed tables. Everything that
 changes lives in :class:`EnvState`, a pytree, so ``jax.jit``, ``jax.vmap``
-and ``jax.lax.scan`` apply directly. The state has Brax's ``State`` fields
-(``pipeline_state``, ``obs``, ``reward``, ``done``, ``metrics``, ``info``), so
-Brax's acting and training code can drive it.
+and ``jax.lax.scan`` apply directly. That includes the task values a
+curriculum moves (``state.task``, :mod:`mjx_biped.task`): reward shaping and
+layout difficulty are traced inputs, not constants. The state has Brax's
+``State`` fields (``pipeline_state``, ``obs``, ``reward``, ``done``,
+``metrics``, ``info``), so Brax's acting and training code can drive it.
+The episode's rules (control law, termination, outcome) are
+:mod:`mjx_biped.episode`'s, shared with the C-MuJoCo rollout.
 """
 
 from __future__ import annotations
 
-import contextlib
-import io
 from typing import Any
 
 import jax
 import jax.numpy as jnp
 from flax import struct
 
-with contextlib.redirect_stdout(io.StringIO()):  # mjx prints a line when its optional warp backend is absent
-    from mujoco import mjx
-
-from mjx_biped import contacts, observation, rewards, termination
+from mjx_biped import contacts, episode, observation, physics, rewards
 from mjx_biped import scenario as scenario_lib
 from mjx_biped.clock import build_clock_tables, clock_observation
 from mjx_biped.config import Config, EnvConfig
+from mjx_biped.physics import mjx
 from mjx_biped.robot_model import PARKED_Z, build_model
+from mjx_biped.task import Task, task_values, view
 
 GRAVITY = 9.81
 # a foot counts as grounded above this touch force (N)
 CONTACT_FORCE_THRESHOLD = 1.0
 
+# per-step physics reports (Warp's overflow bits; always 0 with impl=jax)
+PHYSICS_KEYS = ("buffer_overflow", "solver_limit", "linesearch_limit")
 METRIC_KEYS = (
     *rewards.LOCOMOTION_TERMS,
     *rewards.DISTANCE_TERMS,
-    "distance_to_goal", "min_clearance", "collision", "self_collision", "fall", "success",
+    "distance_to_goal", "min_clearance", "outcome", "reached", "collision", "self_collision", "fall",
+    *PHYSICS_KEYS,
 )  # fmt: skip
 
 
@@ -54,30 +58,29 @@ class EnvState:
     prev_action: jax.Array  # (12,) raw action of the previous step
     prev_torque: jax.Array  # (12,)
     scenario: scenario_lib.Scenario
-    collided: jax.Array  # bool, sticky: touched an obstacle this episode
-    success: jax.Array  # bool, sticky: reached the goal before any collision or fall
+    flags: episode.Flags  # collided, reached, left, reach_step: what decides the outcome
+    task: Task  # traced task values (reward shaping, layout ranges): what a curriculum moves
     rng: jax.Array
 
 
 class BipedEnv:
     """JVRC-1 walking to a destination among obstacles, in MJX."""
 
-    def __init__(self, config: EnvConfig | Config):
+    def __init__(self, config: EnvConfig | Config, max_worlds: int = 1):
+        """``max_worlds``: the largest batch this env will be vmapped over (sizes Warp's shared buffers)."""
         if isinstance(config, Config):
             config = config.env
         self.config = config
         self.mj_model, self.model_info = build_model(config)
-        self.mjx_model = mjx.put_model(self.mj_model)
-        self._data0 = mjx.make_data(self.mj_model)
+        self.physics = physics.build(self.mj_model, config.sim, max_worlds,
+                                     warp_ok=config.termination.detection == "distance")  # fmt: skip
+        self.mjx_model = self.physics.model
+        self._data0 = self.physics.data0
         sim, clk, info = config.sim, config.clock, self.model_info
         self.substeps = sim.substeps
         self.clock = build_clock_tables(clk.swing_s, clk.stance_s, clk.shrink, sim.control_dt)
         self._force_clock = jnp.asarray(self.clock.force)
         self._velocity_clock = jnp.asarray(self.clock.velocity)
-        ngeom = self.mj_model.ngeom
-        self._self_table = jnp.asarray(contacts.pair_table(ngeom, info.self_pairs))
-        self._obstacle_table = jnp.asarray(contacts.pair_table(ngeom, info.obstacle_pairs))
-        self._by_distance = config.termination.detection == "distance"
         self._geom_radius = jnp.asarray(self.mj_model.geom_size[:, 0], jnp.float32)
         self._geom_half = jnp.asarray(self.mj_model.geom_size[:, 1], jnp.float32)
         self._default_pose = jnp.asarray(info.default_pose, dtype=jnp.float32)
@@ -85,6 +88,7 @@ class BipedEnv:
         self._max_force = info.robot_mass * GRAVITY / 2.0
         self._paper = scenario_lib.paper_scenario(config.scenario) if config.scenario.kind == "paper" else None
         self._obs_size = observation.observation_size(config.obs_mode, info.num_obstacles)
+        self.task_defaults = task_values(config)
 
     # ------------------------------------------------------------ properties
     @property
@@ -104,26 +108,40 @@ class BipedEnv:
         return "mjx"
 
     @property
+    def impl(self) -> str:
+        """The MJX implementation in use: ``jax`` or ``warp``."""
+        return self.physics.impl
+
+    @property
+    def max_worlds(self) -> int:
+        return self.physics.max_worlds
+
+    def default_task(self) -> Task:
+        """The config's task values as arrays (what :meth:`reset` uses when given none)."""
+        return jax.tree.map(jnp.asarray, self.task_defaults)
+
+    @property
     def unwrapped(self) -> BipedEnv:
         return self
 
     # ------------------------------------------------------------ scenario
-    def sample_scenario(self, rng: jax.Array) -> scenario_lib.Scenario:
-        """The scenario of a new episode (fixed paper layout or a random one)."""
-        cfg = self.config.scenario
+    def sample_scenario(self, rng: jax.Array, task: Task | None = None) -> scenario_lib.Scenario:
+        """The scenario of a new episode: the paper layout (jittered, turned) or a random one."""
+        cfg = view(self.config.scenario, task, "scenario")
         if self._paper is None:
             return scenario_lib.sample_random(rng, cfg)
+        k_o, k_g, k_h = jax.random.split(rng, 3)
         sc = jax.tree.map(jnp.asarray, self._paper)
-        if cfg.paper_jitter > 0:
-            k_o, k_g = jax.random.split(rng)
-            sc = scenario_lib.jitter_paper(
-                sc, jax.random.uniform(k_o, sc.obstacles_xy.shape), jax.random.uniform(k_g, (2,)), cfg.paper_jitter
-            )
-        return sc
+        sc = scenario_lib.jitter_paper(
+            sc, jax.random.uniform(k_o, sc.obstacles_xy.shape), jax.random.uniform(k_g, (2,)), cfg.paper_jitter
+        )
+        to_goal = sc.goal_xy - sc.start_xy
+        turn = scenario_lib.DEG * cfg.start_heading_deg * jax.random.uniform(k_h, (), minval=-1.0, maxval=1.0)
+        return sc._replace(start_yaw=jnp.arctan2(to_goal[1], to_goal[0]) + turn)
 
     def _model_for(self, sc: scenario_lib.Scenario) -> mjx.Model:
         """The MJX model with this scenario's obstacle radii (as C MuJoCo's ``MujocoRunner.place``)."""
-        if self.model_info.num_obstacles == 0 or self._by_distance:
+        if self.model_info.num_obstacles == 0 or self.config.termination.detection == "distance":
             return self.mjx_model  # with distance checks the obstacles take no part in the physics
         g = jnp.asarray(self.model_info.obstacle_geoms)
         size = self.mjx_model.geom_size.at[g, 0].set(sc.obstacle_radius)
@@ -131,17 +149,23 @@ class BipedEnv:
         return self.mjx_model.replace(geom_size=size, geom_rbound=rbound)
 
     # ------------------------------------------------------------ reset
-    def reset(self, rng: jax.Array, scenario: scenario_lib.Scenario | None = None) -> EnvState:
-        """A new episode: scenario, random clock phase, slightly perturbed half-sitting pose."""
-        cfg, info = self.config, self.model_info
+    def reset(
+        self, rng: jax.Array, scenario: scenario_lib.Scenario | None = None, task: Task | None = None
+    ) -> EnvState:
+        """A new episode: scenario, random clock phase, slightly perturbed half-sitting pose.
+
+        ``task``: the task values to draw the episode from and reward it with (default: the config's).
+        """
+        info = self.model_info
+        task = self.default_task() if task is None else task
         rng, k_sc, k_phase, k_q, k_yaw = jax.random.split(rng, 5)
-        sc = self.sample_scenario(k_sc) if scenario is None else jax.tree.map(jnp.asarray, scenario)
+        sc = self.sample_scenario(k_sc, task) if scenario is None else jax.tree.map(jnp.asarray, scenario)
         phase = jax.random.randint(k_phase, (), 0, self.clock.period)
 
         qpos = self._init_qpos
-        noise = jax.random.uniform(k_q, (12,), minval=-1.0, maxval=1.0) * cfg.init_joint_noise
+        noise = jax.random.uniform(k_q, (12,), minval=-1.0, maxval=1.0) * task["init_joint_noise"]
         qpos = qpos.at[info.leg_qpos_adr].add(noise)
-        yaw = sc.start_yaw + jax.random.uniform(k_yaw, (), minval=-1.0, maxval=1.0) * cfg.init_yaw_noise
+        yaw = sc.start_yaw + jax.random.uniform(k_yaw, (), minval=-1.0, maxval=1.0) * task["init_yaw_noise"]
         qpos = qpos.at[0:2].set(sc.start_xy)
         qpos = qpos.at[3:7].set(jnp.stack([jnp.cos(yaw / 2), 0.0, 0.0, jnp.sin(yaw / 2)]))
         mocap = self._data0.mocap_pos
@@ -159,6 +183,7 @@ class BipedEnv:
         metrics = {k: zero for k in METRIC_KEYS}
         metrics["distance_to_goal"] = jnp.linalg.norm(qpos[0:2] - sc.goal_xy)
         metrics["min_clearance"] = scenario_lib.clearance(qpos[0:2], sc, jnp)
+        metrics["outcome"] = jnp.asarray(episode.RUNNING, jnp.float32)
         return EnvState(
             pipeline_state=data,
             obs=obs,
@@ -171,24 +196,22 @@ class BipedEnv:
             prev_action=jnp.zeros((12,)),
             prev_torque=jnp.zeros((12,)),
             scenario=sc,
-            collided=jnp.zeros((), bool),
-            success=jnp.zeros((), bool),
+            flags=episode.initial_flags(jnp),
+            task=task,
             rng=rng,
         )
 
     # ------------------------------------------------------------ step
     def physics_step(self, state: EnvState, action: jax.Array) -> mjx.Data:
         """Apply one action for one control step (``substeps`` MJX steps)."""
-        sim = self.config.sim
-        action = jnp.clip(action, -1.0, 1.0)
-        target = sim.target_smoothing * action + (1.0 - sim.target_smoothing) * state.prev_action
-        data = state.pipeline_state.replace(ctrl=self._default_pose + sim.action_scale * target)
+        ctrl = episode.control_target(action, state.prev_action, self._default_pose, self.config.sim, jnp)
+        data = physics.clear_overflow(state.pipeline_state).replace(ctrl=ctrl)
         model = self._model_for(state.scenario)
-        return jax.lax.fori_loop(0, self.substeps, lambda _, d: mjx.step(model, d), data)
+        return jax.lax.fori_loop(0, self.substeps, lambda _, d: self.physics.step(model, d), data)
 
     def step(self, state: EnvState, action: jax.Array) -> EnvState:
         cfg, info = self.config, self.model_info
-        rcfg = cfg.reward
+        rcfg = view(cfg.reward, state.task, "reward")
         action = jnp.clip(action, -1.0, 1.0)
         data = self.physics_step(state, action)
         sc = state.scenario
@@ -220,57 +243,54 @@ class BipedEnv:
         self_hit, obstacle_hit = self._touches(data, sc)
         finite = jnp.all(jnp.isfinite(qpos)) & jnp.all(jnp.isfinite(qvel))
         distance = jnp.linalg.norm(base_xy - sc.goal_xy)
-        out = termination.step_outcome(base_z, finite, self_hit, obstacle_hit, distance, state.collided,
-                                       state.success, cfg.termination, cfg.scenario.success_radius)  # fmt: skip
-        terminated = out.terminated
         step_count = state.step_count + 1
-        truncated = (step_count >= cfg.episode_length) & ~terminated
-        reward = reward + rcfg.termination_penalty * terminated.astype(reward.dtype)
+        res = episode.step_rules(state.flags, step_count, base_z, finite, self_hit, obstacle_hit, distance, cfg, jnp)
+        reward = reward + rcfg.termination_penalty * res.terminated.astype(reward.dtype)
 
         phase = (state.phase + 1) % self.clock.period
         obs = self._observe(data, phase, sc)
         obs = jnp.where(finite & jnp.all(jnp.isfinite(obs)), obs, 0.0)
         reward = jnp.where(jnp.isfinite(reward) & finite, reward, 0.0)
 
+        bits = physics.overflow_bits(data)
         metrics = {k: jnp.where(finite, v, 0.0) for k, v in terms.items()}
-        metrics.update(
-            distance_to_goal=jnp.where(finite, distance, 0.0),
-            min_clearance=jnp.where(finite, scenario_lib.clearance(base_xy, sc, jnp), 0.0),
+        metrics.update(  # a diverged state keeps the last finite distance and clearance
+            distance_to_goal=jnp.where(finite, distance, state.metrics["distance_to_goal"]),
+            min_clearance=jnp.where(finite, scenario_lib.clearance(base_xy, sc, jnp), state.metrics["min_clearance"]),
+            outcome=res.outcome.astype(jnp.float32),
+            reached=res.flags.reached.astype(jnp.float32),
             collision=obstacle_hit.astype(jnp.float32),
             self_collision=self_hit.astype(jnp.float32),
-            fall=out.fall.astype(jnp.float32),
-            success=out.success.astype(jnp.float32),
+            fall=res.fall.astype(jnp.float32),
+            buffer_overflow=((bits & physics.BUFFERS) != 0).astype(jnp.float32),
+            solver_limit=((bits & physics.ITERATIONS) != 0).astype(jnp.float32),
+            linesearch_limit=((bits & physics.LS_ITERATIONS) != 0).astype(jnp.float32),
         )
         info_out = dict(state.info)
-        info_out["truncation"] = truncated.astype(jnp.float32)
+        info_out["truncation"] = res.truncated.astype(jnp.float32)
         return state.replace(
             pipeline_state=data,
             obs=obs,
             reward=reward,
-            done=(terminated | truncated).astype(jnp.float32),
+            done=res.done.astype(jnp.float32),
             metrics=metrics,
             info=info_out,
             phase=phase,
             step_count=step_count,
             prev_action=action,
             prev_torque=data.actuator_force,
-            collided=out.collided,
-            success=out.success,
+            flags=res.flags,
         )
 
     # ------------------------------------------------------------ helpers
     def _touches(self, data: mjx.Data, sc: scenario_lib.Scenario) -> tuple[jax.Array, jax.Array]:
-        """(self-collision, obstacle contact) at the last substep's collision pass."""
+        """(self-collision, obstacle contact) at the last substep's geom poses, the episode's obstacle radii."""
         info = self.model_info
-        if not self._by_distance:
-            c = data._impl.contact
-            return contacts.hits_by_contacts(c.geom, c.dist, self._self_table, self._obstacle_table, jnp)
         radius = self._geom_radius
         if info.num_obstacles:
             radius = radius.at[info.obstacle_geoms].set(sc.obstacle_radius)
-        # geom poses are those of the last substep's kinematics, the pass its contacts would come from
-        return contacts.hits_by_distance(data.geom_xpos, data.geom_xmat, radius, self._geom_half, info.self_pairs,
-                                         info.obstacle_pairs, jnp)  # fmt: skip
+        return contacts.touches(data.geom_xpos, data.geom_xmat, radius, self._geom_half, info.self_pairs,
+                                info.obstacle_pairs, jnp)  # fmt: skip
 
     def _observe(self, data: mjx.Data, phase: jax.Array, sc: scenario_lib.Scenario) -> jax.Array:
         info = self.model_info
@@ -288,10 +308,10 @@ class BipedEnv:
         return cvel[:, 3:] + jnp.cross(cvel[:, :3], offset)
 
 
-def make_env(config: Config | EnvConfig | str = "paper") -> BipedEnv:
-    """Build the environment for a config (object or name/path of a YAML file)."""
+def make_env(config: Config | EnvConfig | str = "paper", max_worlds: int = 1) -> BipedEnv:
+    """Build the environment for a config (object or name/path of a YAML file); see :class:`BipedEnv`."""
     if isinstance(config, str):
         from mjx_biped.config import load_config
 
         config = load_config(config)
-    return BipedEnv(config)
+    return BipedEnv(config, max_worlds=max_worlds)

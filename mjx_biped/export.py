@@ -76,6 +76,29 @@ def export_policy(params: tuple, cfg: Config, out: str | Path, extra_meta: dict 
     return out
 
 
+PROVENANCE_KEYS = ("env_steps", "wall_time_s", "versions", "commit", "device", "host", "init_from", "init_env_steps",
+                   "curriculum")  # fmt: skip
+
+
+def provenance_of(meta: dict) -> dict:
+    """What a policy file records of the checkpoint it came from (training steps, time, versions, origin)."""
+    out = {k: meta.get(k) for k in PROVENANCE_KEYS}
+    out["curriculum_stage"] = out.pop("curriculum")
+    return out
+
+
+def checkpoint_stage_config(cfg: Config, meta: dict) -> Config:
+    """``cfg`` with the env of the curriculum stage the checkpoint was in (what the policy trained on last)."""
+    import dataclasses
+
+    from mjx_biped.config import stage_env
+
+    stage = (meta.get("curriculum") or {}).get("stage")
+    if stage is None or not cfg.curriculum.stages:
+        return cfg
+    return dataclasses.replace(cfg, env=stage_env(cfg.env, cfg.curriculum, int(stage)))
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m mjx_biped.export", description="Export a checkpoint to policy.npz")
     p.add_argument("checkpoint", type=Path, help="run directory or its checkpoints/ directory")
@@ -90,7 +113,7 @@ def main(argv: list[str] | None = None) -> int:
     except CheckpointError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    out = export_policy(params, cfg, args.output, {"env_steps": int(meta["env_steps"])})
+    out = export_policy(params, checkpoint_stage_config(cfg, meta), args.output, provenance_of(meta))
     print(f"exported {args.checkpoint} ({meta['env_steps']:,} env steps) -> {out}")
     return 0
 

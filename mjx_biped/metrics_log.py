@@ -17,19 +17,24 @@ from pathlib import Path
 # columns in a stable order; any other metric is appended after these
 CORE_COLUMNS = (
     "env_steps", "wall_time_s", "sps", "episodes", "episode/return", "episode/length",
-    "episode/success", "episode/collision", "episode/fall", "episode/self_collision",
-    "episode/final_distance", "episode/min_clearance",
+    "episode/success", "episode/collision", "episode/fall", "episode/timeout", "episode/reached",
+    "episode/time_to_reach_s", "episode/final_distance", "episode/min_clearance",
 )  # fmt: skip
 
 
-def _fmt_steps(n: float) -> str:
+def plural(n: int, word: str) -> str:
+    """``1 call``, ``3 calls``."""
+    return f"{n:,} {word}{'' if n == 1 else 's'}"
+
+
+def fmt_steps(n: float) -> str:
     for unit, div in (("G", 1e9), ("M", 1e6), ("k", 1e3)):
         if abs(n) >= div:
             return f"{n / div:.2f}{unit}"
     return f"{n:.0f}"
 
 
-def _fmt_time(s: float) -> str:
+def fmt_time(s: float) -> str:
     if not math.isfinite(s):
         return "--:--:--"
     s = int(s)
@@ -89,24 +94,22 @@ class MetricsLog:
                     self.tb.add_scalar(k, v, step)
             self.tb.flush()
 
-    def progress(self, row: dict[str, float], elapsed_s: float, start_step: int) -> str:
+    def progress(self, row: dict[str, float], rate: float | None, stage: str = "") -> str:
+        """One progress line; ``rate`` is the steady env steps/s (compile left out; None: not known yet)."""
         steps = row["env_steps"]
-        frac = steps / self.total if self.total else 1.0
-        rate = (steps - start_step) / elapsed_s if elapsed_s > 0 else float("nan")
-        eta = max(self.total - steps, 0) / rate if rate and rate > 0 else float("nan")  # last call may overshoot
+        frac = min(steps / self.total, 1.0) if self.total else 1.0
+        eta = max(self.total - steps, 0) / rate if rate else float("nan")
         parts = [
-            f"[{100 * frac:5.1f}%] {_fmt_steps(steps)}/{_fmt_steps(self.total)} steps",
-            f"{_fmt_steps(row.get('sps', float('nan')))} sps",
-            f"ETA {_fmt_time(eta)}",
+            f"[{100 * frac:5.1f}%] {fmt_steps(steps)}/{fmt_steps(self.total)} steps",
+            f"{fmt_steps(rate)} sps" if rate else "sps after the next call",
+            f"ETA {fmt_time(eta)}",
         ]
+        if stage:
+            parts.append(stage)
         if row.get("episodes", 0) > 0:
-            parts += [
-                f"return {row['episode/return']:.1f}",
-                f"len {row['episode/length']:.0f}",
-                f"success {row['episode/success']:.2f}",
-                f"collision {row['episode/collision']:.2f}",
-                f"fall {row['episode/fall']:.2f}",
-            ]
+            parts += [f"return {row['episode/return']:.1f}", f"len {row['episode/length']:.0f}"]
+            parts += [f"{k} {row[f'episode/{k}']:.2f}" for k in ("success", "collision", "fall", "timeout", "reached")
+                      if f"episode/{k}" in row]  # fmt: skip
         if "eval/success_rate" in row:
             parts.append(f"eval success {row['eval/success_rate']:.2f}")
         return " | ".join(parts)

@@ -19,7 +19,7 @@ LOCOMOTION_TERMS = (
     "foot_force", "foot_velocity", "orientation", "height", "upper_body",
     "action_rate", "torque", "base_acceleration",
 )  # fmt: skip
-DISTANCE_TERMS = ("goal", "obstacles", "start")
+DISTANCE_TERMS = ("goal", "arrival", "obstacles", "start")
 
 
 def _clock_score(clock: jnp.ndarray, normalized: jnp.ndarray) -> jnp.ndarray:
@@ -104,13 +104,17 @@ def distance_terms(
     obstacle_active: jnp.ndarray,
     cfg,
 ) -> dict[str, jnp.ndarray]:
-    """Weighted distance terms: goal (+0.95), each active obstacle (-0.2), start (-0.5).
+    """Weighted distance terms: goal (+0.95), arrival, each active obstacle (-0.2), start (-0.5).
 
-    ``obstacles_xy``: (..., N, 2); ``obstacle_active``: (..., N) bool.
+    ``arrival`` is a second destination term, ``arrival_weight * exp(-arrival_k d)``, sharp where
+    the goal term is broad: it pays for getting to the destination and staying there (0 in the paper).
+    ``obstacles_xy``: (..., N, 2); ``obstacle_active``: (..., N) bool; ``cfg``: RewardConfig (or its
+    traced view).
     """
     obs = distance_score(base_xy[..., None, :], obstacles_xy, cfg.obstacle_k)
     return {
         "goal": cfg.goal_weight * distance_score(base_xy, goal_xy, cfg.goal_k),
+        "arrival": cfg.arrival_weight * distance_score(base_xy, goal_xy, cfg.arrival_k),
         "obstacles": cfg.obstacle_weight * jnp.sum(jnp.where(obstacle_active, obs, 0.0), axis=-1),
         "start": cfg.start_weight * distance_score(base_xy, start_xy, cfg.start_k),
     }

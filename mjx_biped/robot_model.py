@@ -119,6 +119,67 @@ def build_model(env_cfg) -> tuple[mujoco.MjModel, ModelInfo]:
     return model, info
 
 
+# most contacts MuJoCo's (and MJX's) collision functions return per geom pair, by type pair
+_G = mujoco.mjtGeom
+MAX_PAIR_CONTACTS = {
+    frozenset({_G.mjGEOM_PLANE, _G.mjGEOM_BOX}): 4,
+    frozenset({_G.mjGEOM_PLANE, _G.mjGEOM_CAPSULE}): 2,
+    frozenset({_G.mjGEOM_PLANE, _G.mjGEOM_SPHERE}): 1,
+    frozenset({_G.mjGEOM_PLANE, _G.mjGEOM_CYLINDER}): 4,
+    frozenset({_G.mjGEOM_CAPSULE}): 2,
+    frozenset({_G.mjGEOM_CAPSULE, _G.mjGEOM_BOX}): 2,
+    frozenset({_G.mjGEOM_CAPSULE, _G.mjGEOM_SPHERE}): 1,
+    frozenset({_G.mjGEOM_SPHERE}): 1,
+    frozenset({_G.mjGEOM_SPHERE, _G.mjGEOM_BOX}): 1,
+    frozenset({_G.mjGEOM_BOX}): 8,
+}
+MAX_CONTACTS_OTHER = 50  # MuJoCo's mjMAXCONPAIR
+
+
+def collision_pairs(model: mujoco.MjModel) -> list[tuple[int, int]]:
+    """Geom pairs the collision pass can test: contype/conaffinity, body and parent filters, explicit pairs."""
+    filter_parent = not model.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_FILTERPARENT
+    excluded = {int(s) for s in model.exclude_signature}
+    pairs = set()
+    for a in range(model.ngeom):
+        for b in range(a + 1, model.ngeom):
+            ba, bb = int(model.geom_bodyid[a]), int(model.geom_bodyid[b])
+            if ba == bb:
+                continue
+            ct, ca = model.geom_contype, model.geom_conaffinity
+            if not (ct[a] & ca[b] or ct[b] & ca[a]):
+                continue
+            pa, pb = int(model.body_weldid[model.body_parentid[ba]]), int(model.body_weldid[model.body_parentid[bb]])
+            wa, wb = int(model.body_weldid[ba]), int(model.body_weldid[bb])
+            if filter_parent and wa != 0 and wb != 0 and (pa == wb or pb == wa):
+                continue
+            if ((min(wa, wb) << 16) + max(wa, wb)) in excluded:
+                continue
+            pairs.add((a, b))
+    pairs |= {tuple(sorted((int(g1), int(g2)))) for g1, g2 in zip(model.pair_geom1, model.pair_geom2)}
+    return sorted(pairs)
+
+
+def buffer_sizes(model: mujoco.MjModel) -> tuple[int, int]:
+    """(contacts, constraint rows) one env can need at most: the Warp buffer sizes that cannot overflow.
+
+    Rows: each contact's friction pyramid (1 row at condim 1, 2 (condim - 1) above; condim rows for
+    elliptic cones), one per limited joint and per dof with friction loss, and the equality rows.
+    """
+    elliptic = model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
+    contacts = rows = 0
+    for a, b in collision_pairs(model):
+        n = MAX_PAIR_CONTACTS.get(frozenset({model.geom_type[a], model.geom_type[b]}), MAX_CONTACTS_OTHER)
+        condim = int(max(model.geom_condim[a], model.geom_condim[b]))
+        contacts += n
+        rows += n * (condim if elliptic or condim == 1 else 2 * (condim - 1))
+    rows += int(np.sum(model.jnt_limited)) + int(np.sum(model.dof_frictionloss > 0))
+    eq_rows = {mujoco.mjtEq.mjEQ_CONNECT: 3, mujoco.mjtEq.mjEQ_WELD: 6}
+    rows += sum(eq_rows.get(int(t), 1) for t in model.eq_type)
+    rows += int(np.sum(model.tendon_limited))
+    return contacts, rows
+
+
 def set_obstacle_radius(model: mujoco.MjModel, geom: int, radius: float) -> None:
     """Change a capsule obstacle's radius in place (and its bounding radius)."""
     half = model.geom_size[geom, 1]

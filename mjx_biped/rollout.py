@@ -4,9 +4,12 @@
 [--episodes N] [--seed S] [--video out.mp4] [--viewer] [--json]``
 
 The control loop is the env's, step for step: the same MJCF and solver
-settings, ``substeps`` physics steps per action, PD servos on the smoothed
-target, the same observation (shared code in :mod:`mjx_biped.observation`)
-and the same contact rule (:mod:`mjx_biped.contacts`).
+settings, ``substeps`` physics steps per action, and the same code for the
+control law, the episode's end and outcome and its statistics
+(:mod:`mjx_biped.episode`), the observation (:mod:`mjx_biped.observation`)
+and touches (:mod:`mjx_biped.contacts`). MuJoCo's automatic reset of a
+diverging simulation is switched off, so a blow-up ends the episode as a fall
+here too instead of silently restarting from the initial pose.
 """
 
 from __future__ import annotations
@@ -22,25 +25,37 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from mjx_biped import contacts, observation, termination
+from mjx_biped import contacts, episode, observation
 from mjx_biped import scenario as scenario_lib
 from mjx_biped.clock import clock_observation, clock_period
+from mjx_biped.metrics_log import plural
 from mjx_biped.numpy_policy import NumpyPolicy, PolicyFileError
 from mjx_biped.robot_model import PARKED_Z, build_model, set_obstacle_radius
 
 
 @dataclasses.dataclass
 class EpisodeResult:
-    success: bool
-    time_to_goal_s: float | None
-    collision: bool
-    self_collision: bool
-    fall: bool
+    """One C-MuJoCo episode: its statistics (:data:`mjx_biped.episode.STAT_KEYS` but return) and path."""
+
+    outcome: str  # success, collision, fall or timeout
+    reached: bool  # got inside the success radius at some point
+    time_to_reach_s: float | None  # first arrival
+    steps: int
+    final_distance: float  # m, at the end (the last finite state's)
     min_clearance: float
     path_length: float
-    final_distance: float
-    steps: int
     path_xy: np.ndarray = dataclasses.field(repr=False, default=None)
+
+    @property
+    def success(self) -> bool:
+        return self.outcome == "success"
+
+    def stats(self) -> dict:
+        """This episode as the statistics :func:`mjx_biped.episode.summarize` reads."""
+        t = self.time_to_reach_s
+        return {"outcome": episode.OUTCOMES.index(self.outcome), "reached": self.reached, "length": self.steps,
+                "time_to_reach_s": np.nan if t is None else t, "final_distance": self.final_distance,
+                "min_clearance": self.min_clearance}  # fmt: skip
 
     def to_json(self) -> dict:
         d = dataclasses.asdict(self)
@@ -61,13 +76,12 @@ class MujocoRunner:
                 f"{getattr(policy, 'path', 'policy')} takes {policy.observation_size} observations but this version "
                 f"builds {n_obs} for obs_mode={env_cfg.obs_mode!r}: re-export it with the matching mjx_biped version"
             )
+        # a diverging state must end the episode (a fall, as in MJX), not reset it behind our back
+        self.model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_AUTORESET
         self.data = mujoco.MjData(self.model)
         self.substeps = env_cfg.sim.substeps
         clk = env_cfg.clock
         self.period = clock_period(clk.swing_s, clk.stance_s, env_cfg.sim.control_dt)
-        ngeom = self.model.ngeom
-        self.self_table = contacts.pair_table(ngeom, self.info.self_pairs)
-        self.obstacle_table = contacts.pair_table(ngeom, self.info.obstacle_pairs)
 
     def place(self, sc: scenario_lib.Scenario) -> None:
         """Move obstacles, resize them and put the destination marker."""
@@ -102,65 +116,56 @@ class MujocoRunner:
         )
 
     def touches(self) -> tuple[np.bool_, np.bool_]:
-        """(self-collision, obstacle contact) after the last ``mj_step``, by the config's detection."""
+        """(self-collision, obstacle contact) after the last ``mj_step`` (the model holds the episode's radii)."""
         m, d, info = self.model, self.data, self.info
-        if self.cfg.termination.detection == "distance":
-            hits = contacts.hits_by_distance(d.geom_xpos, d.geom_xmat, m.geom_size[:, 0], m.geom_size[:, 1],
-                                             info.self_pairs, info.obstacle_pairs)  # fmt: skip
-        else:
-            hits = contacts.hits_by_contacts(*contacts.mujoco_contacts(d), self.self_table, self.obstacle_table)
+        hits = contacts.touches(d.geom_xpos, d.geom_xmat, m.geom_size[:, 0], m.geom_size[:, 1], info.self_pairs,
+                                info.obstacle_pairs)  # fmt: skip
         return np.bool_(hits[0]), np.bool_(hits[1])
 
     def apply(self, action: np.ndarray, prev_action: np.ndarray) -> None:
-        sim = self.cfg.sim
-        target = sim.target_smoothing * action + (1.0 - sim.target_smoothing) * prev_action
-        self.data.ctrl[:] = self.info.default_pose + sim.action_scale * target
+        """One control step: PD targets from the action (episode.control_target), ``substeps`` mj_steps."""
+        self.data.ctrl[:] = episode.control_target(action, prev_action, self.info.default_pose, self.cfg.sim)
         for _ in range(self.substeps):
             mujoco.mj_step(self.model, self.data)
 
     def episode(self, sc: scenario_lib.Scenario, rng: np.random.Generator, frame_fn=None) -> EpisodeResult:
+        """One episode of the policy from ``sc``, until it ends (episode.step_rules)."""
         cfg, d = self.cfg, self.data
         phase = self.reset(sc, rng)
         prev = np.zeros(12)
         path = [d.qpos[0:2].copy()]
-        success, t_goal = False, None
-        collided = self_hit_any = fell = False
-        min_clear = float(scenario_lib.clearance(d.qpos[0:2], sc))
-        steps = 0
-        for step in range(cfg.episode_length):
+        flags = episode.initial_flags()
+        stats = episode.new_stats(np.linalg.norm(d.qpos[0:2] - sc.goal_xy), scenario_lib.clearance(d.qpos[0:2], sc))
+        for step in range(1, cfg.episode_length + 1):
             action = np.clip(self.policy(self.observe(phase, sc)), -1.0, 1.0)
             self.apply(action, prev)
             prev = action
             phase = (phase + 1) % self.period
-            steps = step + 1
             self_hit, obstacle_hit = self.touches()
             finite = np.all(np.isfinite(d.qpos)) & np.all(np.isfinite(d.qvel))
-            distance = np.linalg.norm(d.qpos[0:2] - sc.goal_xy)
-            out = termination.step_outcome(d.qpos[2], finite, self_hit, obstacle_hit, distance, np.bool_(collided),
-                                           np.bool_(success), cfg.termination, cfg.scenario.success_radius)  # fmt: skip
-            if out.success and not success:
-                t_goal = steps * cfg.sim.control_dt
-            collided, success = bool(out.collided), bool(out.success)
-            self_hit_any |= bool(self_hit)
-            fell |= bool(out.fall)
+            # a diverged state keeps the last finite distance and clearance for the statistics
+            distance = np.linalg.norm(d.qpos[0:2] - sc.goal_xy) if finite else stats["final_distance"]
+            res = episode.step_rules(flags, step, d.qpos[2], finite, self_hit, obstacle_hit, distance, cfg)
+            flags = res.flags
+            clear = scenario_lib.clearance(d.qpos[0:2], sc) if finite else stats["min_clearance"]
+            stats = episode.update_stats(stats, res.outcome, flags, 0.0, distance, clear, cfg.sim.control_dt)
             path.append(d.qpos[0:2].copy())
-            min_clear = min(min_clear, float(scenario_lib.clearance(d.qpos[0:2], sc)))
             if frame_fn is not None:
                 frame_fn(self.model, d)
-            if out.terminated:
+            if res.done:
                 break
         path = np.array(path)
+        ok = np.all(np.isfinite(path), axis=-1)
+        t = float(stats["time_to_reach_s"])
         return EpisodeResult(
-            success=success,
-            time_to_goal_s=t_goal,
-            collision=collided,
-            self_collision=self_hit_any,
-            fall=fell,
-            min_clearance=float(min_clear),
-            path_length=float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=-1))),
-            final_distance=float(np.linalg.norm(d.qpos[0:2] - sc.goal_xy)),
-            steps=steps,
-            path_xy=path,
+            outcome=episode.OUTCOMES[int(stats["outcome"])],
+            reached=bool(stats["reached"]),
+            time_to_reach_s=None if np.isnan(t) else t,
+            steps=int(stats["length"]),
+            final_distance=float(stats["final_distance"]),
+            min_clearance=float(stats["min_clearance"]),
+            path_length=float(np.sum(np.linalg.norm(np.diff(path[ok], axis=0), axis=-1))),
+            path_xy=path[ok],
         )
 
 
@@ -182,16 +187,11 @@ def make_scenario(kind: str, env_cfg, rng: np.random.Generator) -> scenario_lib.
 
 
 def summarize(results: list[EpisodeResult]) -> dict:
-    n = len(results)
-    times = [r.time_to_goal_s for r in results if r.time_to_goal_s is not None]
-    return {
-        "episodes": n,
-        "success_rate": sum(r.success for r in results) / n if n else float("nan"),
-        "collision_rate": sum(r.collision for r in results) / n if n else float("nan"),
-        "fall_rate": sum(r.fall for r in results) / n if n else float("nan"),
-        "mean_time_to_goal_s": float(np.mean(times)) if times else None,
-        "per_episode": [r.to_json() for r in results],
-    }
+    """Rates over C-MuJoCo episodes (:func:`mjx_biped.episode.summarize`) and each episode's record."""
+    stats = {k: np.array([r.stats()[k] for r in results]) for k in results[0].stats()} if results else None
+    out = episode.summarize(stats) if stats is not None else {"episodes": 0}
+    out["per_episode"] = [r.to_json() for r in results]
+    return out
 
 
 # ---------------------------------------------------------------- CLI
@@ -234,9 +234,9 @@ def main(argv: list[str] | None = None) -> int:
             video = (np.array(frames), scenario_lib.to_json(sc))
         results.append(r)
         if not args.json:
-            ttg = f"{r.time_to_goal_s:.2f} s" if r.time_to_goal_s is not None else "-"
-            print(f"episode {ep}: success={r.success} time_to_goal={ttg} collision={r.collision} "
-                  f"fall={r.fall} min_clearance={r.min_clearance:.2f} m path={r.path_length:.2f} m")  # fmt: skip
+            ttr = f"{r.time_to_reach_s:.2f} s" if r.time_to_reach_s is not None else "-"
+            print(f"episode {ep}: {r.outcome} (reached: {ttr}, final distance {r.final_distance:.2f} m, "
+                  f"min clearance {r.min_clearance:.2f} m, path {r.path_length:.2f} m, {r.steps} steps)")  # fmt: skip
     if video is not None:
         from mjx_biped.video import render_episode
 
@@ -251,8 +251,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.json:
         print(json.dumps(summary))
     else:
-        print(f"success {summary['success_rate']:.2f}, collision {summary['collision_rate']:.2f}, "
-              f"fall {summary['fall_rate']:.2f} over {summary['episodes']} episodes")  # fmt: skip
+        print(f"{episode.outcome_line(summary)} over {plural(summary['episodes'], 'episode')}")
     return 0
 
 

@@ -51,58 +51,87 @@ def displaced(scenario: Scenario, obstacle_offset=None, goal_offset=None) -> Sce
 
 
 TRIES = 16  # candidate positions per obstacle
+DEG = np.pi / 180.0
 
 
 def draw_shapes(cfg) -> dict[str, tuple]:
-    """Shapes of the uniform [0, 1) draws one random layout consumes."""
+    """Shapes of the uniform [0, 1) draws one random layout consumes (NumPy draws them in this order)."""
     n = cfg.max_obstacles
-    return {"dist": (), "bearing": (), "num": (), "radius": (n,), "along": (n, TRIES), "lateral": (n, TRIES)}
+    return {"dist": (), "bearing": (), "num": (), "radius": (n,), "along": (n, TRIES), "lateral": (n, TRIES),
+            "heading": (), "wall": (), "side": (), "gap": (n,)}  # fmt: skip
 
 
 def layout_from_draws(u: dict, cfg, xp=np) -> Scenario:
     """Random layout from uniform [0, 1) draws ``u`` (NumPy or jax.numpy, same algorithm).
 
-    The destination is ``goal_distance`` away within +-``goal_bearing_deg``.
-    ``min_obstacles..max_obstacles`` obstacles lie in a corridor around the
-    start-goal segment (along-track clear of start and goal, lateral within
-    +-``lateral_range``); the first one sits within 0.2 m of the straight
-    line, so avoidance is needed. Each obstacle takes the first of its
-    candidates keeping ``min_gap`` of free space to those placed before; a slot
-    with no valid candidate stays inactive.
+    ``cfg`` is a ScenarioConfig or a view of it whose task values are traced
+    (:mod:`mjx_biped.task`), so no Python branch depends on them. The
+    destination is ``goal_distance`` away within +-``goal_bearing_deg``; the
+    start faces the destination's bearing +-``start_heading_deg``. Between
+    ``obstacle_count`` low and high obstacles lie in a band along the
+    start-destination line (``clearance_start`` to distance -
+    ``clearance_goal``, widened by ``spread`` for all but the first), within
+    ``lateral_range`` of the line; the first within ``first_lateral``, so that
+    avoidance is needed. Each takes the first of its candidates that keeps
+    ``min_gap`` to those placed before and ``keep_clear`` from the start and the
+    destination; a slot with no valid candidate stays inactive. With
+    probability ``wall_probability`` the others instead line up beside the
+    first, on one side, ``wall_gap`` apart: that side is closed.
     """
     n = cfg.max_obstacles
     lo_d, hi_d = cfg.goal_distance
     dist = lo_d + (hi_d - lo_d) * u["dist"]
-    bearing = np.deg2rad(cfg.goal_bearing_deg) * (2.0 * u["bearing"] - 1.0)
+    bearing = DEG * cfg.goal_bearing_deg * (2.0 * u["bearing"] - 1.0)
+    start_yaw = (bearing + DEG * cfg.start_heading_deg * (2.0 * u["heading"] - 1.0)).astype(np.float32)
     heading = xp.stack([xp.cos(bearing), xp.sin(bearing)])
     normal = xp.stack([-heading[1], heading[0]])
     goal = (dist * heading).astype(np.float32)
     zero2 = xp.zeros((2,), dtype=np.float32)
     if n == 0:
         return Scenario(xp.zeros((0, 2), np.float32), xp.zeros((0,), np.float32), xp.zeros((0,), bool),
-                        goal, zero2, xp.float32(0.0))  # fmt: skip
-    span = cfg.max_obstacles - cfg.min_obstacles + 1
-    num = cfg.min_obstacles + xp.minimum(xp.floor(u["num"] * span), span - 1)
+                        goal, zero2, start_yaw)  # fmt: skip
+    lo_n, hi_n = cfg.obstacle_count
+    num = lo_n + xp.minimum(xp.floor(u["num"] * (hi_n - lo_n + 1)), hi_n - lo_n)
     r_lo, r_hi = cfg.radius_range
     radius = (r_lo + (r_hi - r_lo) * u["radius"]).astype(np.float32)
-    lo = cfg.clearance_start
-    hi = xp.maximum(dist - cfg.clearance_goal, lo + 1e-3)
-    along = lo + (hi - lo) * u["along"]
-    lat_scale = np.where(np.arange(n) == 0, min(0.2, cfg.lateral_range), cfg.lateral_range)[:, None]
+    first = np.arange(n) == 0
+    a_lo = cfg.clearance_start - xp.where(first, 0.0, cfg.spread)
+    a_hi = xp.maximum(dist - cfg.clearance_goal, cfg.clearance_start + 1e-3) + xp.where(first, 0.0, cfg.spread)
+    along = a_lo[:, None] + (a_hi - a_lo)[:, None] * u["along"]
+    lat_scale = xp.where(first, xp.minimum(cfg.first_lateral, cfg.lateral_range), cfg.lateral_range)[:, None]
     lateral = (2.0 * u["lateral"] - 1.0) * lat_scale
     cand = along[..., None] * heading + lateral[..., None] * normal  # (n, tries, 2)
+    g_lo, g_hi = cfg.wall_gap
+    wall = u["wall"] < cfg.wall_probability
+    side = xp.where(u["side"] < 0.5, -1.0, 1.0)
+    gaps = g_lo + (g_hi - g_lo) * u["gap"]
 
     pos = xp.zeros((n, 2), dtype=cand.dtype)
     active = xp.zeros((n,), dtype=bool)
+    tip, tip_r = zero2, xp.asarray(0.0)  # the wall's outermost obstacle so far
     for i in range(n):  # n is small and static: unrolled under jit
-        gap = xp.linalg.norm(cand[i][:, None, :] - pos[None, :, :], axis=-1) - radius[i] - radius[None, :]
-        free = xp.all((gap >= cfg.min_gap) | ~active[None, :], axis=-1)
+        if i > 0:
+            # in a wall, the one candidate is beside the last wall member, on the closed side
+            beside = tip + side * normal * (tip_r + radius[i] + gaps[i])
+            cand_i = xp.where(wall, xp.broadcast_to(beside, cand[i].shape), cand[i])
+        else:
+            cand_i = cand[i]
+        gap = xp.linalg.norm(cand_i[:, None, :] - pos[None, :, :], axis=-1) - radius[i] - radius[None, :]
+        spaced = xp.all((gap >= cfg.min_gap) | ~active[None, :], axis=-1) | (wall & (i > 0))
+        clear = (xp.linalg.norm(cand_i, axis=-1) - radius[i] >= cfg.keep_clear) & (
+            xp.linalg.norm(cand_i - goal, axis=-1) - radius[i] >= cfg.keep_clear
+        )
+        free = spaced & clear
+        if i > 0:
+            free = free & (~wall | active[0])  # no wall without its first obstacle
         ok = xp.any(free) & (i < num)
-        chosen = cand[i][xp.argmax(free)]
+        chosen = cand_i[xp.argmax(free)]
         here = np.arange(n) == i
         pos = xp.where(here[:, None] & ok, chosen[None, :], pos)
         active = xp.where(here, ok, active)
-    return Scenario(pos.astype(np.float32), radius, active, goal, zero2, xp.float32(0.0))
+        tip = xp.where(ok, chosen, tip)
+        tip_r = xp.where(ok, radius[i], tip_r)
+    return Scenario(pos.astype(np.float32), radius, active, goal, zero2, start_yaw)
 
 
 def sample_random(rng, cfg) -> Scenario:

@@ -1,4 +1,4 @@
-"""PPO training with Brax's PPO pieces, a full-state checkpoint and resume.
+"""PPO training with Brax's PPO pieces, a full-state checkpoint, resume and a curriculum.
 
 Brax's ``ppo.train`` cannot resume (its checkpoints lack optimizer state and
 the step counter) and breaks on JAX >= 0.10 (``device_put_replicated``). The
@@ -6,9 +6,17 @@ loop here is Brax's PPO, assembled from its own parts: ``ppo_networks`` (the
 actor-critic and the tanh-normal policy), ``ppo_losses.compute_ppo_loss``,
 ``gradients.loss_and_pgrad``, ``acting.generate_unroll`` and
 ``running_statistics`` for observation normalisation. What we add is the
-outer loop: a pmap over local devices (gradients pmean-ed, as Brax does),
-an env that auto-resets with fresh randomness, orbax checkpoints of the whole
-training state, and logs.
+outer loop: one ``jit`` of a ``shard_map`` over the devices (envs split
+across them, parameters replicated, gradients and observation statistics
+averaged with collectives as Brax does under pmap), an env that auto-resets
+with fresh randomness, the curriculum's task values written into the env
+state between calls, orbax checkpoints of the whole training state, logs.
+
+A compiled call runs ``iterations_per_call`` PPO iterations (a traced count,
+so the last, shorter call needs no second compile). The host waits for it by
+polling, so SIGTERM and Ctrl-C are seen within a fraction of a second even
+when a call takes minutes on a CPU: the run then checkpoints the state of the
+last finished call and stops.
 """
 
 from __future__ import annotations
@@ -31,15 +39,21 @@ from brax.training.acme import running_statistics, specs
 from brax.training.agents.ppo import losses as ppo_losses
 from brax.training.agents.ppo import networks as ppo_networks
 from flax import linen
+from jax.sharding import Mesh, NamedSharding
+from jax.sharding import PartitionSpec as P
 
 from mjx_biped import checkpoint as ckpt
-from mjx_biped.brax_adapter import EPISODE_KEYS, TrainingWrapper
+from mjx_biped import provenance
+from mjx_biped.brax_adapter import EPISODE_KEYS, OUTCOME_KEYS, TrainingWrapper
 from mjx_biped.config import Config, ConfigError, config_from_dict, config_to_dict, dump_config
-from mjx_biped.env import BipedEnv
-from mjx_biped.metrics_log import MetricsLog, Stopwatch
+from mjx_biped.curriculum import Curriculum
+from mjx_biped.env import PHYSICS_KEYS, BipedEnv
+from mjx_biped.metrics_log import MetricsLog, Stopwatch, fmt_steps, plural
 
 AXIS = "devices"
 ACTIVATIONS = {"relu": linen.relu, "swish": linen.swish, "tanh": linen.tanh, "elu": linen.elu}
+SUCCESS_MARKS = (0.5, 0.9, 0.95)  # evaluation success levels whose first wall-clock time summary.json records
+CPU_SPS = 2_500  # env steps/s of the smoke config measured on a 2-core CPU (README): for the size warning
 
 
 class TrainState(NamedTuple):
@@ -58,7 +72,7 @@ class TrainResult:
     env_steps: int
     wall_time_s: float
     time_to_first_step_s: float
-    params: tuple  # (normalizer, policy, value), unreplicated
+    params: tuple  # (normalizer, policy, value)
     metrics: dict[str, float]
     checkpoint_dir: Path | None
     policy_path: Path | None = None
@@ -70,7 +84,7 @@ class TrainResult:
 
 @dataclasses.dataclass(frozen=True)
 class Layout:
-    """How a config's batch splits over devices (Brax's rules)."""
+    """How a config's batch splits over devices (Brax's rules), and how many steps a run takes."""
 
     num_devices: int
     envs_per_device: int
@@ -81,8 +95,12 @@ class Layout:
 
     @property
     def steps_per_call(self) -> int:
-        """Env steps of one compiled training call (all devices)."""
+        """Env steps of one full compiled training call (all devices)."""
         return self.steps_per_iteration * self.iterations_per_call
+
+    def iterations(self, num_timesteps: int, done_steps: int = 0) -> int:
+        """Whole iterations still to run to reach ``num_timesteps`` (rounded up)."""
+        return math.ceil(max(num_timesteps - done_steps, 0) / self.steps_per_iteration)
 
     @staticmethod
     def of(cfg: Config, num_devices: int) -> Layout:
@@ -125,26 +143,16 @@ def init_train_state(cfg: Config, networks: ppo_networks.PPONetworks, obs_size: 
     return TrainState(params, normalizer, optimizer.init(params), k_rng)
 
 
-def _strip_weak_type(tree):
-    """Strong dtypes everywhere: a weak-typed leaf would make the second call recompile."""
-    return jax.tree.map(lambda x: jnp.asarray(x).astype(jnp.asarray(x).dtype), tree)
-
-
-def _replicate(tree, n: int, devices):
-    """Stack ``n`` copies and lay them out as pmap does (so the first call's inputs match later ones)."""
-    stacked = jax.tree.map(lambda x: jnp.stack([jnp.asarray(x)] * n), _strip_weak_type(tree))
-    return jax.pmap(lambda x: x, axis_name=AXIS, devices=devices)(stacked)
-
-
-def _unreplicate(tree):
-    return jax.tree.map(lambda x: x[0], tree)
+def _strong(tree):
+    """Strong dtypes as NumPy arrays: a weak-typed leaf would make the second call recompile."""
+    return jax.tree.map(lambda x: np.asarray(x, dtype=np.asarray(x).dtype), tree)
 
 
 # ------------------------------------------------------------------ trainer
 
 
 class Trainer:
-    """Builds the compiled training step once; :meth:`run` drives it."""
+    """Builds the compiled training call once; :meth:`run` drives it."""
 
     def __init__(
         self,
@@ -153,31 +161,40 @@ class Trainer:
         resume: bool = False,
         verbose: bool = True,
         init_from: str | Path | None = None,
+        export: bool = True,
     ):
         self._clock = Stopwatch()  # time to first step counts env build and compile
         self.verbose = verbose
+        self.export = export
         self.output = Path(output) if output is not None else None
         self.resume = resume
         if resume and init_from is not None:
             raise ConfigError("--init-from", "a resume continues its own checkpoint; pass one of --resume, --init-from")
-        # warm start (fine-tuning, curriculum): networks, normaliser and optimizer of another run, a new run
+        # warm start (fine-tuning): networks, normaliser and optimizer of another run, a new run
         self.init_from = _checkpoint_dir(Path(init_from)) if init_from is not None else None
         self._origin: dict = {"init_from": None, "init_env_steps": None}  # warm-start source, kept across resumes
         if resume:
             if self.output is None:
                 raise ConfigError("", "--resume needs the run directory")
             cfg = _resume_config(self.output, cfg)
+        elif self.output is not None:
+            check_new_run_dir(self.output)
         self.cfg = cfg
-        devices = jax.local_devices()
+        devices = jax.devices()
         self.devices = devices
-        self.layout = Layout.of(cfg, len(devices))
-        self.env = BipedEnv(cfg.env)
-        self.train_env = TrainingWrapper(self.env, stagger=cfg.train.stagger_episodes)
+        self.mesh = Mesh(np.array(devices), (AXIS,))
+        self.layout = Layout.of(cfg, jax.local_device_count())
+        t = cfg.train
+        # Warp sizes its contact buffer by the most worlds one device steps at once
+        worlds = max(self.layout.envs_per_device, t.eval_episodes if t.eval_every_steps > 0 else 1)
+        self.env = BipedEnv(cfg.env, max_worlds=worlds)
+        self.train_env = TrainingWrapper(self.env, stagger=t.stagger_episodes)
         obs_size, act_size = self.env.observation_size, self.env.action_size
         self.networks = make_networks(cfg, obs_size, act_size)
         self.make_policy = ppo_networks.make_inference_fn(self.networks)
         self.optimizer = make_optimizer(cfg)
         self.obs_size, self.act_size = obs_size, act_size
+        self.curriculum = Curriculum(cfg)
         self._build()
 
     # ---------------------------------------------------------- compiled parts
@@ -197,6 +214,7 @@ class Trainer:
         grad_fn = gradients.loss_and_pgrad(loss_fn, pmap_axis_name=AXIS, has_aux=True)
         optimizer = self.optimizer
         make_policy = self.make_policy
+        extras = ("truncation", "episode_metrics", "episode_done", "physics")
 
         def minibatch_step(carry, data, normalizer):
             opt_state, params, key = carry
@@ -220,17 +238,17 @@ class Trainer:
             )
             return (opt_state, params, key), metrics
 
-        def iteration(carry, _):
-            ts, env_state = carry
-            rng, k_unroll, k_sgd = jax.random.split(ts.rng, 3)
+        def iteration(ts: TrainState, env_state):
+            # one replicated stream for the state, a stream of its own for each device's rollouts
+            rng, key = jax.random.split(ts.rng)
+            key = jax.random.fold_in(key, jax.lax.axis_index(AXIS))
+            k_unroll, k_sgd = jax.random.split(key)
             policy = make_policy((ts.normalizer, ts.params.policy, ts.params.value))
 
             def unroll(c, _):
                 s, k = c
                 k, k_next = jax.random.split(k)
-                s, data = acting.generate_unroll(
-                    env, s, policy, k, p.unroll_length, extra_fields=("truncation", "episode_metrics", "episode_done")
-                )
+                s, data = acting.generate_unroll(env, s, policy, k, p.unroll_length, extra_fields=extras)
                 return (s, k_next), data
 
             (env_state, _), data = jax.lax.scan(unroll, (env_state, k_unroll), None, length=lay.unrolls)
@@ -246,27 +264,56 @@ class Trainer:
                 None,
                 length=p.num_updates_per_batch,
             )
-            ep_done = data.extras["state_extras"]["episode_done"]
-            ep = data.extras["state_extras"]["episode_metrics"]
+            st = data.extras["state_extras"]
+            ep_done, ep = st["episode_done"], st["episode_metrics"]
             sums = {k: jnp.sum(ep[k] * ep_done) for k in EPISODE_KEYS}
             sums["episodes"] = jnp.sum(ep_done)
-            new_ts = TrainState(params, normalizer, opt_state, rng)
-            return (new_ts, env_state), (jax.tree.map(jnp.mean, loss_metrics), sums)
+            sums["steps"] = jnp.asarray(ep_done.size, jnp.float32)
+            phys = jnp.sum(st["physics"].reshape(-1, len(PHYSICS_KEYS)), axis=0)
+            sums.update({f"physics/{k}": phys[i] for i, k in enumerate(PHYSICS_KEYS)})
+            return TrainState(params, normalizer, opt_state, rng), env_state, jax.tree.map(jnp.mean, loss_metrics), sums
 
-        def chunk(ts, env_state):
-            (ts, env_state), (loss_m, sums) = jax.lax.scan(
-                iteration, (ts, env_state), None, length=lay.iterations_per_call
-            )
-            sums = jax.tree.map(lambda x: jax.lax.psum(jnp.sum(x), AXIS), sums)
-            loss_m = jax.tree.map(lambda x: jax.lax.pmean(jnp.mean(x), AXIS), loss_m)
+        def chunk(ts, env_state, n_iters):
+            """``n_iters`` PPO iterations (traced: the last call of a run may be shorter)."""
+            ts1, env1, loss0, sums0 = jax.eval_shape(iteration, ts, env_state)
+            zeros = lambda tree: jax.tree.map(lambda s: jnp.zeros(s.shape, s.dtype), tree)  # noqa: E731
+
+            def body(_, carry):
+                ts, env_state, loss_acc, sums_acc = carry
+                ts, env_state, loss_m, sums = iteration(ts, env_state)
+                add = lambda a, b: a + b  # noqa: E731
+                return ts, env_state, jax.tree.map(add, loss_acc, loss_m), jax.tree.map(add, sums_acc, sums)
+
+            ts, env_state, loss_m, sums = jax.lax.fori_loop(0, n_iters, body, (ts, env_state, zeros(loss0),
+                                                                                  zeros(sums0)))  # fmt: skip
+            sums = jax.tree.map(lambda x: jax.lax.psum(x, AXIS), sums)
+            loss_m = jax.tree.map(lambda x: jax.lax.pmean(x / jnp.maximum(n_iters, 1), AXIS), loss_m)
             return ts, env_state, loss_m, sums
 
-        self._chunk = jax.pmap(chunk, axis_name=AXIS, devices=self.devices, donate_argnums=(0, 1))
-        self._reset = jax.pmap(env.reset, axis_name=AXIS, devices=self.devices)
+        rep, shard = P(), P(AXIS)
+        self._chunk = jax.jit(
+            # replicated outputs are replicated by construction (pmean-ed gradients, psum-ed statistics)
+            jax.shard_map(
+                chunk, mesh=self.mesh, in_specs=(rep, shard, rep), out_specs=(rep, shard, rep, rep), check_vma=False
+            ),
+            donate_argnums=(0, 1),
+        )
+        self._reset = jax.jit(jax.shard_map(env.reset, mesh=self.mesh, in_specs=(shard, shard), out_specs=shard,
+                                            check_vma=False))  # fmt: skip
 
-    def _env_reset(self, key: jax.Array):
-        keys = jax.random.split(key, self.cfg.train.num_envs)
-        return self._reset(keys.reshape((self.layout.num_devices, self.layout.envs_per_device, -1)))
+    def _env_reset(self, key: jax.Array, task) -> object:
+        n = self.cfg.train.num_envs * jax.process_count()
+        keys = jax.random.split(key, n)
+        batched = jax.tree.map(lambda v: np.broadcast_to(v, (n,) + np.shape(v)).copy(), task)
+        return self._reset(keys, batched)
+
+    def _set_task(self, env_state, task):
+        """Every env's task values set to ``task`` (same shapes and shardings: nothing recompiles)."""
+        new = jax.tree.map(
+            lambda old, v: jax.device_put(np.broadcast_to(v, old.shape).astype(old.dtype), old.sharding),
+            env_state.task, task,
+        )  # fmt: skip
+        return env_state.replace(task=new)
 
     # ---------------------------------------------------------- evaluation
     def _build_eval(self):
@@ -274,10 +321,12 @@ class Trainer:
 
         env, make_policy, n = self.env, self.make_policy, self.cfg.train.eval_episodes
 
-        def evaluate(params, key):
+        def evaluate(params, key, task):
             policy = make_policy(params, deterministic=True)
-            stats = run_episodes(env, lambda obs: policy(obs, key)[0], jax.random.split(key, n))
-            return {k: jnp.mean(stats[k]) for k in ("success", "collision", "fall", "return", "length")}
+            stats = run_episodes(env, lambda obs: policy(obs, key)[0], jax.random.split(key, n), task=task)
+            out = {k: jnp.mean(stats["outcome"] == code) for code, k in enumerate(OUTCOME_KEYS)}
+            out.update(reached=jnp.mean(stats["reached"]), **{k: jnp.mean(stats[k]) for k in ("return", "length")})
+            return out
 
         return jax.jit(evaluate)
 
@@ -286,10 +335,12 @@ class Trainer:
         cfg, lay, out = self.cfg, self.layout, self.output
         t = cfg.train
         clock = self._clock
+        cur = self.curriculum
         ts = init_train_state(cfg, self.networks, self.obs_size, self.optimizer, jax.random.PRNGKey(t.seed))
         mngr = None
         start_step = 0
         wall_before = 0.0  # wall-clock of earlier sessions of this run (resume)
+        marks: dict[str, dict] = {}  # first time evaluation success reached each of SUCCESS_MARKS
         main = jax.process_index() == 0  # multi-host: every process restores, one logs and checkpoints
         if out is not None:
             ckdir = out / "checkpoints"
@@ -298,6 +349,8 @@ class Trainer:
                 start_step, wall_before = int(meta["env_steps"]), float(meta.get("wall_time_s", 0.0))
                 # a resumed warm start still names the run it started from
                 self._origin = {k: meta.get(k) for k in ("init_from", "init_env_steps")}
+                cur.restore(meta.get("curriculum"))
+                marks = dict(meta.get("success_marks") or {})
                 self._log(f"resumed {ckdir} at {start_step:,} env steps ({wall_before:.0f} s of training before)")
             if main:
                 out.mkdir(parents=True, exist_ok=True)
@@ -309,100 +362,178 @@ class Trainer:
             ts, init_steps = self._warm_start(ts)
             self._origin = {"init_from": str(self.init_from), "init_env_steps": init_steps}
         run_wall = lambda: wall_before + clock()  # what metrics and checkpoints record
-        steps_per_call = lay.steps_per_call
-        log = None
-        if out is not None:
-            log = MetricsLog(out, t.num_timesteps, resume_step=start_step if self.resume else None)
+        log = MetricsLog(out, t.num_timesteps, resume_step=start_step if self.resume else None) if out else None
 
-        total_iters = math.ceil(max(t.num_timesteps - start_step, 0) / lay.steps_per_iteration)
+        total_iters = lay.iterations(t.num_timesteps, start_step)
+        target = start_step + total_iters * lay.steps_per_iteration
         num_calls = math.ceil(total_iters / lay.iterations_per_call)
+        if log is not None:
+            log.total = target
+        kind = self.devices[0].device_kind
         self._log(
-            f"{cfg.name}: {t.num_envs} envs on {lay.num_devices} x {self.devices[0].device_kind}, "
-            f"{lay.steps_per_iteration:,} env steps/iteration, {lay.iterations_per_call} iterations/call, "
-            f"{num_calls} calls"
+            f"{cfg.name}: {t.num_envs:,} envs on {lay.num_devices} x {kind}, MJX impl={self.env.impl}, "
+            f"{lay.steps_per_iteration:,} env steps/iteration, {plural(lay.iterations_per_call, 'iteration')}/call, "
+            f"{plural(num_calls, 'call')}"
         )
+        if target - start_step != max(t.num_timesteps - start_step, 0):
+            self._log(f"train.num_timesteps {t.num_timesteps:,} rounds up to whole iterations: {target:,} env steps "
+                      f"({plural(total_iters, 'iteration')} of {lay.steps_per_iteration:,})")  # fmt: skip
+        if self.devices[0].platform == "cpu" and total_iters * lay.steps_per_iteration > 50 * CPU_SPS * 60:
+            hours = total_iters * lay.steps_per_iteration / CPU_SPS / 3600
+            self._log(f"warning: {fmt_steps(total_iters * lay.steps_per_iteration)} env steps with {t.num_envs:,} "
+                      f"envs on a CPU take about {hours:.0f} h (about {CPU_SPS:,} env steps/s measured on 2 cores); "
+                      "for a quick run use --config smoke")  # fmt: skip
+        if cur.active:
+            self._log(f"curriculum: {cur.describe()} (from {cur.stage_start:,} env steps)")
         evaluate = self._build_eval() if t.eval_every_steps > 0 else None
         eval_key = jax.random.PRNGKey(t.seed + 7919)  # fixed: every evaluation sees the same episodes
-        # shared parameters, one RNG stream per device for rollouts and minibatches
-        ts = ts._replace(rng=jax.random.fold_in(ts.rng, lay.num_devices))
-        rep = _replicate(ts, lay.num_devices, self.devices)
-        first_device = jax.process_index() * lay.num_devices
-        rep = rep._replace(rng=jax.pmap(jax.random.fold_in, axis_name=AXIS, devices=self.devices)(
-            rep.rng, first_device + jnp.arange(lay.num_devices)))  # fmt: skip
+        # one shared stream; each process folds in its index for its envs
         env_key = jax.random.fold_in(jax.random.fold_in(ts.rng, start_step), jax.process_index())
-        env_state = _strip_weak_type(self._env_reset(env_key))
+        ts = ts._replace(rng=jax.random.fold_in(ts.rng, 1))
+        replicated = NamedSharding(self.mesh, P())
+        rep = jax.device_put(_strong(ts), replicated)
+        task = cur.task()
+        env_state = self._env_reset(env_key, task)
+        host_ts = jax.device_get(rep)  # the last finished call's state: what a stop or a crash checkpoints
 
         history: list[dict] = list(log.rows) if log is not None else []
-        first_step_s, call_times = float("nan"), []
+        first_step_s, call_times, call_iters = float("nan"), [], []
         steps = last_ckpt = last_eval = start_step
         metrics: dict[str, float] = {}
+        warned: set[str] = set()
         stop = _StopFlag(enabled=out is not None)
-        run_clock = Stopwatch()
+        done_iters = 0
         try:
             for call in range(num_calls):
+                n_iters = min(lay.iterations_per_call, total_iters - done_iters)
+                if call == 0:
+                    self._log("compiling the training step and running its first call ...")
                 t_call = time.monotonic()
-                rep, env_state, loss_m, sums = self._chunk(rep, env_state)
-                sums = jax.device_get(_unreplicate(sums))
-                loss_m = jax.device_get(_unreplicate(loss_m))
+                rep, env_state, loss_m, sums = self._chunk(rep, env_state, np.int32(n_iters))
+                if not _wait(sums["episodes"], stop):
+                    self._log(f"{stop.why}: stopping; the call in progress is dropped")
+                    break
+                sums, loss_m = jax.device_get((sums, loss_m))
+                host_ts = jax.device_get(rep)
                 dt = time.monotonic() - t_call
                 call_times.append(dt)
+                call_iters.append(n_iters)
+                done_iters += n_iters
+                steps += n_iters * lay.steps_per_iteration
                 if call == 0:
                     first_step_s = clock()
-                steps += steps_per_call
-                row = self._row(steps, run_wall(), steps_per_call / dt, sums, loss_m)
+                    self._log(f"first call done after {first_step_s:.1f} s (compile included)")
+                row = self._row(steps, run_wall(), n_iters * lay.steps_per_iteration / dt, sums, loss_m)
+                evaluated = None
                 if evaluate is not None and (steps - last_eval >= t.eval_every_steps or call == num_calls - 1):
-                    ev = jax.device_get(evaluate(_params_of(_unreplicate(rep)), eval_key))
-                    row.update({f"eval/{k}_rate" if k in ("success", "collision", "fall") else f"eval/{k}": float(v)
+                    ev = jax.device_get(evaluate(_params_of(rep), eval_key, task))
+                    row.update({f"eval/{k}_rate" if k in (*OUTCOME_KEYS, "reached") else f"eval/{k}": float(v)
                                 for k, v in ev.items()})  # fmt: skip
+                    evaluated = float(ev["success"])
                     last_eval = steps
+                    for m in SUCCESS_MARKS:
+                        if evaluated >= m and str(m) not in marks:
+                            marks[str(m)] = {"wall_time_s": run_wall(), "env_steps": steps}
+                row.update(cur.row())
+                self._warn_physics(row, warned)
                 metrics = row
                 history.append(row)
                 if log is not None:
                     log.write(row)
-                    self._log(log.progress(row, run_clock(), start_step))
+                    # steady rate: the calls after the first (its compile left out)
+                    rate = (
+                        (steps - start_step - lay.steps_per_iteration * call_iters[0]) / sum(call_times[1:])
+                        if len(call_times) > 1
+                        else None
+                    )
+                    self._log(log.progress(row, rate, cur.describe()))
                 if on_progress is not None:
                     on_progress(row)
+                if cur.update(steps, evaluated):
+                    task = cur.task()
+                    env_state = self._set_task(env_state, task)
+                    why = f" (evaluation success {evaluated:.2f})" if evaluated is not None else ""
+                    self._log(f"curriculum: {cur.describe()} from {steps:,} env steps{why}")
                 last = call == num_calls - 1 or stop.flag
                 if mngr is not None and (steps - last_ckpt >= t.checkpoint_every_steps or last):
-                    self._save(mngr, rep, steps, run_wall())
+                    self._save(mngr, host_ts, steps, run_wall(), marks)
                     last_ckpt = steps
                 if stop.flag:
-                    self._log("SIGTERM: checkpoint saved, stopping")
+                    self._log(f"{stop.why}: checkpoint saved, stopping")
                     break
         except KeyboardInterrupt:
-            if mngr is not None and steps > last_ckpt:
-                self._save(mngr, rep, steps, run_wall())
-                self._log(f"interrupted: checkpoint saved at {steps:,} env steps")
+            stop.why = "interrupted"
             raise
         finally:
+            # a stop, Ctrl-C or a crash keeps the last finished call's state
+            if mngr is not None and steps > last_ckpt:
+                self._save(mngr, host_ts, steps, run_wall(), marks)
+                self._log(f"{stop.why or 'stopped'}: checkpoint saved at {steps:,} env steps")
             stop.restore()
             if log is not None:
                 log.close()
-        final = _unreplicate(rep)
-        steady = float(np.median(call_times[1:])) if len(call_times) > 1 else float("nan")
+        final = jax.tree.map(jnp.asarray, host_ts)
+        steady = float(np.median(call_times[1:])) if len(call_times) > 1 else None
         result = TrainResult(
             config=cfg, output=out, env_steps=steps, wall_time_s=clock(), time_to_first_step_s=first_step_s,
             params=_params_of(final), metrics=metrics, checkpoint_dir=(out / "checkpoints") if out else None,
             history=history,
         )  # fmt: skip
         if out is not None:
-            from mjx_biped.plotting import learning_curves
-
-            learning_curves(out / "metrics.csv", out / "learning_curves.png", title=cfg.name)
-            summary = {
-                "env_steps": steps,
-                "wall_time_s": result.wall_time_s,
-                "run_wall_time_s": wall_before + result.wall_time_s,
-                "time_to_first_step_s": first_step_s,
-                "compile_estimate_s": call_times[0] - steady if math.isfinite(steady) else None,
-                "steady_sps": steps_per_call / steady if steady > 0 else None,
-                "device": self.devices[0].device_kind,
-                "num_devices": lay.num_devices,
-                **self._origin,
-                "final": {k: v for k, v in metrics.items() if isinstance(v, float) and math.isfinite(v)},
-            }
-            (out / "summary.json").write_text(json.dumps(summary, indent=2))
+            self._finish(result, wall_before, call_times, steady, marks)
         return result
+
+    def _finish(self, result: TrainResult, wall_before: float, call_times: list, steady, marks: dict) -> None:
+        """The run directory's plots, summary.json and (unless asked not to) policy.npz."""
+        from mjx_biped.plotting import learning_curves
+
+        out, cfg, lay = result.output, self.cfg, self.layout
+        learning_curves(out / "metrics.csv", out / "learning_curves.png", title=cfg.name)
+        run_wall = wall_before + result.wall_time_s
+        summary = {
+            "env_steps": result.env_steps,
+            "wall_time_s": result.wall_time_s,
+            "run_wall_time_s": run_wall,
+            "time_to_first_step_s": _finite(result.time_to_first_step_s),
+            "compile_estimate_s": _finite(call_times[0] - steady) if steady else None,
+            "steady_sps": lay.steps_per_call / steady if steady else None,
+            "impl": self.env.impl,
+            "num_devices": lay.num_devices,
+            "curriculum": self.curriculum.to_meta() if self.curriculum.active else None,
+            "eval_success_first_reached": marks,
+            **provenance.record(),
+            **self._origin,
+            "final": {k: v for k, v in result.metrics.items() if isinstance(v, float) and math.isfinite(v)},
+        }
+        (out / "summary.json").write_text(json.dumps(summary, indent=2))
+        if self.export:
+            from mjx_biped.export import export_policy, provenance_of
+
+            meta = provenance_of({"env_steps": result.env_steps, "wall_time_s": run_wall, **provenance.record(),
+                                  **self._origin, "curriculum": summary["curriculum"]})  # fmt: skip
+            meta["impl"] = self.env.impl
+            result.policy_path = export_policy(result.params, self.stage_config(), out / "policy.npz", meta)
+
+    def stage_config(self) -> Config:
+        """The config with the env of the curriculum's current stage: what the policy last trained on."""
+        return dataclasses.replace(self.cfg, env=self.curriculum.env_config())
+
+    def _warn_physics(self, row: dict, warned: set) -> None:
+        """Warp's overflows, once each, with how often they happen (never silently)."""
+        notes = {
+            "physics/buffer_overflow": "contact or constraint buffers overflowed (contacts dropped): raise "
+                                       "env.sim.naconmax / env.sim.njmax",
+            "physics/solver_limit": f"the solver stopped at its {self.cfg.env.sim.solver_iterations}-iteration "
+                                    "budget (env.sim.solver_iterations) before converging",
+            "physics/linesearch_limit": f"the line search stopped at its {self.cfg.env.sim.ls_iterations}-iteration "
+                                        "budget (env.sim.ls_iterations)",
+        }  # fmt: skip
+        for key, text in notes.items():
+            rate = row.get(key, 0.0)
+            if rate > 0 and key not in warned:
+                warned.add(key)
+                self._log(f"{'warning' if 'buffer' in key else 'note'}: {text} in {rate:.1%} of control steps "
+                          "(metrics.csv column " + key + ")")  # fmt: skip
 
     def _warm_start(self, ts: TrainState) -> tuple[TrainState, int]:
         """``ts`` with the networks, normaliser and optimizer of ``init_from`` (this run's RNG kept)."""
@@ -422,32 +553,57 @@ class Trainer:
         row = {"env_steps": float(steps), "wall_time_s": wall, "sps": sps, "episodes": n_ep}
         for k in EPISODE_KEYS:
             row[f"episode/{k}"] = float(sums[k]) / n_ep if n_ep else float("nan")
+        reached = float(sums["reached"])
+        # time to arrival averages over the episodes that arrived
+        row["episode/time_to_reach_s"] = float(sums["time_to_reach_s"]) / reached if reached else float("nan")
+        for k in PHYSICS_KEYS:
+            row[f"physics/{k}"] = float(sums[f"physics/{k}"]) / max(float(sums["steps"]), 1.0)
         row.update({f"loss/{k}": float(v) for k, v in loss_m.items()})
         return row
 
-    def _save(self, mngr, rep, steps: int, wall: float) -> None:
-        state = dict(_unreplicate(rep)._asdict(), env_steps=np.asarray(steps, np.int64))
+    def _save(self, mngr, host_ts: TrainState, steps: int, wall: float, marks: dict) -> None:
+        state = dict(host_ts._asdict(), env_steps=np.asarray(steps, np.int64))
         meta = {
             "env_steps": steps,
             "wall_time_s": wall,
             "config": config_to_dict(self.cfg),
             "obs_size": self.obs_size,
             "action_size": self.act_size,
+            "curriculum": self.curriculum.to_meta() if self.curriculum.active else None,
+            "success_marks": marks,
+            **provenance.record(),
             **self._origin,
         }
         ckpt.save(mngr, steps, state, meta)
         self._log(f"checkpoint {steps:,}")
 
     def _log(self, msg: str) -> None:
-        if self.verbose:
+        if self.verbose and jax.process_index() == 0:
             print(msg, flush=True)
 
 
+def _finite(x):
+    return float(x) if x is not None and math.isfinite(x) else None
+
+
+def _wait(x: jax.Array, stop: _StopFlag) -> bool:
+    """Wait for ``x`` to be computed, watching for a stop; False when the stop came first (after a grace)."""
+    grace = None
+    while not x.is_ready():
+        if stop.flag and grace is None:
+            grace = time.monotonic() + 5.0  # a GPU call ends in seconds: keep it if it does
+        if grace is not None and time.monotonic() > grace:
+            return False
+        time.sleep(0.05)
+    return True
+
+
 class _StopFlag:
-    """Turns SIGTERM into a clean stop after the next checkpoint."""
+    """Turns SIGTERM into a clean stop (a checkpoint first); Ctrl-C raises as usual and checkpoints too."""
 
     def __init__(self, enabled: bool):
         self.flag = False
+        self.why = ""
         self._old = None
         if enabled:
             try:
@@ -457,6 +613,7 @@ class _StopFlag:
 
     def _handle(self, signum, frame) -> None:
         self.flag = True
+        self.why = "SIGTERM"
 
     def restore(self) -> None:
         if self._old is not None:
@@ -482,13 +639,24 @@ def _checkpoint_dir(path: Path) -> Path:
     return path / "checkpoints" if (path / "checkpoints").is_dir() else path
 
 
+def check_new_run_dir(output: Path) -> None:
+    """A new run's directory must not hold another run (checkpoints, logs or a policy)."""
+    if output.exists() and not output.is_dir():
+        raise ConfigError("--output", f"{output} is a file, not a directory")
+    if output.is_dir():
+        taken = [n for n in ("checkpoints", "metrics.csv", "policy.npz", "config.yaml") if (output / n).exists()]
+        if taken:
+            raise ConfigError("--output", f"{output} already holds a run ({', '.join(taken)}): "
+                                          f"use --resume {output} or another --output")  # fmt: skip
+
+
 def _resume_config(output: Path, cfg: Config | None) -> Config:
     """The run's own config; a resume may change ``train.*`` only."""
     _, meta = ckpt.read_meta(output / "checkpoints")
     saved = config_from_dict(meta["config"])
     if cfg is None:
         return saved
-    for section in ("env", "ppo"):
+    for section in ("env", "ppo", "curriculum"):
         a, b = config_to_dict(getattr(saved, section)), config_to_dict(getattr(cfg, section))
         if a != b:
             raise ConfigError(
@@ -498,12 +666,11 @@ def _resume_config(output: Path, cfg: Config | None) -> Config:
     return dataclasses.replace(saved, train=cfg.train)
 
 
-def _first_difference(a: dict, b: dict, prefix: str = "") -> str:
-    for k in a:
-        if a[k] != b.get(k):
-            if isinstance(a[k], dict) and isinstance(b.get(k), dict):
-                return _first_difference(a[k], b[k], f"{prefix}{k}.")
-            return f"{prefix}{k}"
+def _first_difference(a, b, prefix: str = "") -> str:
+    if isinstance(a, dict) and isinstance(b, dict):
+        for k in a:
+            if a[k] != b.get(k):
+                return _first_difference(a[k], b.get(k), f"{prefix}{k}.")
     return prefix.rstrip(".") or "?"
 
 
@@ -513,9 +680,14 @@ def train(
     resume: bool = False,
     verbose: bool = True,
     init_from: str | Path | None = None,
+    export: bool = True,
 ) -> TrainResult:
-    """Train ``config`` (optionally writing logs/checkpoints to ``output``; see :class:`Trainer`)."""
-    return Trainer(config, output, resume=resume, verbose=verbose, init_from=init_from).run()
+    """Train ``config``, as ``train.py`` does (see :class:`Trainer`).
+
+    With ``output``, a new run needs a directory that holds no other run, and the run writes
+    checkpoints, logs, plots, summary.json and (``export``) policy.npz there.
+    """
+    return Trainer(config, output, resume=resume, verbose=verbose, init_from=init_from, export=export).run()
 
 
 def params_from_checkpoint(directory: str | Path, step: int | None = None) -> tuple[Config, tuple, dict]:
