@@ -36,7 +36,7 @@ def bench_env(cfg, num_envs: int, steps: int, repeats: int) -> dict:
     from mjx_biped.brax_adapter import TrainingWrapper
     from mjx_biped.env import BipedEnv
 
-    env = TrainingWrapper(BipedEnv(cfg.env))
+    env = TrainingWrapper(BipedEnv(cfg.env, max_worlds=num_envs))
 
     def run(state, key):
         def body(s, k):
@@ -78,17 +78,21 @@ def bench_physics(cfg, num_envs: int, steps: int, repeats: int) -> dict:
     import jax.numpy as jnp
     from mujoco import mjx
 
+    from mjx_biped import physics
     from mjx_biped.batching import vmap_chunked
     from mjx_biped.robot_model import build_model
 
-    model, info = build_model(_standing(cfg).env)
-    m = mjx.put_model(model)
-    d0 = mjx.make_data(model).replace(qpos=jnp.asarray(info.init_qpos), ctrl=jnp.asarray(info.default_pose))
+    env_cfg = _standing(cfg).env
+    model, info = build_model(env_cfg)
+    ph = physics.build(model, env_cfg.sim, max_worlds=num_envs)
+    m = ph.model
+    qpos, ctrl = jnp.asarray(info.init_qpos, jnp.float32), jnp.asarray(info.default_pose, jnp.float32)
+    batch = jax.vmap(lambda _: ph.data0.replace(qpos=qpos, ctrl=ctrl))(jnp.arange(num_envs))
     n = steps * cfg.env.sim.substeps
-    batch = jax.tree.map(lambda x: jnp.broadcast_to(x, (num_envs,) + x.shape), d0)
+    limit = 0 if ph.impl == "warp" else None
 
     def run(d):
-        return jax.lax.fori_loop(0, n, lambda _, x: vmap_chunked(lambda one: mjx.step(m, one))(x), d)
+        return jax.lax.fori_loop(0, n, lambda _, x: vmap_chunked(lambda one: mjx.step(m, one), limit)(x), d)
 
     run = jax.jit(run)
     t0 = time.perf_counter()
@@ -142,6 +146,8 @@ def main(argv=None) -> int:
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="config override, e.g. env.termination.detection=distance")  # fmt: skip
     p.add_argument("--num-envs", type=int, nargs="+", default=[64, 256])
+    p.add_argument("--impl", nargs="+", default=["auto"], choices=["auto", "jax", "warp"],
+                   help="MJX implementations to measure, each at every --num-envs (env.sim.impl)")  # fmt: skip
     p.add_argument("--steps", type=int, default=20, help="control steps per timed call")
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--cpu-baseline", action="store_true", help="also time C MuJoCo's multithreaded rollout")
@@ -161,13 +167,16 @@ def main(argv=None) -> int:
 
     from mjx_biped.config import load_config
 
-    cfg = load_config(args.config, args.set)
+    from mjx_biped.physics import resolve_impl
+
+    base = load_config(args.config, args.set)
     rows = []
-    for n in args.num_envs:
+    for impl, n in [(i, n) for i in args.impl for n in args.num_envs]:
+        cfg = load_config(args.config, [*args.set, f"env.sim.impl={impl}"])
         if args.timeout and hasattr(signal, "SIGALRM"):
             signal.alarm(args.timeout)
         e = bench_env(cfg, n, args.steps, args.repeats)
-        row = [n, e["ctrl_sps"], e["phys_sps"], e["compile_s"]]
+        row = [resolve_impl(cfg.env.sim), n, e["ctrl_sps"], e["phys_sps"], e["compile_s"]]
         if not args.no_physics:
             ph = bench_physics(cfg, n, args.steps, args.repeats)
             row += [ph["phys_sps"], ph["compile_s"]]
@@ -180,7 +189,7 @@ def main(argv=None) -> int:
         print(" ".join(f"{v:,.0f}" if isinstance(v, float) and v > 100 else str(v) for v in row), flush=True)
     if hasattr(signal, "SIGALRM"):
         signal.alarm(0)
-    headers = ["num_envs", "env ctrl steps/s", "env physics steps/s", "env compile s"]
+    headers = ["impl", "num_envs", "env ctrl steps/s", "env physics steps/s", "env compile s"]
     if not args.no_physics:
         headers += ["bare mjx.step physics steps/s", "mjx compile s"]
     if args.cpu_baseline:
@@ -193,7 +202,7 @@ def main(argv=None) -> int:
         append_results(
             "Env throughput (benchmarks/env_step.py)",
             table,
-            f"{args.steps} control steps x {cfg.env.sim.substeps} substeps per timed call, median of {args.repeats}; "
+            f"{args.steps} control steps x {base.env.sim.substeps} substeps per timed call, median of {args.repeats}; "
             "env = training wrapper with auto-reset and random actions",
         )
     return 0

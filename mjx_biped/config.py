@@ -591,6 +591,9 @@ def load_config(path_or_name: str | Path = "paper", overrides: Sequence[str | tu
 
 def config_to_dict(cfg: Any) -> Any:
     """Plain nested dict/list form (YAML/JSON friendly)."""
+    if isinstance(cfg, StageConfig):  # its task values are stored as pairs, written as a mapping
+        return {**{f.name: config_to_dict(getattr(cfg, f.name)) for f in dataclasses.fields(cfg)},
+                "set": {k: config_to_dict(v) for k, v in cfg.set}}  # fmt: skip
     if dataclasses.is_dataclass(cfg):
         return {f.name: config_to_dict(getattr(cfg, f.name)) for f in dataclasses.fields(cfg)}
     if isinstance(cfg, tuple):

@@ -108,7 +108,7 @@ def build(mj_model: mujoco.MjModel, sim: SimConfig, max_worlds: int = 1, warp_ok
                        need_con, need_rows)  # fmt: skip
     import warp as wp
 
-    wp.config.quiet = True  # no line per kernel module loaded
+    wp.config.log_level = wp.LOG_WARNING  # no line per kernel module loaded; warnings and errors stay
     # CUDA graphs need a GPU; Warp's CPU kernels run under JAX's own graph
     mode_name = GRAPH_MODES[sim.graph_mode] if jax.default_backend() == "gpu" else "JAX"
     mode = getattr(wp.JaxCallableGraphMode, mode_name)
