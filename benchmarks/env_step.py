@@ -166,7 +166,6 @@ def main(argv=None) -> int:
         signal.signal(signal.SIGALRM, hung)
 
     from mjx_biped.config import load_config
-
     from mjx_biped.physics import resolve_impl
 
     base = load_config(args.config, args.set)
