@@ -273,6 +273,9 @@ class PPOConfig:
     num_minibatches: int = 32
     num_updates_per_batch: int = 4
     reward_scaling: float = 1.0
+    # Brax's advantage normalisation: over each device's minibatch, so a run on D devices differs
+    # slightly from one on 1 (off: identical up to float rounding)
+    normalize_advantage: bool = True
     normalize_observations: bool = True
     # added to the running variance: constant inputs (a fixed layout) keep std >= sqrt(eps)
     obs_std_eps: float = 0.01

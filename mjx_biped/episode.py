@@ -78,6 +78,7 @@ def step_rules(flags: Flags, step_count, base_z, finite, self_hit, obstacle_hit,
     ``env_cfg``: an :class:`~mjx_biped.config.EnvConfig` (termination limits, success radius, length).
     """
     tcfg = env_cfg.termination
+    finite, self_hit, obstacle_hit = (xp.asarray(v, dtype=bool) for v in (finite, self_hit, obstacle_hit))
     fall = (base_z < tcfg.min_height) | (base_z > tcfg.max_height) | ~finite
     collided = flags.collided | obstacle_hit
     inside = distance < env_cfg.scenario.success_radius

@@ -209,7 +209,7 @@ class Trainer:
             reward_scaling=p.reward_scaling,
             gae_lambda=p.gae_lambda,
             clipping_epsilon=p.clipping_epsilon,
-            normalize_advantage=True,
+            normalize_advantage=p.normalize_advantage,
         )
         grad_fn = gradients.loss_and_pgrad(loss_fn, pmap_axis_name=AXIS, has_aux=True)
         optimizer = self.optimizer
@@ -239,11 +239,14 @@ class Trainer:
             return (opt_state, params, key), metrics
 
         def iteration(ts: TrainState, env_state):
-            # one replicated stream for the state, a stream of its own for each device's rollouts
-            rng, key = jax.random.split(ts.rng)
-            key = jax.random.fold_in(key, jax.lax.axis_index(AXIS))
-            k_unroll, k_sgd = jax.random.split(key)
-            policy = make_policy((ts.normalizer, ts.params.policy, ts.params.value))
+            # keys are replicated; each env draws its own exploration noise from its global index, so a
+            # run does not depend on how its envs are split over devices
+            rng, k_unroll, k_sgd = jax.random.split(ts.rng, 3)
+            env_ids = jax.lax.axis_index(AXIS) * lay.envs_per_device + jnp.arange(lay.envs_per_device)
+            sample = make_policy((ts.normalizer, ts.params.policy, ts.params.value))
+
+            def policy(obs, key):
+                return jax.vmap(sample)(obs, jax.vmap(lambda i: jax.random.fold_in(key, i))(env_ids))
 
             def unroll(c, _):
                 s, k = c
@@ -402,7 +405,7 @@ class Trainer:
         metrics: dict[str, float] = {}
         warned: set[str] = set()
         stop = _StopFlag(enabled=out is not None)
-        done_iters = 0
+        done_iters, dropped = 0, False
         try:
             for call in range(num_calls):
                 n_iters = min(lay.iterations_per_call, total_iters - done_iters)
@@ -412,6 +415,7 @@ class Trainer:
                 rep, env_state, loss_m, sums = self._chunk(rep, env_state, np.int32(n_iters))
                 if not _wait(sums["episodes"], stop):
                     self._log(f"{stop.why}: stopping; the call in progress is dropped")
+                    dropped = True
                     break
                 sums, loss_m = jax.device_get((sums, loss_m))
                 host_ts = jax.device_get(rep)
@@ -472,6 +476,10 @@ class Trainer:
             stop.restore()
             if log is not None:
                 log.close()
+        # replicated by construction; a difference between the devices' copies is a bug worth saying
+        self.replica_spread = _replica_spread(rep.params) if not dropped else None
+        if self.replica_spread:
+            self._log(f"warning: the devices' copies of the parameters differ by up to {self.replica_spread:.3g}")
         final = jax.tree.map(jnp.asarray, host_ts)
         steady = float(np.median(call_times[1:])) if len(call_times) > 1 else None
         result = TrainResult(
@@ -580,6 +588,15 @@ class Trainer:
     def _log(self, msg: str) -> None:
         if self.verbose and jax.process_index() == 0:
             print(msg, flush=True)
+
+
+def _replica_spread(tree) -> float:
+    """Largest difference between the devices' copies of a replicated pytree (0 on one device)."""
+    spread = 0.0
+    for leaf in jax.tree.leaves(tree):
+        copies = [np.asarray(s.data) for s in leaf.addressable_shards]
+        spread = max([spread, *(float(np.max(np.abs(c - copies[0]), initial=0.0)) for c in copies[1:])])
+    return spread
 
 
 def _finite(x):

@@ -24,12 +24,12 @@ def test_paper_config_matches_spec():
     assert cfg.train.num_timesteps == 96_000_000
 
 
-def test_roundtrip_dict_and_yaml():
-    cfg = load_config("paper")
-    again = config_from_dict(config_to_dict(cfg))
-    assert again == cfg
+@pytest.mark.parametrize("name", sorted(p.stem for p in (ROOT / "configs").glob("*.yaml")))
+def test_every_config_roundtrips_through_dict_and_yaml(name):
     import yaml
 
+    cfg = load_config(name)
+    assert config_from_dict(config_to_dict(cfg)) == cfg
     assert config_from_dict(yaml.safe_load(dump_config(cfg))) == cfg
 
 
@@ -52,7 +52,10 @@ def test_overrides_parse_and_apply():
         ("env.sim.kp=[1,2]", "env.sim.kp"),
         ("train.num_envs=3", "train.num_envs"),
         ("env.termination.self_collision=maybe", "env.termination.self_collision"),
-        ("env.scenario.min_obstacles=9", "env.scenario.min_obstacles"),
+        ("env.scenario.obstacle_count=[0,9]", "env.scenario.obstacle_count"),
+        ("env.scenario.wall_probability=2", "env.scenario.wall_probability"),
+        ("env.sim.impl=cuda", "env.sim.impl"),
+        ("env.sim.naconmax=-1", "env.sim.naconmax"),
     ],
 )
 def test_bad_values_name_the_field(override, field):
@@ -76,8 +79,52 @@ def test_unknown_config_name_and_bad_yaml(tmp_path):
         load_config(unknown)
 
 
-def test_defaults_are_valid():
-    Config().validate()
+def test_defaults_pass_every_nested_validator(monkeypatch):
+    """Building from the defaults' own dict runs each section's validate(); a failing one would raise."""
+    import mjx_biped.config as c
+
+    seen = []
+    for cls in (c.SimConfig, c.ClockConfig, c.RewardConfig, c.ScenarioConfig, c.TerminationConfig, c.EnvConfig,
+                c.PPOConfig, c.TrainConfig, c.CurriculumConfig, c.Config):  # fmt: skip
+        orig = cls.validate
+        monkeypatch.setattr(cls, "validate", lambda self, orig=orig, cls=cls: (seen.append(cls.__name__), orig(self)))
+    assert config_from_dict(config_to_dict(Config())) == Config()
+    assert len(set(seen)) == 10
+
+
+def test_old_keys_of_stored_configs_still_load():
+    """Checkpoints and shipped policies written before obstacle_count existed."""
+    d = config_to_dict(load_config("random_relative"))
+    scenario = d["env"]["scenario"]
+    scenario.pop("obstacle_count")
+    scenario["min_obstacles"] = 3
+    d["env"]["termination"]["on_success"] = False
+    assert config_from_dict(d).env.scenario.obstacle_count == (3, 4)
+    d["env"]["termination"]["on_success"] = True
+    with pytest.raises(ConfigError, match="on_success: is gone"):
+        config_from_dict(d)
+
+
+def test_curriculum_is_validated_stage_by_stage():
+    ok = load_config("navigate")
+    assert [st.name for st in ok.curriculum.stages][-1] == "the whole task"
+    from mjx_biped.config import stage_env
+
+    first = stage_env(ok.env, ok.curriculum, 0)
+    assert first.scenario.start_heading_deg == 30.0 and first.scenario.obstacle_count == (0, 2)
+    last = stage_env(ok.env, ok.curriculum, 2)
+    assert last.scenario.start_heading_deg == 180.0 and last.scenario.radius_range == (0.08, 0.2)  # kept from stage 2
+    bad = {
+        "curriculum.stages[0].set.reward.goal_k": [{"set": {"reward.goal_k": -1.0}, "max_steps": 10}, {}],
+        "curriculum.stages[0].set.sim.kp": [{"set": {"sim.kp": 1}, "max_steps": 10}, {}],
+        "curriculum.stages[0]": [{"set": {"reward.goal_k": 0.5}}, {}],
+        "curriculum.stages[0].success": [{"success": 0.5}, {}],
+        "curriculum.stages[0].min_steps": [{"min_steps": 20, "max_steps": 10}, {}],
+    }
+    for field, stages in bad.items():
+        with pytest.raises(ConfigError) as e:
+            config_from_dict({"curriculum": {"stages": stages}})
+        assert e.value.field == field, (field, str(e.value))
 
 
 @pytest.mark.parametrize(

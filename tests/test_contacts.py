@@ -1,4 +1,5 @@
-"""Touch detection by capsule distance: equal to MuJoCo's, and the same episodes as contact pairs."""
+"""Touch detection by capsule distance: equal to MuJoCo's, and the same episodes whether the leg pairs
+take part in the physics (detection: contacts) or not (distance)."""
 
 import dataclasses
 
@@ -79,12 +80,11 @@ def test_distance_detection_gives_the_same_c_mujoco_episodes():
         runs[mode] = [runner.episode(sc, rng) for sc in layouts]
     exact = 0
     for a, b in zip(runs["contacts"], runs["distance"]):
-        assert (a.success, a.collision, a.self_collision, a.fall, a.steps) == (
-            b.success, b.collision, b.self_collision, b.fall, b.steps)  # fmt: skip
+        assert (a.outcome, a.reached, a.steps) == (b.outcome, b.reached, b.steps)
         np.testing.assert_allclose(a.path_xy, b.path_xy, atol=0.01)
         exact += bool(np.allclose(a.path_xy, b.path_xy, rtol=0, atol=1e-9))
     assert exact >= len(layouts) // 2, exact
-    assert any(r.success for r in runs["distance"])
+    assert any(r.success for r in runs["distance"]) or any(r.reached for r in runs["distance"])
 
 
 @pytest.mark.timeout(900)
@@ -94,6 +94,10 @@ def test_mjx_env_with_contact_detection_ends_at_self_and_obstacle_touches():
 
     from mjx_biped import load_config, make_env
 
+    from mjx_biped.robot_model import collision_pairs
+
     env = make_env(load_config("paper", [("env.termination.detection", "contacts")]))
-    assert env._data0._impl.contact.dist.shape[-1] == 8 + 9 + 24  # foot-floor, leg-leg, leg-obstacle
+    info = env.model_info
+    pairs = set(collision_pairs(env.mj_model))
+    assert info.self_pairs <= pairs and info.obstacle_pairs <= pairs  # legs and obstacles push back here
     check_touch_detection(env, jax.jit(env.reset), jax.jit(env.step))

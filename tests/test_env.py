@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from conftest import check_touch_detection
 
-from mjx_biped import observation
+from mjx_biped import episode, observation
 from mjx_biped import scenario as scenario_lib
 
 
@@ -113,11 +113,16 @@ def test_non_finite_state_is_terminated_and_sanitised(env, jit_reset, jit_step):
     out = jit_step(bad, jnp.zeros(12))
     assert float(out.done) == 1.0
     assert np.all(np.isfinite(np.asarray(out.obs))) and np.isfinite(float(out.reward))
-    assert float(out.metrics["fall"]) == 1.0
+    assert float(out.metrics["fall"]) == 1.0 and int(out.metrics["outcome"]) == episode.FALL
 
 
 def test_self_and_obstacle_collisions_detected_in_mjx(env, jit_reset, jit_step):
-    assert env._data0._impl.contact.dist.shape[-1] == 8  # distance detection: foot-floor slots only
+    from mjx_biped.robot_model import buffer_sizes, collision_pairs
+
+    # distance detection: only the feet meet the floor in the physics (4 contacts a foot, 4 rows each + limits)
+    names = {tuple(env.mj_model.geom(g).name for g in pair) for pair in collision_pairs(env.mj_model)}
+    assert names == {("floor", "R_FOOT"), ("floor", "L_FOOT")}
+    assert buffer_sizes(env.mj_model) == (8, 8 * 4 + 12)
     check_touch_detection(env, jit_reset, jit_step)
 
 
@@ -155,7 +160,7 @@ def test_relative_observation_is_in_heading_frame():
 def test_random_layouts(sampler):
     from mjx_biped import load_config
 
-    cfg = load_config("paper", ["env.scenario.kind=random", "env.scenario.min_obstacles=4"]).env.scenario
+    cfg = load_config("paper", ["env.scenario.kind=random", "env.scenario.obstacle_count=[4,4]"]).env.scenario
     if sampler == "jax":
         batch = jax.jit(jax.vmap(lambda k: scenario_lib.sample_random(k, cfg)))(
             jax.random.split(jax.random.PRNGKey(0), 64)

@@ -58,11 +58,12 @@ def test_numpy_policy_and_rollout_without_jax(smoke_run, tmp_path):
     assert r.returncode == 0, r.stderr[-3000:]
     out = json.loads(r.stdout.strip().splitlines()[-1])
     assert out["episodes"] == 2 and len(out["per_episode"]) == 2
-    for key in ("success_rate", "collision_rate", "fall_rate", "mean_time_to_goal_s"):
-        assert key in out
-    ep = out["per_episode"][0]
-    for key in ("success", "time_to_goal_s", "collision", "fall", "min_clearance", "path_length"):
-        assert key in ep
+    rates = [out[f"{k}_rate"] for k in ("success", "collision", "fall", "timeout")]
+    assert sum(rates) == pytest.approx(1.0) and "reached_rate" in out and "mean_time_to_reach_s" in out
+    for ep in out["per_episode"]:
+        assert ep["outcome"] in ("success", "collision", "fall", "timeout")
+        for key in ("reached", "time_to_reach_s", "min_clearance", "final_distance", "path_length", "steps"):
+            assert key in ep
 
 
 def test_rollout_cli_paper_and_file_scenarios(smoke_run, tmp_path):
@@ -74,7 +75,7 @@ def test_rollout_cli_paper_and_file_scenarios(smoke_run, tmp_path):
                             "--scenario", scenario, "--episodes", "1", "--seed", "3"],
                            capture_output=True, text=True, timeout=300)  # fmt: skip
         assert r.returncode == 0, r.stderr[-2000:]
-        assert "episode 0:" in r.stdout and "success" in r.stdout
+        assert "episode 0:" in r.stdout and "success" in r.stdout and "timeout" in r.stdout
     bad = subprocess.run([sys.executable, "-m", "mjx_biped.rollout", "--policy", str(tmp_path / "missing.npz")],
                          capture_output=True, text=True, timeout=120)  # fmt: skip
     assert bad.returncode == 2 and "policy file not found" in bad.stderr
@@ -259,5 +260,5 @@ def test_shipped_policy_still_walks_to_the_goal(path):
     runner = MujocoRunner(cfg, policy)
     rng = np.random.default_rng(0)
     results = [runner.episode(scenario_lib.paper_scenario(cfg.scenario), rng) for _ in range(5)]
-    # measured 2026-12-12/13: 100 of 100 paper-layout episodes for each shipped policy (benchmarks/RESULTS.md)
-    assert sum(r.success for r in results) >= 4, [(r.success, r.final_distance) for r in results]
+    # measured: every shipped policy reaches the destination in 100 of 100 paper-layout episodes (RESULTS.md)
+    assert sum(r.reached for r in results) >= 4, [(r.outcome, r.final_distance) for r in results]

@@ -2,6 +2,7 @@
 
 import csv
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -176,8 +177,42 @@ def test_existing_output_needs_resume(smoke_run, tmp_path):
     assert r.returncode == 2 and "--resume" in r.stderr
 
 
+EQUIV = """
+import sys, numpy as np, jax, optax
+import mjx_biped.training as tr
+from mjx_biped import load_config
+# plain SGD: Adam turns the float-rounding noise of a near-zero gradient entry into a full step
+tr.make_optimizer = lambda cfg: optax.chain(optax.clip_by_global_norm(1.0), optax.sgd(1e-3))
+cfg = load_config("smoke", ["train.num_timesteps=320", "train.log_every_steps=160", "ppo.num_minibatches=1",
+                            "ppo.normalize_advantage=false", "env.episode_length=40", "ppo.unroll_length=10",
+                            "env.obs_mode=relative", "env.scenario.kind=random"])
+t = tr.Trainer(cfg, None, verbose=False, export=False)
+r = t.run()
+np.savez(sys.argv[1], spread=t.replica_spread, n=jax.device_count(), *[np.asarray(x) for x in jax.tree.leaves(r.params)])
+"""
+
+
 @pytest.mark.timeout(1200)
-def test_two_virtual_devices_split_envs_and_resume(tmp_path):
+def test_two_virtual_devices_match_one(tmp_path):
+    """Envs split over 2 devices: the devices' parameter copies stay identical, and the run is the
+    one-device run up to float rounding (each env's noise comes from its global index)."""
+    script = tmp_path / "equiv.py"
+    script.write_text(EQUIV)
+    out = {}
+    for n in (1, 2):
+        env = {**os.environ, "JAX_PLATFORMS": "cpu", "XLA_FLAGS": f"--xla_force_host_platform_device_count={n}"}
+        r = subprocess.run([sys.executable, str(script), str(tmp_path / f"{n}.npz")], capture_output=True, text=True,
+                           timeout=900, env=env, cwd=tmp_path)  # fmt: skip
+        assert r.returncode == 0, r.stderr[-3000:]
+        out[n] = np.load(tmp_path / f"{n}.npz")
+    assert int(out[2]["n"]) == 2 and float(out[2]["spread"]) == 0.0
+    leaves = [k for k in out[1].files if k.startswith("arr_")]
+    for k in leaves:
+        np.testing.assert_allclose(out[2][k], out[1][k], rtol=1e-4, atol=2e-6, err_msg=k)
+
+
+@pytest.mark.timeout(1200)
+def test_two_virtual_devices_write_once_and_resume(tmp_path):
     env = {"XLA_FLAGS": "--xla_force_host_platform_device_count=2", "JAX_PLATFORMS": "cpu"}
     out = tmp_path / "multi"
     args = ["--config", "smoke", "--output", str(out), "--no-export", *TINY, "--set", "train.num_timesteps=1280"]

@@ -1,0 +1,126 @@
+"""Curriculum: stages by steps and by evaluation success, traced task values, logs, resume."""
+
+import csv
+import json
+
+import numpy as np
+import pytest
+from conftest import run_train
+
+from mjx_biped import load_config
+from mjx_biped.config import config_from_dict
+from mjx_biped.curriculum import Curriculum
+
+STAGES = [
+    {"name": "near", "set": {"reward.goal_k": 0.3, "scenario.obstacle_count": [0, 1]}, "max_steps": 1280},
+    {"name": "far", "set": {"scenario.obstacle_count": [2, 4], "scenario.start_heading_deg": 90}, "success": 0.5,
+     "min_steps": 640, "max_steps": 100000},
+    {"name": "all", "set": {"reward.goal_k": 0.9}},
+]  # fmt: skip
+
+
+def _cfg(**train):
+    return config_from_dict({"env": {"obs_mode": "relative", "scenario": {"kind": "random"}},
+                             "train": {"eval_every_steps": 640, **train}, "curriculum": {"stages": STAGES}})  # fmt: skip
+
+
+def test_stages_end_by_steps_or_by_evaluation_after_min_steps():
+    cur = Curriculum(_cfg())
+    assert cur.describe() == "stage 1/3 near" and float(cur.task()["reward"]["goal_k"]) == pytest.approx(0.3)
+    assert not cur.update(640, None) and cur.update(1280, None)  # max_steps of stage 1
+    assert cur.stage_start == 1280
+    assert not cur.update(1600, 0.9)  # success, but min_steps not yet spent
+    assert not cur.update(2560, 0.4)  # spent, success too low
+    assert not cur.update(2560, None)  # no evaluation this call
+    assert cur.update(2560, 0.6)
+    task = cur.task()
+    # later stages keep what earlier ones set
+    np.testing.assert_allclose(task["scenario"]["obstacle_count"], [2, 4])
+    assert float(task["reward"]["goal_k"]) == pytest.approx(0.9)
+    assert float(task["scenario"]["start_heading_deg"]) == 90.0
+    assert not cur.update(10**9, 1.0)  # the last stage lasts
+    row = cur.row()
+    assert row["curriculum/stage"] == 2.0 and row["curriculum/scenario.obstacle_count[1]"] == 4.0
+    again = Curriculum(_cfg())
+    again.restore(cur.to_meta())
+    assert (again.stage, again.stage_start) == (2, 2560)
+
+
+def test_task_values_reach_the_env_without_recompiling():
+    """The env reads reward and layout values from its state: changing them changes episodes, not code."""
+    import jax
+    import jax.numpy as jnp
+
+    from mjx_biped.env import BipedEnv
+    from mjx_biped.task import task_values
+
+    cfg = load_config("navigate")
+    env = BipedEnv(cfg)
+    traces = []
+
+    def reset(key, task):
+        traces.append(1)
+        return env.reset(key, task=task)
+
+    reset = jax.jit(jax.vmap(reset, in_axes=(0, None)))
+    keys = jax.random.split(jax.random.PRNGKey(0), 64)
+    cur = Curriculum(cfg)
+    counts, headings = [], []
+    for stage in range(3):
+        cur.stage = stage
+        s = reset(keys, jax.tree.map(jnp.asarray, cur.task()))
+        counts.append(np.asarray(s.scenario.obstacle_active).sum(-1).max())
+        goal = np.asarray(s.scenario.goal_xy)
+        off = np.asarray(s.scenario.start_yaw) - np.arctan2(goal[:, 1], goal[:, 0])
+        headings.append(np.abs(np.angle(np.exp(1j * off))).max())
+    assert len(traces) == 1  # one trace for all three stages
+    assert counts[0] <= 2 < counts[1] and headings[0] <= np.deg2rad(30) + 1e-4 < headings[2]
+    # the reward reads its shaping from the state too
+    s = env.reset(jax.random.PRNGKey(1))
+    base = task_values(cfg.env)
+    sharp = jax.tree.map(jnp.asarray, base)
+    sharp["reward"]["goal_k"] = jnp.asarray(3.0, jnp.float32)
+    a = env.step(s, jnp.zeros(12))
+    b = env.step(s.replace(task=sharp), jnp.zeros(12))
+    d = float(a.metrics["distance_to_goal"])
+    assert float(a.metrics["goal"]) == pytest.approx(0.95 * np.exp(-cfg.env.reward.goal_k * d), rel=1e-5)
+    assert float(b.metrics["goal"]) == pytest.approx(0.95 * np.exp(-3.0 * d), rel=1e-5)
+
+
+@pytest.mark.timeout(1500)
+def test_curriculum_run_logs_stages_evaluates_and_resumes_in_its_stage(tmp_path):
+    cfg_path = tmp_path / "cur.yaml"
+    import yaml
+
+    from mjx_biped.config import config_to_dict
+
+    d = config_to_dict(_cfg(num_envs=16, num_timesteps=1920, log_every_steps=640, checkpoint_every_steps=640,
+                            eval_episodes=4))  # fmt: skip
+    d["env"]["episode_length"] = 30
+    d["ppo"].update(policy_hidden=[32, 32], value_hidden=[32, 32], unroll_length=10, batch_size=16,
+                    num_minibatches=4, num_updates_per_batch=1)  # fmt: skip
+    cfg_path.write_text(yaml.safe_dump(d))
+    out = tmp_path / "run"
+    r = run_train(["--config", str(cfg_path), "--output", str(out)], cwd=tmp_path)
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-3000:]
+    assert "curriculum: stage 1/3 near" in r.stdout and "curriculum: stage 2/3 far from 1,280 env steps" in r.stdout
+    assert "stage 2/3 far" in r.stdout.splitlines()[-3] or "stage 2/3 far" in r.stdout
+    with open(out / "metrics.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert [float(x["curriculum/stage"]) for x in rows] == [0.0, 0.0, 1.0]
+    assert [float(x["curriculum/scenario.start_heading_deg"]) for x in rows] == [0.0, 0.0, 90.0]
+    assert all(x["eval/success_rate"] != "" for x in rows)  # the trainer's evaluation ran each call
+    rates = [float(rows[-1][f"eval/{k}_rate"]) for k in ("success", "collision", "fall", "timeout")]
+    assert sum(rates) == pytest.approx(1.0)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["curriculum"]["stage"] == 1 and summary["curriculum"]["name"] == "far"
+    # the exported policy describes the stage it trained on last
+    from mjx_biped.numpy_policy import NumpyPolicy
+
+    pol = NumpyPolicy(out / "policy.npz")
+    assert pol.config().env.scenario.obstacle_count == (2, 4) and pol.meta["curriculum_stage"]["stage"] == 1
+    for key in ("versions", "commit", "device", "env_steps", "wall_time_s", "init_from"):
+        assert key in pol.meta
+    r = run_train(["--resume", str(out), "--num-timesteps", "2560"], cwd=tmp_path)
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert "curriculum: stage 2/3 far (from 1,280 env steps)" in r.stdout
