@@ -2,23 +2,26 @@
 
 ``python -m mjx_biped.evaluate --policy policy.npz --output DIR``
 
-Writes to DIR:
-  trajectory.png              top view of base paths on the paper layout (paper Fig. 2)
-  paper_layout.{md,csv}       success / collision / fall over N episodes (random initial phase)
-  robustness.{md,csv,png}     obstacles or destination displaced along the frontal (y) or
-                              sagittal (x) axis by 0 .. 1.5 m (SPEC section 8)
-  random_layouts.{md,csv}     unseen randomized layouts (fixed evaluation seeds; ``--layouts-set
-                              lateral_range=1.4`` and the like draw them unlike the training ones),
-                              with the side and size of each path's largest detour, and
-  random_trajectories.png     a few of them drawn
-  random_layouts_seeds.{md,csv}  the same layouts again with other episode-noise seeds (--noise-seeds)
-  mjx_vs_mujoco.md            success rate of the same policy and layouts in MJX and in C MuJoCo (--mjx)
-  summary.json                everything above as numbers
+Writes to DIR (tables as .md and .csv; summary.json holds every number):
+  paper_layout        the paper's layout from its start facing the destination, N episodes
+  start_headings      the paper's layout from 8 start headings 45 deg apart (start_headings.png)
+  robustness          obstacles or destination displaced along x (sagittal) or y (frontal) by
+                      0 .. 1.5 m (SPEC section 8; robustness.png)
+  random_layouts      unseen random layouts (fixed seeds from 10 000, never the training stream):
+                      by default drawn from the policy's own training distribution; with
+                      ``--random-obstacles N`` exactly N obstacles each; ``--layouts-set KEY=VALUE``
+                      draws them unlike the training ones. With the side and size of each path's
+                      largest detour; random_layouts.png shows failures first.
+  random_layouts_seeds  the same layouts again with other episode-noise seeds (--noise-seeds)
+  cases.png           three cases a user tries first: starting turned away, no obstacle at all,
+                      one side of the way closed by a wall of obstacles
+  mjx_vs_mujoco       the same policy and layouts in MJX and in C MuJoCo (--mjx)
+  trajectory.png      top view of the paper-layout paths (paper Fig. 2)
 
-Success: the base gets within ``success_radius`` (0.3 m) of the destination
-before touching an obstacle, colliding with itself or falling. Every episode
-uses the training config's physics unless ``--sim-set`` changes it (e.g. a
-policy trained with a small solver budget, evaluated with a larger one).
+Every episode ends as one of success / collision / fall / timeout (mjx_biped.episode): success is
+being inside ``success_radius`` of the destination from first arrival to the end of the episode;
+``reached`` counts first arrivals whatever came after. Episodes use the training config's physics
+unless ``--sim-set`` changes it; every start is the layout's own, with no heading noise.
 """
 
 from __future__ import annotations
@@ -27,6 +30,8 @@ import argparse
 import csv
 import dataclasses
 import json
+import math
+import os
 import sys
 import time
 from collections.abc import Sequence
@@ -34,15 +39,20 @@ from pathlib import Path
 
 import numpy as np
 
+from mjx_biped import episode
 from mjx_biped import scenario as scenario_lib
 from mjx_biped.config import Config, ConfigError, config_from_dict, config_to_dict
+from mjx_biped.metrics_log import plural
 from mjx_biped.numpy_policy import NumpyPolicy, PolicyFileError
 from mjx_biped.rollout import MujocoRunner, summarize
 
 AXES = {"frontal": np.array([0.0, 1.0]), "sagittal": np.array([1.0, 0.0])}
 TARGETS = ("obstacles", "destination")
 DEFAULT_MAGNITUDES = (0.0, 0.25, 0.5, 0.75, 1.0, 1.25, 1.5)
+HEADINGS_DEG = tuple(range(0, 360, 45))
 RANDOM_SEED_BASE = 10_000  # evaluation layouts: never the training stream (JAX keys)
+RATE_COLUMNS = ["episodes", *[f"{k}_rate" for k in episode.OUTCOMES], "reached_rate", "mean_time_to_reach_s"]
+DETOUR_COLUMNS = ["detour_left_fraction", "detour_median_m", "detour_min_m"]
 
 
 def _rates(results) -> dict:
@@ -61,14 +71,23 @@ def displaced_layout(base, target: str, axis: str, magnitude: float, rng: np.ran
     return scenario_lib.displaced(base, goal_offset=sign * magnitude * direction)
 
 
-def evaluation_layouts(scenario_cfg, count: int, num_obstacles: int) -> list[scenario_lib.Scenario]:
-    """``count`` random layouts with exactly ``num_obstacles`` obstacles (capped at the slot count).
+def turned(base, heading_deg: float):
+    """``base`` with the start turned ``heading_deg`` from the destination's bearing."""
+    to_goal = np.asarray(base.goal_xy) - np.asarray(base.start_xy)
+    return base._replace(start_yaw=np.float32(math.atan2(to_goal[1], to_goal[0]) + math.radians(heading_deg)))
 
-    Fixed seeds from RANDOM_SEED_BASE on, so every evaluation sees the same layouts; draws where the
-    sampler could not place every obstacle (``min_gap``) are skipped rather than counted as easier layouts.
+
+def evaluation_layouts(scenario_cfg, count: int, num_obstacles: int | None = None) -> list[scenario_lib.Scenario]:
+    """``count`` random layouts from fixed seeds (RANDOM_SEED_BASE on): every evaluation sees the same.
+
+    ``num_obstacles=None`` draws them as the config does (its obstacle_count range); a number asks for
+    exactly that many (capped at the slot count), and draws where the sampler could not place every
+    obstacle (``min_gap``) are skipped rather than counted as easier layouts.
     """
-    want = min(num_obstacles, scenario_cfg.max_obstacles)
-    rcfg = dataclasses.replace(scenario_cfg, min_obstacles=want)
+    rcfg, want = scenario_cfg, None
+    if num_obstacles is not None:
+        want = min(num_obstacles, scenario_cfg.max_obstacles)
+        rcfg = dataclasses.replace(scenario_cfg, obstacle_count=(want, want))
     layouts, seed = [], RANDOM_SEED_BASE
     while len(layouts) < count:
         if seed - RANDOM_SEED_BASE > 100 * (count + 1):
@@ -76,9 +95,25 @@ def evaluation_layouts(scenario_cfg, count: int, num_obstacles: int) -> list[sce
                              "scenario.lateral_range or lower scenario.min_gap")  # fmt: skip
         sc = scenario_lib.sample_random_numpy(np.random.default_rng(seed), rcfg)
         seed += 1
-        if int(np.sum(sc.obstacle_active)) == want:
+        if want is None or int(np.sum(sc.obstacle_active)) == want:
             layouts.append(sc)
     return layouts
+
+
+def showcase_layouts(scenario_cfg) -> dict[str, scenario_lib.Scenario]:
+    """Three fixed cases: the paper layout from a start facing away, an empty floor, a one-side wall."""
+    n = scenario_cfg.max_obstacles
+    paper = scenario_lib.paper_scenario(scenario_cfg)
+    empty = paper._replace(obstacle_active=np.zeros(n, bool))
+    wall = paper._replace(obstacle_active=np.zeros(n, bool))
+    if n:
+        # a wall from the straight line out to the left, gaps of 0.1 m: the way round is on the right
+        k = min(n, 4)
+        xy = np.zeros((n, 2), np.float32)
+        r = np.full(n, 0.12, np.float32)
+        xy[:k] = [[1.5, 0.22 * i + 0.0] for i in range(k)]
+        wall = wall._replace(obstacles_xy=xy, obstacle_radius=r, obstacle_active=np.arange(n) < k)
+    return {"turned away (180 deg)": turned(paper, 180.0), "no obstacle": empty, "wall on the left": wall}
 
 
 def lateral_excursion(path_xy: np.ndarray, start_xy: np.ndarray, goal_xy: np.ndarray) -> float:
@@ -125,33 +160,35 @@ def write_table(rows: list[dict], stem: Path, columns: list[str]) -> None:
     stem.with_suffix(".md").write_text("\n".join(lines) + "\n")
 
 
-RATE_COLUMNS = ["episodes", "success_rate", "collision_rate", "fall_rate", "mean_time_to_goal_s"]
-DETOUR_COLUMNS = ["detour_left_fraction", "detour_median_m", "detour_min_m"]
-
-
 def evaluate(policy_path: Path, output: Path, episodes: int = 100, sweep_episodes: int = 20,
-             magnitudes=DEFAULT_MAGNITUDES, random_layouts: int = 100, random_obstacles: int = 4,
+             magnitudes=DEFAULT_MAGNITUDES, random_layouts: int = 100, random_obstacles: int | None = None,
              seed: int = 0, mjx: bool = False, log=print, layout_overrides: Sequence[str] = (),
-             noise_seeds: Sequence[int] = (), sim_overrides: Sequence[str] = ()) -> dict:  # fmt: skip
-    from mjx_biped.plotting import robustness_plot, trajectory_plot
+             noise_seeds: Sequence[int] = (), sim_overrides: Sequence[str] = (),
+             heading_episodes: int = 10) -> dict:  # fmt: skip
+    from mjx_biped.plotting import headings_plot, layouts_grid, robustness_plot, trajectory_plot
 
     policy = NumpyPolicy(policy_path)
     trained = policy.config()
     # both checked before any output or episode
     layout_cfg = _override(trained, "scenario", layout_overrides)
     sim_cfg = _override(trained, "sim", sim_overrides)
+    check_output_dir(output)
     output.mkdir(parents=True, exist_ok=True)
-    # one protocol for every policy: the paper's start, facing +x (training may randomise the heading)
+    # one protocol for every policy: each layout's own start, no heading noise
     cfg = dataclasses.replace(trained.env, init_yaw_noise=0.0, sim=sim_cfg)
     runner = MujocoRunner(cfg, policy)
+    name = policy_path.stem
+    radius = cfg.scenario.success_radius
     summary: dict = {
         "policy": str(policy_path),
         "obs_mode": cfg.obs_mode,
-        "success_radius": cfg.scenario.success_radius,
+        "success_radius": radius,
         "layout_overrides": list(layout_overrides),
         "sim_overrides": list(sim_overrides),
         "solver": {"iterations": sim_cfg.solver_iterations, "ls_iterations": sim_cfg.ls_iterations},
     }
+    if layout_overrides or sim_overrides:
+        log(f"overrides: layouts {list(layout_overrides) or '-'}, physics {list(sim_overrides) or '-'}")
     t0 = time.monotonic()
 
     # 1. the paper layout
@@ -162,12 +199,28 @@ def evaluate(policy_path: Path, output: Path, episodes: int = 100, sweep_episode
     summary["paper_layout"] = rates
     write_table([rates], output / "paper_layout", RATE_COLUMNS)
     trajectory_plot([r.path_xy for r in results[:20]], base, output / "trajectory.png",
-                    success=[r.success for r in results[:20]], success_radius=cfg.scenario.success_radius,
-                    title=f"paper layout: {rates['success_rate']:.0%} success over {episodes} episodes")  # fmt: skip
-    log(f"paper layout: success {rates['success_rate']:.2f} collision {rates['collision_rate']:.2f} "
-        f"fall {rates['fall_rate']:.2f} ({episodes} episodes, {time.monotonic() - t0:.0f} s)")  # fmt: skip
+                    outcomes=[r.outcome for r in results[:20]], success_radius=radius,
+                    title=f"{name}: paper layout, {rates['success_rate']:.0%} success over "
+                          f"{plural(episodes, 'episode')} (first 20 drawn)")  # fmt: skip
+    log(f"paper layout ({plural(episodes, 'episode')}): {episode.outcome_line(rates)}")
 
-    # 2. robustness sweep
+    # 2. the paper layout from start headings all round
+    rows, paths = [], {}
+    for h in HEADINGS_DEG:
+        rng = np.random.default_rng([seed, 7, h])
+        res = [runner.episode(turned(base, h), rng) for _ in range(heading_episodes)]
+        rows.append({"heading_deg": float(h), **_rates(res)})
+        paths[float(h)] = (res[0].path_xy, res[0].outcome)
+    summary["start_headings"] = rows
+    write_table(rows, output / "start_headings", ["heading_deg", *RATE_COLUMNS])
+    headings_plot(rows, paths, base, output / "start_headings.png", radius,
+                  title=f"{name}: paper layout from 8 start headings")  # fmt: skip
+    overall = float(np.mean([r["success_rate"] for r in rows]))
+    summary["start_headings_success"] = overall
+    log(f"start headings ({len(rows)} x {plural(heading_episodes, 'episode')}): success {overall:.2f}, per heading "
+        + " ".join(f"{r['heading_deg']:.0f}:{r['success_rate']:.2f}" for r in rows))  # fmt: skip
+
+    # 3. robustness sweep
     rows = []
     for target in TARGETS:
         for axis in AXES:
@@ -176,79 +229,78 @@ def evaluate(policy_path: Path, output: Path, episodes: int = 100, sweep_episode
                 res = [
                     runner.episode(displaced_layout(base, target, axis, mag, rng), rng) for _ in range(sweep_episodes)
                 ]
-                row = {"target": target, "axis": axis, "magnitude_m": float(mag), **_rates(res)}
-                rows.append(row)
-                log(f"  {target:11s} {axis:8s} {mag:4.2f} m: success {row['success_rate']:.2f} "
-                    f"collision {row['collision_rate']:.2f} fall {row['fall_rate']:.2f}")  # fmt: skip
+                rows.append({"target": target, "axis": axis, "magnitude_m": float(mag), **_rates(res)})
     summary["robustness"] = rows
     write_table(rows, output / "robustness", ["target", "axis", "magnitude_m", *RATE_COLUMNS])
-    robustness_plot(rows, output / "robustness.png", title="displacements of the paper layout")
+    per_point = plural(sweep_episodes, "episode")
+    robustness_plot(rows, output / "robustness.png", title=f"{name}: the paper layout displaced, {per_point} per point")
+    for target in TARGETS:
+        for axis in AXES:
+            line = " ".join(f"{r['magnitude_m']:.2f}:{r['success_rate']:.2f}" for r in rows
+                            if r["target"] == target and r["axis"] == axis)  # fmt: skip
+            log(f"  {target} moved along {'x' if axis == 'sagittal' else 'y'} ({axis}), success by metres: {line}")
 
-    # 3. randomized layouts never seen in training
+    # 4. randomized layouts never seen in training
     layouts = evaluation_layouts(layout_cfg, random_layouts, random_obstacles)
     res, rrates = _run_layouts(runner, layouts, seed + 1)
     rrates["obstacles_per_layout"] = float(np.mean([np.sum(sc.obstacle_active) for sc in layouts]))
     summary["random_layouts"] = rrates
     write_table([rrates], output / "random_layouts", [*RATE_COLUMNS, "obstacles_per_layout", *DETOUR_COLUMNS])
-    _random_grid(layouts[:6], res[:6], cfg.scenario.success_radius, output / "random_trajectories.png")
-    log(f"random layouts: success {rrates['success_rate']:.2f} collision {rrates['collision_rate']:.2f} "
-        f"fall {rrates['fall_rate']:.2f} ({random_layouts} layouts); largest detour on the left in "
+    order = sorted(range(len(layouts)), key=lambda i: (res[i].success, i))[:12]  # failures first
+    cases = [(layouts[i], res[i].path_xy, res[i].outcome, f"layout {i}: {res[i].outcome}") for i in order]
+    layouts_grid(cases, output / "random_layouts.png", radius,
+                 title=f"{name}: {len(cases)} of {len(layouts)} unseen layouts, failures first "
+                       f"({rrates['success_rate']:.0%} success)")  # fmt: skip
+    what = "the training distribution" if random_obstacles is None else f"{random_obstacles} obstacles each"
+    log(f"random layouts ({len(layouts)}, {what}): {episode.outcome_line(rrates)}; largest detour on the left in "
         f"{rrates['detour_left_fraction']:.0%}, median {rrates['detour_median_m']:.2f} m")  # fmt: skip
     if noise_seeds:
         # the same layouts with other initial phases and pose noise: how much of the rate is luck
         seed_rows = [{"noise_seed": seed + 1, **rrates}]
         for s in noise_seeds:
             seed_rows.append({"noise_seed": s, **_run_layouts(runner, layouts, s)[1]})
-            log(f"  noise seed {s}: success {seed_rows[-1]['success_rate']:.2f} collision "
-                f"{seed_rows[-1]['collision_rate']:.2f} fall {seed_rows[-1]['fall_rate']:.2f}")  # fmt: skip
+            log(f"  noise seed {s}: {episode.outcome_line(seed_rows[-1])}")
         summary["random_layouts_noise_seeds"] = seed_rows
         write_table(seed_rows, output / "random_layouts_seeds", ["noise_seed", *RATE_COLUMNS, *DETOUR_COLUMNS])
 
-    # 4. the same policy and layouts in MJX
+    # 5. the cases a user tries first
+    rng = np.random.default_rng([seed, 11])
+    shows = showcase_layouts(cfg.scenario)
+    shown = [(sc, runner.episode(sc, rng)) for sc in shows.values()]
+    layouts_grid([(sc, r.path_xy, r.outcome, f"{title}: {r.outcome}") for title, (sc, r) in zip(shows, shown)],
+                 output / "cases.png", radius, title=f"{name}: first tries", cols=3)  # fmt: skip
+    summary["cases"] = {title: r.to_json() for title, (_, r) in zip(shows, shown)}
+    log("cases: " + ", ".join(f"{t} -> {r.outcome}" for t, (_, r) in zip(shows, shown)))
+
+    # 6. the same policy and layouts in MJX
     if mjx:
-        summary["mjx_vs_mujoco"] = compare_mjx(policy, cfg, base, layouts, episodes, seed, output, rates, rrates)
+        cmp = compare_mjx(policy, cfg, base, layouts, episodes, seed, output, rates, rrates)
+        summary["mjx_vs_mujoco"] = cmp
+        for row in cmp["rows"]:
+            log(f"MJX vs C MuJoCo, {row['layouts']}: success {row['mjx_success']:.2f} vs {row['mujoco_success']:.2f} "
+                f"(difference {row['success_difference']:+.2f}, {row['verdict']})")  # fmt: skip
     summary["wall_time_s"] = time.monotonic() - t0
     (output / "summary.json").write_text(json.dumps(summary, indent=2))
     return summary
 
 
-def _random_grid(layouts, results, success_radius, out_png) -> None:
-    import tempfile
-
-    from mjx_biped.plotting import _plt, trajectory_plot
-
-    plt = _plt()
-    tiles = []
-    with tempfile.TemporaryDirectory() as tmp:
-        for i, (sc, r) in enumerate(zip(layouts, results)):
-            p = Path(tmp) / f"{i}.png"
-            trajectory_plot([r.path_xy], sc, p, success=[r.success], success_radius=success_radius,
-                            title=f"layout {i}: {'success' if r.success else 'failure'}")  # fmt: skip
-            tiles.append(plt.imread(p))
-    if not tiles:
-        return
-    cols = min(3, len(tiles))
-    rows = (len(tiles) + cols - 1) // cols
-    fig, axes = plt.subplots(rows, cols, figsize=(5 * cols, 3.8 * rows))
-    for ax in np.atleast_1d(axes).ravel():
-        ax.axis("off")
-    for ax, img in zip(np.atleast_1d(axes).ravel(), tiles):
-        ax.imshow(img)
-    fig.tight_layout()
-    fig.savefig(out_png, dpi=100)
-    plt.close(fig)
+def agreement(p1: float, n1: int, p2: float, n2: int) -> tuple[float, str]:
+    """Two success rates: within noise when they differ by at most 3 binomial standard errors."""
+    pooled = (p1 * n1 + p2 * n2) / (n1 + n2)
+    se = math.sqrt(max(pooled * (1 - pooled), 1e-12) * (1 / n1 + 1 / n2))
+    z = abs(p1 - p2) / se
+    return z, "agree within noise" if z <= 3 or abs(p1 - p2) < 1e-9 else "DIFFER beyond noise"
 
 
 def compare_mjx(policy, cfg, base, layouts, episodes, seed, output, rates, rrates) -> dict:
-    """Success rate of the same policy in MJX (JAX copy of the NumPy MLP) on the same layouts."""
+    """Outcome rates of the same policy in MJX (JAX copy of the NumPy MLP) on the same layouts."""
     import jax
     import jax.numpy as jnp
 
     from mjx_biped.env import BipedEnv
     from mjx_biped.mjx_rollout import run_episodes
-    from mjx_biped.mjx_rollout import summarize as mjx_summary
 
-    env = BipedEnv(cfg)
+    env = BipedEnv(cfg, max_worlds=max(episodes, len(layouts)))
 
     def pi(obs):
         return policy.forward(obs, jnp, jnp.float32)
@@ -258,16 +310,19 @@ def compare_mjx(policy, cfg, base, layouts, episodes, seed, output, rates, rrate
 
     run = jax.jit(lambda keys, scs: run_episodes(env, pi, keys, scs))
     keys = jax.random.split(jax.random.PRNGKey(seed), episodes)
-    paper = mjx_summary(run(keys, stack([base] * episodes)))
-    rand = mjx_summary(run(jax.random.split(jax.random.PRNGKey(seed + 1), len(layouts)), stack(layouts)))
+    paper = episode.summarize(jax.device_get(run(keys, stack([base] * episodes))))
+    rand = episode.summarize(jax.device_get(run(jax.random.split(jax.random.PRNGKey(seed + 1), len(layouts)),
+                                                stack(layouts))))  # fmt: skip
     rows = []
     for name, c, m in (("paper", rates, paper), ("random (unseen)", rrates, rand)):
-        row = {"layouts": name}
-        for k in ("success", "collision", "fall"):
+        row = {"layouts": name, "episodes": c["episodes"]}
+        for k in (*episode.OUTCOMES, "reached"):
             row[f"mujoco_{k}"], row[f"mjx_{k}"] = c[f"{k}_rate"], m[f"{k}_rate"]
+        row["success_difference"] = m["success_rate"] - c["success_rate"]
+        row["z"], row["verdict"] = agreement(m["success_rate"], m["episodes"], c["success_rate"], c["episodes"])
         rows.append(row)
     write_table(rows, output / "mjx_vs_mujoco", list(rows[0]))
-    return {"paper": paper, "random": rand, "rows": rows}
+    return {"impl": env.impl, "paper": paper, "random": rand, "rows": rows}
 
 
 def _override(trained: Config, section: str, overrides: Sequence[str]):
@@ -278,18 +333,32 @@ def _override(trained: Config, section: str, overrides: Sequence[str]):
     return getattr(config_from_dict(config_to_dict(trained), dotted).env, section)
 
 
+def check_output_dir(output: Path) -> None:
+    """An output directory that exists as a file or cannot be written is one line, before any work."""
+    if output.exists() and not output.is_dir():
+        raise ConfigError("--output", f"{output} is a file, not a directory")
+    parent = output if output.exists() else next((p for p in output.parents if p.exists()), Path("."))
+    if not os.access(parent, os.W_OK):
+        raise ConfigError("--output", f"{output} cannot be written ({parent} is not writable)")
+
+
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m mjx_biped.evaluate", description="Evaluate an exported policy")
-    p.add_argument("--policy", type=Path, required=True)
-    p.add_argument("--output", type=Path, required=True)
-    p.add_argument("--episodes", type=int, default=100, help="episodes on the paper layout")
-    p.add_argument("--sweep-episodes", type=int, default=20, help="episodes per robustness setting")
-    p.add_argument("--magnitudes", type=str, default=",".join(str(m) for m in DEFAULT_MAGNITUDES))
-    p.add_argument("--random-layouts", type=int, default=100)
-    p.add_argument("--random-obstacles", type=int, default=4, help="obstacles per random layout")
-    p.add_argument("--seed", type=int, default=0)
+    p = argparse.ArgumentParser(prog="python -m mjx_biped.evaluate", description="Evaluate an exported policy",
+                                epilog=__doc__.split("\n\n")[1],
+                                formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
+    p.add_argument("--policy", type=Path, required=True, help="an exported policy.npz")
+    p.add_argument("--output", type=Path, required=True, help="directory for tables, figures and summary.json")
+    p.add_argument("--episodes", type=int, default=100, help="episodes on the paper layout (>= 1)")
+    p.add_argument("--heading-episodes", type=int, default=10, help="episodes per start heading (>= 1)")
+    p.add_argument("--sweep-episodes", type=int, default=20, help="episodes per robustness setting (>= 1)")
+    p.add_argument("--magnitudes", type=str, default=",".join(str(m) for m in DEFAULT_MAGNITUDES),
+                   help="comma-separated displacements (m, >= 0)")  # fmt: skip
+    p.add_argument("--random-layouts", type=int, default=100, help="unseen random layouts (>= 1)")
+    p.add_argument("--random-obstacles", default="training", metavar="N|training",
+                   help="obstacles per random layout: a number, or 'training' (the policy's own mix)")  # fmt: skip
+    p.add_argument("--seed", type=int, default=0, help="episode-noise seed (>= 0)")
     p.add_argument("--noise-seeds", type=int, nargs="+", default=[], metavar="N",
-                   help="run the random layouts again with these episode-noise seeds")  # fmt: skip
+                   help="run the random layouts again with these episode-noise seeds (>= 0)")  # fmt: skip
     p.add_argument("--mjx", action="store_true", help="also run the same layouts in MJX (needs JAX)")
     p.add_argument("--layouts-set", action="append", default=[], metavar="KEY=VALUE",
                    help="scenario setting of the random layouts, e.g. lateral_range=1.4 (repeatable)")  # fmt: skip
@@ -301,16 +370,27 @@ def main(argv: list[str] | None = None) -> int:
         mags = tuple(float(m) for m in args.magnitudes.split(",") if m.strip())
     except ValueError:
         p.error(f"--magnitudes must be comma-separated numbers, got {args.magnitudes!r}")
-    for name in ("episodes", "sweep_episodes", "random_layouts"):
+    if not mags or any(m < 0 for m in mags):
+        p.error(f"--magnitudes must be numbers >= 0, got {args.magnitudes!r}")
+    for name in ("episodes", "heading_episodes", "sweep_episodes", "random_layouts"):
         if getattr(args, name) < 1:
             p.error(f"--{name.replace('_', '-')} must be >= 1")
-    if any(n < 0 for n in args.noise_seeds):
-        p.error(f"--noise-seeds must be >= 0, got {args.noise_seeds}")
+    if args.seed < 0 or any(n < 0 for n in args.noise_seeds):
+        p.error(f"--seed and --noise-seeds must be >= 0, got {args.seed} and {args.noise_seeds}")
+    obstacles = None
+    if args.random_obstacles != "training":
+        try:
+            obstacles = int(args.random_obstacles)
+        except ValueError:
+            obstacles = -1
+        if obstacles < 0:
+            p.error(f"--random-obstacles must be a number >= 0 or 'training', got {args.random_obstacles!r}")
     try:
         summary = evaluate(args.policy, args.output, args.episodes, args.sweep_episodes, mags, args.random_layouts,
-                           args.random_obstacles, args.seed, args.mjx, layout_overrides=args.layouts_set,
-                           noise_seeds=args.noise_seeds, sim_overrides=args.sim_set)  # fmt: skip
-    except (PolicyFileError, ConfigError) as e:
+                           obstacles, args.seed, args.mjx, layout_overrides=args.layouts_set,
+                           noise_seeds=args.noise_seeds, sim_overrides=args.sim_set,
+                           heading_episodes=args.heading_episodes)  # fmt: skip
+    except (PolicyFileError, ConfigError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     print(f"wrote {args.output} in {summary['wall_time_s']:.0f} s")

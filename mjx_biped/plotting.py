@@ -1,6 +1,8 @@
-"""Figures: learning curves (paper Fig. 3), top-view trajectories (Fig. 2), robustness.
+"""Figures: learning curves (paper Fig. 3), top-view trajectories (Fig. 2), robustness, layout grids.
 
-Matplotlib with the non-interactive Agg backend; NumPy inputs only.
+Matplotlib with the non-interactive Agg backend; NumPy inputs only. Axes name
+the paper's directions: x is sagittal (forward from the paper's start), y
+frontal (sideways). Outcomes have one colour and marker everywhere.
 """
 
 from __future__ import annotations
@@ -10,6 +12,15 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
+
+OUTCOME_STYLE = {  # colour, marker for the end of a path
+    "success": ("tab:blue", "o"),
+    "collision": ("tab:red", "X"),
+    "fall": ("tab:purple", "v"),
+    "timeout": ("tab:gray", "s"),
+}
+X_LABEL = "x (m), sagittal"
+Y_LABEL = "y (m), frontal"
 
 
 def _plt():
@@ -38,94 +49,191 @@ def read_csv(path: str | Path) -> dict[str, np.ndarray]:
 
 
 def learning_curves(metrics_csv: str | Path, out_png: str | Path, title: str = "") -> Path:
-    """Episode return and episode length against env steps."""
+    """Episode return, episode length and the four outcome rates against env steps.
+
+    Training rates are lines; the trainer's evaluation is drawn with markers; curriculum stage changes
+    are vertical lines.
+    """
     plt = _plt()
     data = read_csv(metrics_csv)
-    fig, axes = plt.subplots(1, 3, figsize=(15, 4))
-    if data and "env_steps" in data:
-        x = data["env_steps"] / 1e6
-        panels = [
-            ("episode/return", "episode return"),
-            ("episode/length", "episode length (steps)"),
-        ]
-        for ax, (key, label) in zip(axes[:2], panels):
-            if key in data:
-                ax.plot(x, data[key], lw=1.5)
-            ax.set_xlabel("env steps (M)")
-            ax.set_ylabel(label)
-            ax.grid(alpha=0.3)
-        ax = axes[2]
-        for key, label in (("episode/success", "success"), ("episode/collision", "collision"),
-                           ("episode/fall", "fall"), ("eval/success_rate", "eval success")):  # fmt: skip
-            if key in data and np.isfinite(data[key]).any():
-                ok = np.isfinite(data[key])  # evaluation rows are sparse: join the points that exist
-                ax.plot(x[ok], data[key][ok], "o-" if key.startswith("eval/") else "-", lw=1.5, ms=3, label=label)
-        ax.set_ylim(-0.02, 1.02)
-        ax.set_xlabel("env steps (M)")
-        ax.set_ylabel("rate")
-        ax.legend(loc="best")
-        ax.grid(alpha=0.3)
-    else:
+    fig, axes = plt.subplots(1, 3, figsize=(16, 4.2))
+    if not data or "env_steps" not in data:
         for ax in axes:
             ax.text(0.5, 0.5, "no data yet", ha="center", va="center", transform=ax.transAxes)
+        return _save(fig, out_png, 110)
+    x = data["env_steps"] / 1e6
+    for ax, (key, label) in zip(axes[:2], (("episode/return", "episode return"),
+                                           ("episode/length", "episode length (steps)"))):  # fmt: skip
+        if key in data:
+            ax.plot(x, data[key], lw=1.5, color="tab:blue")
+        ax.set_ylabel(label)
+    ax = axes[2]
+    for name, (color, marker) in OUTCOME_STYLE.items():
+        key = f"episode/{name}"
+        if key in data and np.isfinite(data[key]).any():
+            # success drawn last and thickest: it is the one that matters
+            top = name == "success"
+            ax.plot(x, data[key], color=color, lw=2.5 if top else 1.2, zorder=3 if top else 2,
+                    label=f"{name} (training episodes)")  # fmt: skip
+        ekey = f"eval/{name}_rate"
+        if ekey in data and np.isfinite(data[ekey]).any():
+            ok = np.isfinite(data[ekey])
+            ax.plot(x[ok], data[ekey][ok], ls="--", marker=marker, ms=5, color=color, lw=1, zorder=4,
+                    label=f"{name} (evaluation)")  # fmt: skip
+    ax.set_ylim(-0.02, 1.02)
+    ax.set_ylabel("share of episodes")
+    ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=8)
+    if "curriculum/stage" in data:
+        stage = data["curriculum/stage"]
+        changes = np.flatnonzero(np.diff(stage) != 0) + 1
+        for a in axes:
+            for i in changes:
+                a.axvline(x[i], color="k", lw=0.8, ls=":")
+        if len(changes):
+            axes[0].plot([], [], color="k", lw=0.8, ls=":", label="curriculum stage change")
+            axes[0].legend(fontsize=8)
+    for a in axes:
+        a.set_xlabel("env steps (M)")
+        a.grid(alpha=0.3)
     if title:
         fig.suptitle(title)
     return _save(fig, out_png, 110)
 
 
-def trajectory_plot(
-    paths: Sequence[np.ndarray],
-    scenario,
-    out_png: str | Path,
-    success: Sequence[bool] | None = None,
-    success_radius: float = 0.3,
-    title: str = "",
-) -> Path:
-    """Top view: base paths, obstacles (red discs) and the destination."""
+def draw_layout(ax, scenario, paths: Sequence[np.ndarray] = (), outcomes: Sequence[str] | None = None,
+                success_radius: float = 0.3, title: str = "", legend: bool = True) -> None:  # fmt: skip
+    """One top view on ``ax``: obstacles, destination and its success circle, start and heading, paths."""
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(7, 5))
-    for i, (xy, r, on) in enumerate(zip(scenario.obstacles_xy, scenario.obstacle_radius, scenario.obstacle_active)):
+    for xy, r, on in zip(scenario.obstacles_xy, scenario.obstacle_radius, scenario.obstacle_active):
         if on:
-            ax.add_patch(plt.Circle(xy, r, color="tab:red", alpha=0.85, label="obstacle" if i == 0 else None))
-    ax.add_patch(plt.Circle(scenario.goal_xy, success_radius, color="red", fill=False, lw=2, ls="--"))
-    ax.plot(*scenario.goal_xy, marker="*", ms=16, color="red", ls="", label="destination")
-    ax.plot(*scenario.start_xy, marker="o", ms=8, color="k", ls="", label="start")
+            ax.add_patch(plt.Circle(xy, r, color="tab:red", alpha=0.85))
+    ax.add_patch(plt.Circle(scenario.goal_xy, success_radius, color="tab:green", fill=False, lw=1.5, ls="--"))
+    ax.plot(*scenario.goal_xy, marker="*", ms=14, color="tab:green", ls="")
+    sx, sy = np.asarray(scenario.start_xy, dtype=float)
+    yaw = float(scenario.start_yaw)
+    ax.annotate("", xy=(sx + 0.35 * np.cos(yaw), sy + 0.35 * np.sin(yaw)), xytext=(sx, sy),
+                arrowprops=dict(arrowstyle="-|>", color="k", lw=1.5))  # fmt: skip
+    ax.plot(sx, sy, marker="o", ms=6, color="k", ls="")
+    seen = set()
     for i, p in enumerate(paths):
         p = np.asarray(p)
-        ok = True if success is None else bool(success[i])
-        ax.plot(p[:, 0], p[:, 1], color="tab:blue" if ok else "tab:orange", lw=1.2, alpha=0.7)
-    ax.plot([], [], color="tab:blue", label="base path (success)")
-    if success is not None and not all(success):
-        ax.plot([], [], color="tab:orange", label="base path (failure)")
+        if len(p) == 0:
+            continue
+        name = outcomes[i] if outcomes is not None else "success"
+        color, marker = OUTCOME_STYLE.get(name, ("tab:gray", "."))
+        ax.plot(p[:, 0], p[:, 1], color=color, lw=1.1, alpha=0.75)
+        ax.plot(p[-1, 0], p[-1, 1], marker=marker, color=color, ms=6, ls="", label=None if name in seen else name)
+        seen.add(name)
+    ax.plot([], [], color="tab:red", marker="o", ls="", label="obstacle")
+    ax.plot([], [], color="tab:green", marker="*", ls="", label="destination")
+    ax.plot([], [], color="k", marker="o", ls="", label="start (arrow: heading)")
     ax.set_aspect("equal")
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
+    ax.set_xlabel(X_LABEL)
+    ax.set_ylabel(Y_LABEL)
     ax.grid(alpha=0.3)
-    ax.legend(loc="best", fontsize=8)
+    if legend:
+        ax.legend(loc="best", fontsize=7)
     if title:
-        ax.set_title(title)
+        ax.set_title(title, fontsize=10)
+
+
+def trajectory_plot(paths: Sequence[np.ndarray], scenario, out_png: str | Path, outcomes: Sequence[str] | None = None,
+                    success_radius: float = 0.3, title: str = "") -> Path:  # fmt: skip
+    """Top view of one layout with the base path of each episode, coloured by outcome."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7.5, 5.5))
+    draw_layout(ax, scenario, paths, outcomes, success_radius, title)
     return _save(fig, out_png, 120)
 
 
-def robustness_plot(rows: Sequence[dict], out_png: str | Path, title: str = "") -> Path:
-    """Success, collision and fall rate against displacement magnitude, one line per (target, axis)."""
+def layouts_grid(cases: Sequence[tuple], out_png: str | Path, success_radius: float = 0.3, title: str = "",
+                 cols: int = 4) -> Path:  # fmt: skip
+    """Equal panels on a regular grid, one per (scenario, path, outcome, panel title)."""
     plt = _plt()
-    names = ("success_rate", "collision_rate", "fall_rate")
-    fig, axes = plt.subplots(1, len(names), figsize=(16, 4), sharex=True)
-    groups = sorted({(r["target"], r["axis"]) for r in rows})
-    for target, axis in groups:
-        sel = sorted((r for r in rows if r["target"] == target and r["axis"] == axis), key=lambda r: r["magnitude_m"])
-        mag = [r["magnitude_m"] for r in sel]
-        ls = "-" if target == "obstacles" else "--"
-        label = f"{target}, {axis}"
-        for ax, name in zip(axes, names):
-            ax.plot(mag, [r[name] for r in sel], ls, marker="o", label=label)
-    for ax, name in zip(axes, names):
-        ax.set_xlabel("displacement magnitude (m)")
-        ax.set_ylabel(name.replace("_", " "))
-        ax.set_ylim(-0.02, 1.02)
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
+    n = max(len(cases), 1)
+    cols = min(cols, n)
+    rows = -(-n // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.8 * rows), squeeze=False)
+    span = 0.0
+    for sc, path, _, _ in cases:
+        pts = np.concatenate([np.asarray(path).reshape(-1, 2), np.asarray(sc.goal_xy).reshape(1, 2),
+                              np.asarray(sc.start_xy).reshape(1, 2)])  # fmt: skip
+        span = max(span, float(np.max(pts.max(0) - pts.min(0))))
+    half = span / 2 + 0.6
+    for ax, (sc, path, outcome, panel) in zip(axes.ravel(), cases):
+        draw_layout(ax, sc, [path], [outcome], success_radius, panel, legend=False)
+        pts = np.concatenate([np.asarray(path).reshape(-1, 2), np.asarray(sc.goal_xy).reshape(1, 2),
+                              np.asarray(sc.start_xy).reshape(1, 2)])  # fmt: skip
+        c = (pts.max(0) + pts.min(0)) / 2
+        ax.set_xlim(c[0] - half, c[0] + half)
+        ax.set_ylim(c[1] - half, c[1] + half)
+    for ax in axes.ravel()[len(cases) :]:
+        ax.set_visible(False)
+    handles, labels = axes.ravel()[0].get_legend_handles_labels()
+    for name, (color, marker) in OUTCOME_STYLE.items():
+        if name not in labels:
+            handles.append(axes.ravel()[0].plot([], [], color=color, marker=marker, ls="")[0])
+            labels.append(name)
+    fig.legend(handles, labels, loc="lower center", ncol=len(labels), fontsize=8)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout(rect=(0, 0.04, 1, 0.97))
+    fig.savefig(out_png, dpi=100)
+    plt.close(fig)
+    return Path(out_png)
+
+
+def robustness_plot(rows: Sequence[dict], out_png: str | Path, title: str = "") -> Path:
+    """One panel per displaced target and axis: the share of each outcome against the displacement."""
+    plt = _plt()
+    targets = sorted({r["target"] for r in rows}, reverse=True)  # obstacles, destination
+    axes_names = sorted({r["axis"] for r in rows}, reverse=True)  # sagittal, frontal
+    fig, axes = plt.subplots(len(targets), len(axes_names), figsize=(6 * len(axes_names), 3.6 * len(targets)),
+                             squeeze=False, sharex=True, sharey=True)  # fmt: skip
+    direction = {"sagittal": "along x (sagittal)", "frontal": "along y (frontal)"}
+    for i, target in enumerate(targets):
+        for j, axis in enumerate(axes_names):
+            ax = axes[i, j]
+            sel = [r for r in rows if r["target"] == target and r["axis"] == axis]
+            sel.sort(key=lambda r: r["magnitude_m"])
+            mag = np.array([r["magnitude_m"] for r in sel])
+            for k, (name, (color, marker)) in enumerate(OUTCOME_STYLE.items()):
+                vals = np.array([r.get(f"{name}_rate") or 0.0 for r in sel])
+                # a small horizontal offset per outcome keeps coinciding points apart
+                ax.plot(mag + 0.012 * (k - 1.5), vals, marker=marker, color=color, lw=2.2 if name == "success" else 1,
+                        label=name)  # fmt: skip
+            ax.set_title(f"{target} moved {direction.get(axis, axis)}", fontsize=10)
+            ax.set_ylim(-0.04, 1.04)
+            ax.grid(alpha=0.3)
+            if i == len(targets) - 1:
+                ax.set_xlabel("displacement (m), random sign per episode")
+            if j == 0:
+                ax.set_ylabel("share of episodes")
+    axes[0, -1].legend(fontsize=8, loc="center right")
+    if title:
+        fig.suptitle(title)
+    return _save(fig, out_png, 110)
+
+
+def headings_plot(rows: Sequence[dict], paths: dict, scenario, out_png: str | Path, success_radius: float = 0.3,
+                  title: str = "") -> Path:  # fmt: skip
+    """Start headings: success per heading (left) and one path from each heading on the layout (right)."""
+    plt = _plt()
+    fig, (a, b) = plt.subplots(1, 2, figsize=(13, 5), gridspec_kw={"width_ratios": [1, 1.4]})
+    deg = [r["heading_deg"] for r in rows]
+    bottom = np.zeros(len(rows))
+    for name, (color, _) in OUTCOME_STYLE.items():
+        vals = np.array([r.get(f"{name}_rate") or 0.0 for r in rows])
+        a.bar(range(len(rows)), vals, bottom=bottom, color=color, label=name)
+        bottom += vals
+    a.set_xticks(range(len(rows)), [f"{d:.0f}" for d in deg])
+    a.set_xlabel("start heading from the destination's bearing (deg)")
+    a.set_ylabel("share of episodes")
+    a.set_ylim(0, 1.0)
+    a.legend(fontsize=8, loc="lower right")
+    a.set_title(f"{rows[0]['episodes']} episodes per heading" if rows else "", fontsize=10)
+    outcomes = [paths[d][1] for d in deg]
+    draw_layout(b, scenario, [paths[d][0] for d in deg], outcomes, success_radius, "first episode from each heading")
     if title:
         fig.suptitle(title)
     return _save(fig, out_png, 110)

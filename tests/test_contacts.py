@@ -93,7 +93,6 @@ def test_mjx_env_with_contact_detection_ends_at_self_and_obstacle_touches():
     import jax
 
     from mjx_biped import load_config, make_env
-
     from mjx_biped.robot_model import collision_pairs
 
     env = make_env(load_config("paper", [("env.termination.detection", "contacts")]))

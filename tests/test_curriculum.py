@@ -20,8 +20,8 @@ STAGES = [
 
 
 def _cfg(**train):
-    return config_from_dict({"env": {"obs_mode": "relative", "scenario": {"kind": "random"}},
-                             "train": {"eval_every_steps": 640, **train}, "curriculum": {"stages": STAGES}})  # fmt: skip
+    env = {"obs_mode": "relative", "scenario": {"kind": "random"}}
+    return config_from_dict({"env": env, "train": {"eval_every_steps": 640, **train}, "curriculum": {"stages": STAGES}})
 
 
 def test_stages_end_by_steps_or_by_evaluation_after_min_steps():
@@ -104,7 +104,6 @@ def test_curriculum_run_logs_stages_evaluates_and_resumes_in_its_stage(tmp_path)
     r = run_train(["--config", str(cfg_path), "--output", str(out)], cwd=tmp_path)
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-3000:]
     assert "curriculum: stage 1/3 near" in r.stdout and "curriculum: stage 2/3 far from 1,280 env steps" in r.stdout
-    assert "stage 2/3 far" in r.stdout.splitlines()[-3] or "stage 2/3 far" in r.stdout
     with open(out / "metrics.csv") as f:
         rows = list(csv.DictReader(f))
     assert [float(x["curriculum/stage"]) for x in rows] == [0.0, 0.0, 1.0]

@@ -119,7 +119,8 @@ def test_statistics_and_summary():
         episode.summarize({k: np.asarray([v]) for k, v in st.items()})
     runs = {"outcome": np.array([0, 0, 1, 3]), "reached": np.array([True, True, False, True]),
             "time_to_reach_s": np.array([2.0, 4.0, np.nan, 1.0]), "length": np.array([10, 10, 4, 10]),
-            "final_distance": np.array([0.1, 0.2, 2.0, 1.0]), "min_clearance": np.array([1.0, 1.0, 0.0, 1.0])}  # fmt: skip
+            "final_distance": np.array([0.1, 0.2, 2.0, 1.0]),
+            "min_clearance": np.array([1.0, 1.0, 0.0, 1.0])}  # fmt: skip
     s = episode.summarize(runs)
     assert (s["success_rate"], s["collision_rate"], s["fall_rate"], s["timeout_rate"]) == (0.5, 0.25, 0.0, 0.25)
     assert s["reached_rate"] == 0.75 and s["mean_time_to_reach_s"] == pytest.approx(7 / 3)

@@ -188,7 +188,8 @@ cfg = load_config("smoke", ["train.num_timesteps=320", "train.log_every_steps=16
                             "env.obs_mode=relative", "env.scenario.kind=random"])
 t = tr.Trainer(cfg, None, verbose=False, export=False)
 r = t.run()
-np.savez(sys.argv[1], spread=t.replica_spread, n=jax.device_count(), *[np.asarray(x) for x in jax.tree.leaves(r.params)])
+leaves = [np.asarray(x) for x in jax.tree.leaves(r.params)]
+np.savez(sys.argv[1], *leaves, spread=t.replica_spread, n=jax.device_count())
 """
 
 
