@@ -36,7 +36,7 @@ run_mode() {
   case "$mode" in
     warpA) mkdir -p /tmp/wp && cp .wA/* /tmp/wp/ && ls -la /tmp/wp ;;
     setup) setup ;;
-    check) python3 -m pytest -q -p no:cacheprovider tests/test_gpu.py 2>&1 | tee "$OUT/check.log" ;;
+    check) JAX_PLATFORMS=cuda python3 -m pytest -q -p no:cacheprovider tests/test_gpu.py 2>&1 | tee "$OUT/check.log" ;;  # conftest defaults to the CPU
     bench) python3 benchmarks/env_step.py "$@" 2>&1 | tee -a "$OUT/bench.log" ;;
     scaling) python3 benchmarks/train_scaling.py "$@" 2>&1 | tee -a "$OUT/scaling.log" ;;
     breakdown) python3 benchmarks/step_breakdown.py "$@" 2>&1 | tee -a "$OUT/breakdown.log" ;;
