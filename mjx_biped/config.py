@@ -18,8 +18,6 @@ from typing import Any, Literal
 
 import yaml
 
-CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs"
-
 
 class ConfigError(ValueError):
     """A config problem, reported as ``field.path: message``."""
@@ -561,9 +559,12 @@ def resolve_config_path(path_or_name: str | Path) -> Path:
         if not p.exists():
             raise ConfigError("", f"config file not found: {p}")
         return p
-    candidate = CONFIG_DIR / f"{path_or_name}.yaml"
+    from mjx_biped.resources import data_dir
+
+    configs = data_dir("configs")
+    candidate = configs / f"{path_or_name}.yaml"
     if not candidate.exists():
-        known = sorted(f.stem for f in CONFIG_DIR.glob("*.yaml"))
+        known = sorted(f.stem for f in configs.glob("*.yaml"))
         raise ConfigError("", f"no config named {path_or_name!r} (known: {', '.join(known)})")
     return candidate
 

@@ -8,13 +8,13 @@ config and :class:`ModelInfo`, the indices the env, rewards and rollout use.
 from __future__ import annotations
 
 import dataclasses
-from pathlib import Path
 
 import mujoco
 import numpy as np
 
-ASSETS_DIR = Path(__file__).resolve().parent.parent / "assets"
-SCENE_XML = ASSETS_DIR / "scene.xml"
+from mjx_biped.resources import data_dir
+
+SCENE_XML = data_dir("assets") / "scene.xml"
 
 LEG_JOINTS = (
     "R_HIP_P", "R_HIP_R", "R_HIP_Y", "R_KNEE", "R_ANKLE_R", "R_ANKLE_P",

@@ -1,0 +1,58 @@
+"""The library as another project would use it: a built wheel, installed away from the checkout."""
+
+import os
+import subprocess
+import sys
+import textwrap
+
+import pytest
+from conftest import ROOT
+
+
+@pytest.mark.timeout(900)
+def test_wheel_installs_and_trains_and_rolls_out_away_from_the_checkout(tmp_path):
+    dist, site, work = tmp_path / "dist", tmp_path / "site", tmp_path / "work"
+    work.mkdir()
+    r = subprocess.run([sys.executable, "-m", "pip", "wheel", str(ROOT), "--no-deps", "-w", str(dist), "-q"],
+                       capture_output=True, text=True, timeout=600)  # fmt: skip
+    assert r.returncode == 0, r.stderr[-2000:]
+    (wheel,) = dist.glob("mjx_biped-*.whl")
+    r = subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target", str(site), str(wheel)],
+                       capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert r.returncode == 0, r.stderr[-2000:]
+    env = {**os.environ, "PYTHONPATH": str(site), "JAX_PLATFORMS": "cpu"}
+    code = textwrap.dedent(
+        """
+        import sys, mjx_biped
+        from mjx_biped import load_config
+        from mjx_biped.resources import data_dir
+        assert "site" in mjx_biped.__file__, mjx_biped.__file__
+        assert data_dir("configs").is_relative_to(mjx_biped.__path__[0]), data_dir("configs")
+        print(load_config("paper").name, load_config("navigate").curriculum.stages[-1].name)
+        """
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, env=env, cwd=work)
+    assert r.returncode == 0 and "paper the whole task" in r.stdout, r.stderr[-2000:]
+    train = [sys.executable, "-m", "mjx_biped.cli", "--config", "smoke", "--output", "run",
+             "--set", "train.num_timesteps=640", "--set", "train.log_every_steps=640", "--set", "env.episode_length=20"]  # fmt: skip
+    r = subprocess.run(train, capture_output=True, text=True, timeout=600, env=env, cwd=work)
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
+    assert (work / "run" / "policy.npz").is_file()
+    roll = [sys.executable, "-m", "mjx_biped.rollout", "--policy", "run/policy.npz", "--episodes", "1"]
+    r = subprocess.run(roll, capture_output=True, text=True, timeout=300, env=env, cwd=work)
+    assert r.returncode == 0 and "episode 0:" in r.stdout, r.stderr[-2000:]
+    shipped = [sys.executable, "-c", "from mjx_biped.resources import data_dir; "
+               "print(sorted(p.name for p in (data_dir('assets') / 'policies').glob('*.npz')))"]  # fmt: skip
+    r = subprocess.run(shipped, capture_output=True, text=True, timeout=60, env=env, cwd=work)
+    assert r.returncode == 0 and ".npz" in r.stdout, r.stderr
+
+
+def test_console_scripts_are_declared():
+    import tomllib
+
+    scripts = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["scripts"]
+    assert set(scripts) == {"mjx-biped-train", "mjx-biped-rollout", "mjx-biped-evaluate", "mjx-biped-export"}
+    for target in scripts.values():
+        module, func = target.split(":")
+        mod = __import__(module, fromlist=[func])
+        assert callable(getattr(mod, func))
