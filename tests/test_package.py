@@ -33,8 +33,8 @@ def test_wheel_installs_and_trains_and_rolls_out_away_from_the_checkout(tmp_path
     )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, env=env, cwd=work)
     assert r.returncode == 0 and "paper the whole task" in r.stdout, r.stderr[-2000:]
-    train = [sys.executable, "-m", "mjx_biped.cli", "--config", "smoke", "--output", "run",
-             "--set", "train.num_timesteps=640", "--set", "train.log_every_steps=640", "--set", "env.episode_length=20"]  # fmt: skip
+    tiny = ["--set", "train.num_timesteps=640", "--set", "train.log_every_steps=640", "--set", "env.episode_length=20"]
+    train = [sys.executable, "-m", "mjx_biped.cli", "--config", "smoke", "--output", "run", *tiny]
     r = subprocess.run(train, capture_output=True, text=True, timeout=600, env=env, cwd=work)
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
     assert (work / "run" / "policy.npz").is_file()
