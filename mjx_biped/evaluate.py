@@ -102,18 +102,15 @@ def evaluation_layouts(scenario_cfg, count: int, num_obstacles: int | None = Non
 
 def showcase_layouts(scenario_cfg) -> dict[str, scenario_lib.Scenario]:
     """Three fixed cases: the paper layout from a start facing away, an empty floor, a one-side wall."""
+    from mjx_biped.resources import data_dir
+
     n = scenario_cfg.max_obstacles
     paper = scenario_lib.paper_scenario(scenario_cfg)
     empty = paper._replace(obstacle_active=np.zeros(n, bool))
-    wall = paper._replace(obstacle_active=np.zeros(n, bool))
-    if n:
-        # a wall from the straight line out to the left, gaps of 0.1 m: the way round is on the right
-        k = min(n, 4)
-        xy = np.zeros((n, 2), np.float32)
-        r = np.full(n, 0.12, np.float32)
-        xy[:k] = [[1.5, 0.22 * i + 0.0] for i in range(k)]
-        wall = wall._replace(obstacles_xy=xy, obstacle_radius=r, obstacle_active=np.arange(n) < k)
-    return {"turned away (180 deg)": turned(paper, 180.0), "no obstacle": empty, "wall on the left": wall}
+    cases = {"turned away (180 deg)": turned(paper, 180.0), "no obstacle": empty}
+    if n >= 4:  # configs/scenarios/wall.json: the straight way closed on the left by four obstacles
+        cases["wall on the left"] = scenario_lib.load_scenario_file(data_dir("configs") / "scenarios" / "wall.json", n)
+    return cases
 
 
 def lateral_excursion(path_xy: np.ndarray, start_xy: np.ndarray, goal_xy: np.ndarray) -> float:

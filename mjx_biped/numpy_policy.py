@@ -33,14 +33,19 @@ class NumpyPolicy:
 
     def __init__(self, path: str | Path):
         path = Path(path)
+        not_policy = f"{path} is not a policy file (an .npz written by python -m mjx_biped.export)"
+        if path.is_dir():
+            raise PolicyFileError(f"{path} is a directory: export a policy from it with python -m mjx_biped.export")
         try:
             with np.load(path, allow_pickle=False) as z:
                 data = {k: z[k] for k in z.files}
         except FileNotFoundError:
             raise PolicyFileError(f"policy file not found: {path}") from None
-        except Exception as e:
-            raise PolicyFileError(f"{path} is not a readable policy file ({type(e).__name__}: {e})") from None
-        version = int(data.get("format_version", -1))
+        except Exception:  # not an npz, or pickled objects we will not load
+            raise PolicyFileError(not_policy) from None
+        if "meta_json" not in data or "format_version" not in data:
+            raise PolicyFileError(not_policy)
+        version = int(data["format_version"])
         if version != FORMAT_VERSION:
             raise PolicyFileError(f"{path}: policy format {version}, this version reads {FORMAT_VERSION}")
         self.path = path

@@ -170,7 +170,7 @@ class MujocoRunner:
 
 
 def make_scenario(kind: str, env_cfg, rng: np.random.Generator) -> scenario_lib.Scenario:
-    """'paper', 'random' (NumPy sampler) or a JSON file path."""
+    """'paper', 'random' (NumPy sampler) or a JSON scenario file (see configs/scenarios/README.md)."""
     if kind == "paper":
         cfg = env_cfg.scenario
         if cfg.kind != "paper" and len(cfg.paper_obstacles) != cfg.max_obstacles:
@@ -181,8 +181,8 @@ def make_scenario(kind: str, env_cfg, rng: np.random.Generator) -> scenario_lib.
     if kind == "random":
         return scenario_lib.sample_random_numpy(rng, env_cfg.scenario)
     path = Path(kind)
-    if not path.exists():
-        raise ValueError(f"--scenario must be paper, random or a JSON file; {kind!r} is none of these")
+    if not path.is_file():
+        raise ValueError(f"--scenario must be paper, random or a JSON scenario file; {kind!r} is none of these")
     return scenario_lib.load_scenario_file(path, env_cfg.scenario.max_obstacles)
 
 
@@ -197,8 +197,19 @@ def summarize(results: list[EpisodeResult]) -> dict:
 # ---------------------------------------------------------------- CLI
 
 
+EPILOG = """inputs:
+  --policy FILE     an exported policy.npz (python -m mjx_biped.export, or assets/policies/)
+  --scenario S      paper | random (the policy's own layout distribution) | FILE.json
+                    (fields: configs/scenarios/README.md; example: configs/scenarios/wall.json)
+  --episodes N      N >= 1 episodes, each with a new initial phase and pose noise
+  --seed S          S >= 0: the noise (and random layouts) of the episodes
+  --video FILE.mp4  the first episode, rendered offscreen (needs '.[video]' and EGL or OSMesa)
+  --json            one JSON object: rates, and per episode its outcome, arrival, path"""
+
+
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m mjx_biped.rollout", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(prog="python -m mjx_biped.rollout", description=__doc__.split("\n\n")[0],
+                                epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
     p.add_argument("--policy", type=Path, required=True, help="exported policy.npz")
     p.add_argument("--scenario", default="paper", help="paper, random, or a JSON scenario file")
     p.add_argument("--episodes", type=int, default=1)
@@ -208,12 +219,18 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     args = p.parse_args(argv)
     if args.episodes < 1:
-        p.error("--episodes must be >= 1")
+        p.error(f"--episodes must be >= 1, got {args.episodes}")
+    if args.seed < 0:
+        p.error(f"--seed must be >= 0, got {args.seed}")
     try:
+        if args.video is not None:
+            check_video_path(args.video)
         policy = NumpyPolicy(args.policy)
         cfg = policy.config().env
         runner = MujocoRunner(cfg, policy)
-    except (PolicyFileError, ValueError) as e:
+        # a scenario file is read and checked once, before any episode
+        fixed = None if args.scenario in ("paper", "random") else make_scenario(args.scenario, cfg, None)
+    except (PolicyFileError, ValueError, OSError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     rng = np.random.default_rng(args.seed)
@@ -222,11 +239,7 @@ def main(argv: list[str] | None = None) -> int:
     results = []
     video = None  # (qpos per control step, scenario) of the first episode
     for ep in range(args.episodes):
-        try:
-            sc = make_scenario(args.scenario, cfg, rng)
-        except (ValueError, OSError, KeyError) as e:
-            print(f"error: {e}", file=sys.stderr)
-            return 2
+        sc = fixed if fixed is not None else make_scenario(args.scenario, cfg, rng)
         frames = [] if ep == 0 and args.video is not None else None
         frame_fn = (lambda m, d, frames=frames: frames.append(d.qpos.copy())) if frames is not None else None
         r = runner.episode(sc, rng, frame_fn)
@@ -253,6 +266,23 @@ def main(argv: list[str] | None = None) -> int:
     else:
         print(f"{episode.outcome_line(summary)} over {plural(summary['episodes'], 'episode')}")
     return 0
+
+
+def check_video_path(out: Path) -> None:
+    """The video's folder must exist and be writable, and rendering possible: said before any episode."""
+    if out.suffix.lower() != ".mp4":
+        raise ValueError(f"--video {out}: the file must end in .mp4")
+    if out.is_dir():
+        raise ValueError(f"--video {out} is a directory; give a file name ending in .mp4")
+    parent = out.parent if str(out.parent) else Path(".")
+    if not parent.is_dir():
+        raise ValueError(f"--video {out}: folder {parent} does not exist")
+    if not os.access(parent, os.W_OK):
+        raise ValueError(f"--video {out}: folder {parent} is not writable")
+    from importlib.util import find_spec
+
+    if find_spec("imageio") is None:
+        raise ValueError("--video needs imageio with ffmpeg: pip install -e '.[video]'")
 
 
 def _viewer(runner: MujocoRunner, kind: str, rng) -> int:

@@ -160,28 +160,86 @@ def to_json(scenario: Scenario) -> dict:
     return {k: np.asarray(v).tolist() for k, v in scenario._asdict().items()}
 
 
-def from_json(data: dict) -> Scenario:
-    """Build a scenario from a JSON mapping (missing fields get paper-like defaults)."""
-    obs = np.asarray(data.get("obstacles_xy", []), dtype=np.float32).reshape(-1, 2)
-    n = len(obs)
-    radius = np.asarray(data.get("obstacle_radius", [0.1] * n), dtype=np.float32).reshape(n)
-    active = np.asarray(data.get("obstacle_active", [True] * n), dtype=bool).reshape(n)
+class ScenarioFileError(ValueError):
+    """A scenario file that cannot be read or does not describe a layout (one line, naming the field)."""
+
+
+# the JSON fields of a scenario file: (shape per entry, default, what it is)
+SCENARIO_FIELDS = {
+    "goal_xy": ("[x, y]", None, "destination (m), required"),
+    "obstacles_xy": ("[[x, y], ...]", [], "obstacle centres (m), at most the policy's obstacle slots"),
+    "obstacle_radius": ("[r, ...]", "0.1 each", "radius of each obstacle (m, > 0), one per obstacle"),
+    "obstacle_active": ("[true|false, ...]", "true each", "whether each obstacle is there"),
+    "start_xy": ("[x, y]", [0.0, 0.0], "start position (m)"),
+    "start_yaw": ("number", 0.0, "start heading (rad, 0 faces +x)"),
+}
+
+
+def _numbers(data: dict, key: str, shape: tuple, where: str, default=None) -> np.ndarray:
+    if key not in data:
+        if default is None:
+            raise ScenarioFileError(f"{where}: field {key!r} is missing (expected {SCENARIO_FIELDS[key][0]})")
+        return np.asarray(default, dtype=np.float32).reshape(shape)
+    try:
+        arr = np.asarray(data[key], dtype=np.float32)
+    except (TypeError, ValueError):
+        raise ScenarioFileError(f"{where}: field {key!r} must be {SCENARIO_FIELDS[key][0]} of numbers, "
+                                f"got {data[key]!r}") from None  # fmt: skip
+    if arr.shape != shape:
+        raise ScenarioFileError(f"{where}: field {key!r} must be {SCENARIO_FIELDS[key][0]} (shape {list(shape)}), "
+                                f"got shape {list(arr.shape)}")  # fmt: skip
+    if not np.all(np.isfinite(arr)):
+        raise ScenarioFileError(f"{where}: field {key!r} must be finite, got {data[key]!r}")
+    return arr
+
+
+def from_json(data: Any, where: str = "scenario") -> Scenario:
+    """A scenario from its JSON form (:data:`SCENARIO_FIELDS`), each field checked; ``where`` names the source."""
+    if not isinstance(data, dict):
+        raise ScenarioFileError(f"{where}: the top level must be a JSON object with the fields "
+                                f"{', '.join(SCENARIO_FIELDS)}, got {type(data).__name__}")  # fmt: skip
+    unknown = sorted(set(data) - set(SCENARIO_FIELDS) - {"$schema", "comment"})
+    if unknown:
+        raise ScenarioFileError(f"{where}: unknown field {unknown[0]!r} (known: {', '.join(SCENARIO_FIELDS)})")
+    obs = data.get("obstacles_xy", [])
+    n = len(obs) if isinstance(obs, list) else -1
+    obstacles = _numbers(data, "obstacles_xy", (max(n, 0), 2), where, []) if n else np.zeros((0, 2), np.float32)
+    if n < 0:
+        raise ScenarioFileError(f"{where}: field 'obstacles_xy' must be [[x, y], ...], got {obs!r}")
+    radius = _numbers(data, "obstacle_radius", (n,), where, [0.1] * n)
+    if np.any(radius <= 0):
+        raise ScenarioFileError(f"{where}: field 'obstacle_radius' must be > 0, got {data['obstacle_radius']!r}")
+    active = data.get("obstacle_active", [True] * n)
+    if not (isinstance(active, list) and len(active) == n and all(isinstance(a, bool) for a in active)):
+        raise ScenarioFileError(f"{where}: field 'obstacle_active' must be {n} true/false values, got {active!r}")
+    yaw = data.get("start_yaw", 0.0)
+    if isinstance(yaw, bool) or not isinstance(yaw, (int, float)) or not np.isfinite(yaw):
+        raise ScenarioFileError(f"{where}: field 'start_yaw' must be a number (rad), got {yaw!r}")
     return Scenario(
-        obstacles_xy=obs,
+        obstacles_xy=obstacles,
         obstacle_radius=radius,
-        obstacle_active=active,
-        goal_xy=np.asarray(data["goal_xy"], dtype=np.float32).reshape(2),
-        start_xy=np.asarray(data.get("start_xy", [0.0, 0.0]), dtype=np.float32).reshape(2),
-        start_yaw=np.float32(data.get("start_yaw", 0.0)),
+        obstacle_active=np.asarray(active, dtype=bool).reshape(n),
+        goal_xy=_numbers(data, "goal_xy", (2,), where),
+        start_xy=_numbers(data, "start_xy", (2,), where, [0.0, 0.0]),
+        start_yaw=np.float32(yaw),
     )
 
 
 def load_scenario_file(path: str | Path, num_slots: int) -> Scenario:
-    """Read a JSON scenario and pad it to ``num_slots`` obstacle slots."""
-    sc = from_json(json.loads(Path(path).read_text()))
+    """Read a JSON scenario file and pad it to ``num_slots`` obstacle slots (errors name the file)."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as e:
+        raise ScenarioFileError(f"{path}: cannot read the scenario file ({e.strerror})") from None
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as e:
+        raise ScenarioFileError(f"{path}: not valid JSON ({e.msg} at line {e.lineno}, column {e.colno})") from None
+    sc = from_json(data, str(path))
     n = len(sc.obstacle_radius)
     if n > num_slots:
-        raise ValueError(f"{path}: {n} obstacles but the model has {num_slots} slots")
+        raise ScenarioFileError(f"{path}: {n} obstacles, but the policy's model has {num_slots} obstacle slots")
     pad = num_slots - n
     return sc._replace(
         obstacles_xy=np.concatenate([sc.obstacles_xy, np.zeros((pad, 2), np.float32)]),
