@@ -9,9 +9,10 @@
 #   MODE variants ARGS... config variants side by side (benchmarks/variants.py ARGS)
 #   MODE breakdown ARGS... stages of one mjx.step (benchmarks/step_breakdown.py ARGS)
 #   MODE train NAME SECS ARGS...   train.py --output runs/NAME ARGS for at most SECS s (SIGTERM: it
-#                         checkpoints and exports), then runs/NAME.tgz and its policy.npz under $OUT
+#                         checkpoints and exports), then runs/NAME.tgz under $OUT
+#   MODE trainbg NAME SECS ARGS... the same in the background (runs share the GPU); MODE wait waits for them
 #   Several modes in one call: separate them with "--", e.g. setup -- check -- train paper 400 --seed 0
-#   (carry .whl, .wB and .commit: `git rev-parse --short HEAD > .commit`; .in/*.tgz to resume a run)
+#   (carry .whl, .wB and .commit: `git rev-parse --short HEAD > .commit`; .in/NAME.tgz to resume runs/NAME)
 set -uo pipefail
 OUT=${OUT:-/tmp/out}
 mkdir -p "$OUT"
@@ -31,6 +32,14 @@ setup() {
   python3 -c "import jax, mujoco, brax; from mjx_biped import physics as p; print('jax', jax.__version__, jax.devices(), 'mujoco', mujoco.__version__, 'brax', brax.__version__, 'warp:', p.warp_status())"
 }
 
+train() {
+  local name=$1 secs=$2; shift 2
+  local run=runs/$name
+  [ -f ".in/$name.tgz" ] && [ ! -d "$run" ] && tar xzf ".in/$name.tgz"  # an earlier call's run, to --resume
+  timeout -s TERM -k 60 "$secs" python3 train.py --output "$run" "$@" 2>&1 | tee "$OUT/train_$name.log"
+  tar czf "$OUT/$name.tgz" "$run"
+}
+
 run_mode() {
   local mode=$1; shift
   case "$mode" in
@@ -41,13 +50,12 @@ run_mode() {
     scaling) python3 benchmarks/train_scaling.py "$@" 2>&1 | tee -a "$OUT/scaling.log" ;;
     breakdown) python3 benchmarks/step_breakdown.py "$@" 2>&1 | tee -a "$OUT/breakdown.log" ;;
     variants) python3 benchmarks/variants.py "$@" 2>&1 | tee -a "$OUT/variants.log" ;;
-    train)
-      local name=$1 secs=$2; shift 2
-      local run=runs/$name
-      for t in .in/*.tgz; do [ -f "$t" ] && tar xzf "$t"; done
-      timeout -s TERM -k 60 "$secs" python3 train.py --output "$run" "$@" 2>&1 | tee "$OUT/train_$name.log"
-      tar czf "$OUT/$name.tgz" "$run"
+    train) train "$@" ;;
+    trainbg)
+      # several runs on one GPU: no preallocation, or the second one finds no memory
+      XLA_PYTHON_CLIENT_PREALLOCATE=false train "$@" &
       ;;
+    wait) wait ;;
     *) echo "unknown mode $mode"; return 2 ;;
   esac
 }
