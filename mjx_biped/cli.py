@@ -8,12 +8,23 @@ from pathlib import Path
 
 from mjx_biped.config import ConfigError, load_config
 
-EPILOG = """examples:
-  python train.py                                   # paper config, 2048 envs, 96 M steps
-  python train.py --config configs/smoke.yaml --output runs/smoke
+EPILOG = """inputs:
+  --config NAME|FILE   a config in configs/ (paper, navigate, smoke, random_relative) or a YAML file
+  --output DIR         a new run's directory (default runs/CONFIG); one that holds a run needs --resume
+  --resume DIR         a run directory (config.yaml, checkpoints/); a resume may change train.* only
+  --init-from DIR      another run's directory or checkpoints/ with the same observation and action sizes
+  --num-envs N         N >= 1, a multiple of the device count, dividing ppo.batch_size * ppo.num_minibatches
+  --num-timesteps N    N >= 0 env steps, rounded up to whole PPO iterations (the run says so)
+  --seed S             S >= 0
+  --set KEY=VALUE      any config field, VALUE in YAML syntax; a bad one stops with one line naming it
+
+examples:
+  python train.py --config smoke                    # CPU: a minute through the whole pipeline
+  python train.py --num-envs 2048                   # GPU: the paper from scratch, 96 M env steps
+  python train.py --config navigate                 # GPU: the whole task, from scratch, 400 M env steps
   python train.py --num-envs 4096 --set ppo.learning_rate=1e-4 --set env.obs_mode=relative
   python train.py --resume runs/paper               # continue a killed run
-  python train.py --config paper --set env.scenario.paper_jitter=0.25 --init-from runs/paper --output runs/paperj
+  python train.py --config paper --set env.scenario.paper_jitter=0.5 --init-from runs/paper --output runs/paperj
                                                     # fine-tune a trained policy on a changed task
 
 Any config field can be overridden with --set SECTION.FIELD=VALUE (YAML syntax
@@ -22,7 +33,7 @@ for the value, e.g. env.sim.kp=[200,200,200,250,80,80])."""
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
-        prog="train.py",
+        prog=Path(sys.argv[0]).name if sys.argv and sys.argv[0] else "train.py",
         description="Train the JVRC-1 obstacle-walking policy with Brax PPO on MJX.",
         epilog=EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,

@@ -316,6 +316,7 @@ class TrainConfig:
     def validate(self) -> None:
         _require(self.num_envs >= 1, "num_envs", f"must be >= 1, got {self.num_envs}")
         _require(self.num_timesteps >= 0, "num_timesteps", "must be >= 0")
+        _require(self.seed >= 0, "seed", f"must be >= 0, got {self.seed}")
         _require(self.log_every_steps >= 1, "log_every_steps", "must be >= 1")
         _require(self.checkpoint_every_steps >= 1, "checkpoint_every_steps", "must be >= 1")
         _require(self.keep_checkpoints >= 1, "keep_checkpoints", "must be >= 1")

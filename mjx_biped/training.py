@@ -25,6 +25,7 @@ import dataclasses
 import functools
 import json
 import math
+import os
 import signal
 import time
 from pathlib import Path
@@ -665,6 +666,9 @@ def check_new_run_dir(output: Path) -> None:
         if taken:
             raise ConfigError("--output", f"{output} already holds a run ({', '.join(taken)}): "
                                           f"use --resume {output} or another --output")  # fmt: skip
+    parent = next((p for p in (output, *output.parents) if p.exists()), Path("."))
+    if not parent.is_dir() or not os.access(parent, os.W_OK):
+        raise ConfigError("--output", f"{output} cannot be created: {parent} is not a writable directory")
 
 
 def _resume_config(output: Path, cfg: Config | None) -> Config:
