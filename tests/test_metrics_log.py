@@ -26,13 +26,16 @@ def test_late_metrics_widen_the_csv_and_resume_trims(tmp_path):
     assert [r["episode/return"] for r in _rows(tmp_path / "metrics.csv")] == ["2.0", "3.0", "5.0"]
 
 
-def test_progress_line_has_eta_and_rates(tmp_path):
+def test_progress_line_has_eta_from_the_steady_rate_and_rates(tmp_path):
     log = MetricsLog(tmp_path, total_steps=1000, tensorboard=False)
     row = {"env_steps": 250.0, "sps": 50.0, "episodes": 3.0, "episode/return": 1.5, "episode/length": 20.0,
-           "episode/success": 0.0, "episode/collision": 0.25, "episode/fall": 0.5}  # fmt: skip
-    line = log.progress(row, elapsed_s=5.0, start_step=0)
-    assert "25.0%" in line and "ETA 00:00:15" in line and "collision 0.25" in line
-    # the last call may run past the target: the ETA stays at zero, never negative
-    over = log.progress({**row, "env_steps": 1014.0}, elapsed_s=20.0, start_step=0)
-    assert "101.4%" in over and "ETA 00:00:00" in over
+           "episode/success": 0.25, "episode/collision": 0.25, "episode/fall": 0.5, "episode/timeout": 0.0,
+           "episode/reached": 0.5}  # fmt: skip
+    first = log.progress(row, None)  # after the first call: no steady rate yet, so no ETA
+    assert "25.0%" in first and "ETA --:--:--" in first and "sps after the next call" in first
+    line = log.progress(row, 50.0, "stage 1/2 easy")
+    assert "ETA 00:00:15" in line and "50 sps" in line and "stage 1/2 easy" in line
+    assert "success 0.25 | collision 0.25 | fall 0.50 | timeout 0.00 | reached 0.50" in line
+    done = log.progress({**row, "env_steps": 1000.0}, 50.0)
+    assert "100.0%" in done and "ETA 00:00:00" in done
     log.close()
