@@ -104,3 +104,62 @@ def test_total_reward_weights():
     loco = sum(getattr(cfg, k) * terms[k] for k in rewards.LOCOMOTION_TERMS)
     dist = sum(terms[k] for k in rewards.DISTANCE_TERMS)
     close(rewards.total_reward(terms, cfg), 2.0 * loco + 0.5 * dist)
+
+
+def test_env_step_reward_terms_recomputed_from_the_mjx_state(env, jit_reset, jit_step):
+    """Each term of one env.step from its MJX state, by NumPy and C MuJoCo's own functions: which clock
+    column goes with which foot, the feet's velocity, grounding, the distance terms, the weighted sum."""
+    import jax.numpy as jnp
+    import mujoco
+    from mujoco import mjx
+
+    cfg, info = env.config, env.model_info
+    s = jit_reset(jax.random.PRNGKey(5))
+    for k in range(6):  # a few steps in, so both feet carry weight and move
+        s = jit_step(s, jax.random.uniform(jax.random.PRNGKey(k), (12,), minval=-0.3, maxval=0.3))
+    action = jax.random.uniform(jax.random.PRNGKey(9), (12,), minval=-0.5, maxval=0.5)
+    out = jit_step(s, action)
+    m = env.mj_model
+    d = mjx.get_data(m, out.pipeline_state)  # the step's MJX state as a C MjData
+    rc = cfg.reward
+    phase = int(s.phase)  # the clock value the step was rewarded with
+    force = [d.sensordata[m.sensor_adr[m.sensor(n).id]] for n in ("rf_touch", "lf_touch")]
+    fmax = info.robot_mass * 9.81 / 2
+    c_frc, c_vel = env.clock.force[phase], env.clock.velocity[phase]  # columns: right foot, left foot
+    want = {}
+    want["foot_force"] = np.mean(
+        [np.tan(np.pi / 4 * c_frc[i] * (2 * min(force[i], fmax) / fmax - 1)) for i in range(2)]
+    )
+    speeds = []
+    for name in ("rf_force", "lf_force"):
+        vel = np.zeros(6)
+        mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_SITE, m.site(name).id, vel, 0)  # [angular, linear]
+        speeds.append(np.linalg.norm(vel[3:]))
+    want["foot_velocity"] = np.mean(
+        [np.tan(np.pi / 4 * c_vel[i] * (2 * min(speeds[i], 0.2) / 0.2 - 1)) for i in range(2)]
+    )
+    w, x, y, z = d.qpos[3:7]
+    tilt = 1 - (w * w + z * z)  # 1 - <q, q_upright at the same heading>^2 for a unit quaternion
+    want["orientation"] = np.exp(-10 * tilt)
+    grounded = [f > 1.0 for f in force]
+    feet_z = [d.site_xpos[m.site(n).id][2] for n in ("rf_force", "lf_force")]
+    ground = min([zf for zf, g in zip(feet_z, grounded) if g], default=0.0)
+    e = abs(d.qpos[2] - ground - rc.target_height)
+    e = 0.0 if e < 0.01 + 0.05 * rc.nominal_speed else e
+    want["height"] = np.exp(-40 * e * e)
+    head = d.site_xpos[m.site("head").id][:2]
+    want["upper_body"] = np.exp(-10 * np.sum((head - d.qpos[:2]) ** 2))
+    sc = jax.tree.map(np.asarray, out.scenario)
+    base = d.qpos[:2]
+    want["goal"] = rc.goal_weight * np.exp(-rc.goal_k * np.linalg.norm(base - sc.goal_xy))
+    want["arrival"] = rc.arrival_weight * np.exp(-rc.arrival_k * np.linalg.norm(base - sc.goal_xy))
+    want["obstacles"] = rc.obstacle_weight * sum(np.exp(-rc.obstacle_k * np.linalg.norm(base - o))
+                                                 for o, a in zip(sc.obstacles_xy, sc.obstacle_active) if a)  # fmt: skip
+    want["start"] = rc.start_weight * np.exp(-rc.start_k * np.linalg.norm(base - sc.start_xy))
+    for k, v in want.items():
+        np.testing.assert_allclose(float(out.metrics[k]), v, rtol=2e-3, atol=2e-4, err_msg=k)
+    assert max(force) > 1.0 and max(speeds) > 1e-3  # the terms were not trivially 0
+    loco = sum(getattr(rc, k) * want[k] for k in ("foot_force", "foot_velocity", "orientation", "height", "upper_body"))
+    total = rc.w_locomotion * loco + rc.w_distance * sum(want[k] for k in ("goal", "arrival", "obstacles", "start"))
+    np.testing.assert_allclose(float(out.reward), total, rtol=2e-3, atol=2e-4)
+    assert jnp.isfinite(out.reward)

@@ -262,3 +262,39 @@ def test_shipped_policy_still_walks_to_the_goal(path):
     results = [runner.episode(scenario_lib.paper_scenario(cfg.scenario), rng) for _ in range(5)]
     # measured: every shipped policy reaches the destination in 100 of 100 paper-layout episodes (RESULTS.md)
     assert sum(r.reached for r in results) >= 4, [(r.outcome, r.final_distance) for r in results]
+
+
+@pytest.mark.timeout(600)
+def test_a_diverging_simulation_is_a_fall_in_both_backends():
+    """Servo gains of 1e9 blow the simulation up in the first control step: both backends end the episode
+    there as a fall. C MuJoCo would otherwise reset the state behind our back and carry on."""
+    import jax
+    import jax.numpy as jnp
+    import mujoco
+
+    from mjx_biped import load_config
+    from mjx_biped import scenario as scenario_lib
+    from mjx_biped.env import BipedEnv
+    from mjx_biped.rollout import MujocoRunner
+
+    cfg = load_config("paper", [("env.sim.kp", [1e9] * 6)])
+
+    class Push:
+        observation_size = 45
+
+        def __call__(self, obs):
+            return np.ones(12)
+
+    sc = scenario_lib.paper_scenario(cfg.env.scenario)
+    runner = MujocoRunner(cfg.env, Push())
+    res = runner.episode(sc, np.random.default_rng(0))
+    assert (res.outcome, res.steps) == ("fall", 1)
+    assert np.all(np.isfinite(res.path_xy)) and np.isfinite(res.final_distance)
+    env = BipedEnv(cfg)
+    out = jax.jit(env.step)(jax.jit(env.reset)(jax.random.PRNGKey(0)), jnp.ones(12))
+    assert float(out.done) == 1.0 and int(out.metrics["outcome"]) == 2  # episode.FALL
+    # the same blow-up with MuJoCo's auto-reset left on: a finite state, nothing to see
+    runner.model.opt.disableflags &= ~int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
+    runner.reset(sc, np.random.default_rng(0))
+    runner.apply(np.ones(12), np.zeros(12))
+    assert np.all(np.isfinite(runner.data.qpos)) and runner.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0
