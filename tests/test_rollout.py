@@ -298,3 +298,56 @@ def test_a_diverging_simulation_is_a_fall_in_both_backends():
     runner.reset(sc, np.random.default_rng(0))
     runner.apply(np.ones(12), np.zeros(12))
     assert np.all(np.isfinite(runner.data.qpos)) and runner.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0
+
+
+@pytest.mark.timeout(900)
+def test_mjx_replays_a_c_mujoco_episode_at_the_configs_gains():
+    """A shipped policy walks into an obstacle in C MuJoCo; its actions replayed in MJX from the same
+    state give the same observations step by step (within drift) and the touch at the same step."""
+    import jax
+    import jax.numpy as jnp
+
+    from mjx_biped import episode
+    from mjx_biped import scenario as scenario_lib
+    from mjx_biped.env import BipedEnv
+    from mjx_biped.numpy_policy import NumpyPolicy
+    from mjx_biped.rollout import MujocoRunner
+
+    policy = NumpyPolicy(ROOT / "assets" / "policies" / "random_relative_wide_324M.npz")
+    cfg = dataclasses.replace(policy.config().env, init_yaw_noise=0.0)
+    base = scenario_lib.paper_scenario(cfg.scenario)
+    # an obstacle just ahead of the start, in the way of the first steps
+    sc = base._replace(obstacles_xy=base.obstacles_xy.copy())
+    sc.obstacles_xy[1] = [0.3, 0.0]
+    runner = MujocoRunner(cfg, policy)
+    phase = runner.reset(sc, np.random.default_rng(3))
+    q0 = runner.data.qpos.copy()
+    actions, obs_c, prev = [], [], np.zeros(12)
+    for t in range(cfg.episode_length):
+        a = np.clip(policy(runner.observe(phase, sc)), -1, 1)
+        runner.apply(a, prev)
+        prev, phase = a, (phase + 1) % runner.period
+        actions.append(a)
+        obs_c.append(runner.observe(phase, sc))
+        self_hit, hit = runner.touches()
+        if hit or self_hit:
+            break
+    touch_c = len(actions)
+    assert hit and touch_c < 80, "the policy should walk into the obstacle"
+    env = BipedEnv(cfg)
+    s = env.reset(jax.random.PRNGKey(0), scenario=sc)
+    s = s.replace(pipeline_state=s.pipeline_state.replace(qpos=jnp.asarray(q0, jnp.float32)),
+                  phase=jnp.asarray(runner.period + phase - touch_c, jnp.int32) % runner.period)  # fmt: skip
+
+    def body(s, a):
+        s = env.step(s, a)
+        return s, (s.obs, s.metrics["collision"], s.metrics["outcome"])
+
+    _, (obs_m, col, outcome) = jax.jit(lambda s, a: jax.lax.scan(body, s, a))(s, jnp.asarray(actions, jnp.float32))
+    obs_m, col, outcome = np.asarray(obs_m), np.asarray(col), np.asarray(outcome)
+    angles = np.r_[0:2, 5:17, 29:31]  # attitude, joint angles, clock: what drifts least
+    err = np.abs(obs_m[:, angles] - np.asarray(obs_c)[:, angles]).max(axis=1)
+    assert err[: min(20, touch_c)].max() < 0.05, err[:20]
+    touch_m = int(np.argmax(col > 0)) + 1 if col.any() else None
+    assert touch_m is not None and abs(touch_m - touch_c) <= 2, (touch_m, touch_c)
+    assert int(outcome[touch_m - 1]) == episode.COLLISION
