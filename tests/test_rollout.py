@@ -323,7 +323,7 @@ def test_mjx_replays_a_c_mujoco_episode_at_the_configs_gains():
     phase = runner.reset(sc, np.random.default_rng(3))
     q0 = runner.data.qpos.copy()
     actions, obs_c, prev = [], [], np.zeros(12)
-    for t in range(cfg.episode_length):
+    for _ in range(cfg.episode_length):
         a = np.clip(policy(runner.observe(phase, sc)), -1, 1)
         runner.apply(a, prev)
         prev, phase = a, (phase + 1) % runner.period
