@@ -7,7 +7,7 @@ first training step, and a scaling plot. ``--time-to-success RUN_DIR``
 instead reads a finished run's metrics.csv and reports the wall-clock until
 the evaluation success rate first reached the threshold.
 
-    python benchmarks/train_scaling.py --num-envs 1024 2048 4096 8192 --calls 3 --plot scaling.png
+    python benchmarks/train_scaling.py --num-envs 2048 8192 32768 --impl jax warp --calls 3 --plot scaling.png
     python benchmarks/train_scaling.py --time-to-success runs/paper --threshold 0.9
 """
 
@@ -22,21 +22,33 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import append_results, markdown_table  # noqa: E402
 
 
-def train_rate(config: str, num_envs: int, calls: int, overrides: list[str]) -> dict:
+def sized(config: str, num_envs: int, overrides: list[str]) -> list:
+    """Overrides for ``num_envs``: the PPO batch grows with it when the config's is too small to split."""
+    from mjx_biped.config import load_config
+
+    base = load_config(config, overrides).ppo
+    ov = [("train.num_envs", num_envs), *overrides]
+    if (base.batch_size * base.num_minibatches) % num_envs:
+        ov.append(("ppo.batch_size", max(base.batch_size, num_envs // base.num_minibatches)))
+    return ov
+
+
+def train_rate(config: str, num_envs: int, calls: int, overrides: list) -> dict:
     from mjx_biped.config import load_config
     from mjx_biped.training import Layout, Trainer
 
-    probe = load_config(config, [("train.num_envs", num_envs), *overrides])
+    probe = load_config(config, overrides)
     import jax
 
     lay = Layout.of(probe, jax.local_device_count())
     steps = lay.steps_per_call * calls
-    cfg = load_config(config, [("train.num_envs", num_envs), ("train.num_timesteps", steps),
-                               ("train.eval_every_steps", 0), *overrides])  # fmt: skip
+    cfg = load_config(config, [*overrides, ("train.num_timesteps", steps), ("train.eval_every_steps", 0)])
     times = []
-    result = Trainer(cfg, None, verbose=False).run(on_progress=lambda row: times.append(row["sps"]))
+    trainer = Trainer(cfg, None, verbose=False, export=False)
+    result = trainer.run(on_progress=lambda row: times.append(row["sps"]))
     steady = sorted(times[1:])[len(times[1:]) // 2] if len(times) > 1 else float("nan")
-    return {"sps": steady, "first_step_s": result.time_to_first_step_s, "steps": result.env_steps}
+    return {"sps": steady, "first_step_s": result.time_to_first_step_s, "steps": result.env_steps,
+            "impl": trainer.env.impl, "batch": cfg.ppo.batch_size}  # fmt: skip
 
 
 def time_to_success(run_dir: Path, threshold: float) -> tuple[float, float] | None:
@@ -57,9 +69,13 @@ def scaling_plot(rows: list[list], out: Path) -> None:
 
     plt = _plt()
     fig, ax = plt.subplots(figsize=(7, 4.5))
-    n = [r[0] for r in rows]
-    ax.plot(n, [r[1] for r in rows], "o-", label="env alone (control steps/s)")
-    ax.plot(n, [r[2] for r in rows], "s-", label="training, PPO included (env steps/s)")
+    for impl, ls in (("jax", "--"), ("warp", "-")):
+        sel = [r for r in rows if r[0] == impl]
+        if not sel:
+            continue
+        n = [r[1] for r in sel]
+        ax.plot(n, [r[3] for r in sel], "o" + ls, color="tab:blue", label=f"{impl}: env alone (control steps/s)")
+        ax.plot(n, [r[4] for r in sel], "s" + ls, color="tab:orange", label=f"{impl}: training, PPO included")
     ax.set_xscale("log", base=2)
     ax.set_xlabel("num_envs")
     ax.set_ylabel("steps / s")
@@ -72,6 +88,7 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--config", default="paper")
     p.add_argument("--num-envs", type=int, nargs="+", default=[1024, 2048, 4096, 8192])
+    p.add_argument("--impl", nargs="+", default=["auto"], choices=["auto", "jax", "warp"], help="env.sim.impl")
     p.add_argument("--calls", type=int, default=3, help="compiled training calls per size (the first is compile)")
     p.add_argument("--env-steps", type=int, default=20, help="control steps per timed env-only call")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="config override")
@@ -96,15 +113,20 @@ def main(argv=None) -> int:
     from mjx_biped.config import load_config
 
     rows = []
-    for n in args.num_envs:
-        cfg = load_config(args.config, [("train.num_envs", n), *args.set])
-        env = bench_env(cfg, n, args.env_steps, repeats=3)
-        tr = train_rate(args.config, n, args.calls, args.set)
-        rows.append([n, env["ctrl_sps"], tr["sps"], tr["sps"] / env["ctrl_sps"], tr["first_step_s"]])
-        print(" | ".join(f"{v:,.3g}" if isinstance(v, float) else str(v) for v in rows[-1]), flush=True)
+    for impl in args.impl:
+        for n in args.num_envs:
+            ov = sized(args.config, n, [*args.set, f"env.sim.impl={impl}"])
+            cfg = load_config(args.config, ov)
+            env = bench_env(cfg, n, args.env_steps, repeats=3)
+            tr = train_rate(args.config, n, args.calls, ov)
+            projected = tr["first_step_s"] + 96e6 / tr["sps"]
+            rows.append([tr["impl"], n, env["ctrl_sps"], tr["sps"], tr["sps"] / env["ctrl_sps"], tr["first_step_s"],
+                         projected, tr["batch"]])  # fmt: skip
+            print(" | ".join(f"{v:,.3g}" if isinstance(v, float) else str(v) for v in rows[-1]), flush=True)
     table = markdown_table(
-        ["num_envs", "env alone ctrl steps/s", "training env steps/s", "training / env", "time to first step s"], rows
-    )
+        ["impl", "num_envs", "env alone ctrl steps/s", "training env steps/s", "training / env", "time to first step s",
+         "96 M env steps projected s", "ppo.batch_size"], rows,
+    )  # fmt: skip
     print(table)
     if args.plot:
         scaling_plot(rows, args.plot)

@@ -33,13 +33,11 @@ from env_step import bench_env, bench_mujoco_cpu, bench_physics  # noqa: E402
 
 
 def contact_slots(cfg) -> int:
-    """Contact slots per env in MJX for this config's model."""
-    from mujoco import mjx
-
-    from mjx_biped.robot_model import build_model
+    """The most contacts one env of this config's model can have (MJX-jax allocates as many slots)."""
+    from mjx_biped.robot_model import build_model, buffer_sizes
 
     model, _ = build_model(cfg.env)
-    return int(mjx.make_data(model)._impl.contact.dist.shape[-1])
+    return buffer_sizes(model)[0]
 
 
 def parse_variant(text: str) -> list[str]:
