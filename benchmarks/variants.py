@@ -34,7 +34,7 @@ from env_step import bench_env, bench_mujoco_cpu, bench_physics  # noqa: E402
 
 def contact_slots(cfg) -> int:
     """The most contacts one env of this config's model can have (MJX-jax allocates as many slots)."""
-    from mjx_biped.robot_model import build_model, buffer_sizes
+    from mjx_biped.robot_model import buffer_sizes, build_model
 
     model, _ = build_model(cfg.env)
     return buffer_sizes(model)[0]

@@ -14,6 +14,7 @@ renames it), so a run killed at any moment leaves only complete checkpoints.
 
 from __future__ import annotations
 
+import logging
 from pathlib import Path
 from typing import Any
 
@@ -27,9 +28,19 @@ class CheckpointError(RuntimeError):
     """A checkpoint that is missing, corrupted or does not fit this run."""
 
 
+class _ReadOnlyNote(logging.Filter):
+    """orbax warns "Given directory is read only" each time we open checkpoints to read them, as we mean to."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return "Given directory is read only" not in record.getMessage()
+
+
 def _ocp():
     import orbax.checkpoint as ocp
 
+    absl = logging.getLogger("absl")
+    if not any(isinstance(f, _ReadOnlyNote) for f in absl.filters):
+        absl.addFilter(_ReadOnlyNote())
     return ocp
 
 

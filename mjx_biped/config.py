@@ -142,7 +142,7 @@ class ScenarioConfig:
     kind: Literal["paper", "random"] = "paper"
     # obstacle slots in the model (the observation's size); a layout uses some of them
     max_obstacles: int = 4
-    # random layouts: fewest and most active obstacles (uniform, inclusive)
+    # random layouts: fewest and most active obstacles (uniform, inclusive; the most capped at the slots)
     obstacle_count: tuple[int, int] = (0, 4)
     # paper layout (x, y) per obstacle, destination, obstacle radius
     paper_obstacles: tuple[tuple[float, float], ...] = ((1.5, 0.0), (1.0, -0.7), (2.3, 0.5), (2.3, -0.6))
@@ -177,9 +177,9 @@ class ScenarioConfig:
         _require(self.max_obstacles >= 0, "max_obstacles", "must be >= 0")
         lo, hi = self.obstacle_count
         _require(
-            0 <= lo <= hi <= self.max_obstacles,
+            0 <= lo <= hi and lo <= self.max_obstacles,
             "obstacle_count",
-            f"must be (low, high) with 0 <= low <= high <= max_obstacles={self.max_obstacles}, got {[lo, hi]}",
+            f"must be (low, high) with 0 <= low <= high and low <= max_obstacles={self.max_obstacles}, got {[lo, hi]}",
         )
         if self.kind == "paper":
             _require(

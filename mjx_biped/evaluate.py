@@ -277,7 +277,7 @@ def evaluate(policy_path: Path, output: Path, episodes: int = 100, sweep_episode
             log(f"MJX vs C MuJoCo, {row['layouts']}: success {row['mjx_success']:.2f} vs {row['mujoco_success']:.2f} "
                 f"(difference {row['success_difference']:+.2f}, {row['verdict']})")  # fmt: skip
     summary["wall_time_s"] = time.monotonic() - t0
-    (output / "summary.json").write_text(json.dumps(summary, indent=2))
+    (output / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=False))
     return summary
 
 

@@ -262,7 +262,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"video: {out}")
     summary = summarize(results)
     if args.json:
-        print(json.dumps(summary))
+        print(json.dumps(summary, allow_nan=False))
     else:
         print(f"{episode.outcome_line(summary)} over {plural(summary['episodes'], 'episode')}")
     return 0

@@ -91,6 +91,7 @@ def layout_from_draws(u: dict, cfg, xp=np) -> Scenario:
         return Scenario(xp.zeros((0, 2), np.float32), xp.zeros((0,), np.float32), xp.zeros((0,), bool),
                         goal, zero2, start_yaw)  # fmt: skip
     lo_n, hi_n = cfg.obstacle_count
+    hi_n = xp.minimum(hi_n, n)
     num = lo_n + xp.minimum(xp.floor(u["num"] * (hi_n - lo_n + 1)), hi_n - lo_n)
     r_lo, r_hi = cfg.radius_range
     radius = (r_lo + (r_hi - r_lo) * u["radius"]).astype(np.float32)

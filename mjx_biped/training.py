@@ -514,7 +514,7 @@ class Trainer:
             **self._origin,
             "final": {k: v for k, v in result.metrics.items() if isinstance(v, float) and math.isfinite(v)},
         }
-        (out / "summary.json").write_text(json.dumps(summary, indent=2))
+        (out / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=False))
         if self.export:
             from mjx_biped.export import export_policy, provenance_of
 

@@ -52,7 +52,7 @@ def test_overrides_parse_and_apply():
         ("env.sim.kp=[1,2]", "env.sim.kp"),
         ("train.num_envs=3", "train.num_envs"),
         ("env.termination.self_collision=maybe", "env.termination.self_collision"),
-        ("env.scenario.obstacle_count=[0,9]", "env.scenario.obstacle_count"),
+        ("env.scenario.obstacle_count=[5,9]", "env.scenario.obstacle_count"),
         ("env.scenario.wall_probability=2", "env.scenario.wall_probability"),
         ("env.sim.impl=cuda", "env.sim.impl"),
         ("env.sim.naconmax=-1", "env.sim.naconmax"),

@@ -95,26 +95,29 @@ def _crossed_legs_qpos(info):
     return q
 
 
-def test_contacts_detected_in_c_mujoco():
+def test_touches_agree_with_c_mujoco_contact_pairs():
+    """With the leg pairs in the physics (detection: contacts), MuJoCo's own contact list and our capsule
+    distances see the same touches: none standing, legs crossed, an obstacle on the right shin."""
     from mjx_biped import load_config
 
-    # the pairs exist in the physics only with contact detection (the configs use distance)
     model, info = build_model(load_config("paper", [("env.termination.detection", "contacts")]).env)
-    self_t = contacts.pair_table(model.ngeom, info.self_pairs)
-    obs_t = contacts.pair_table(model.ngeom, info.obstacle_pairs)
     d = mujoco.MjData(model)
+
+    def both():
+        mujoco.mj_forward(model, d)
+        pairs = {tuple(sorted(map(int, c.geom))) for c in d.contact[: d.ncon] if c.dist < 0}
+        mujoco_hits = (bool(pairs & info.self_pairs), bool(pairs & info.obstacle_pairs))
+        ours = contacts.touches(d.geom_xpos, d.geom_xmat, model.geom_size[:, 0], model.geom_size[:, 1],
+                                info.self_pairs, info.obstacle_pairs)  # fmt: skip
+        assert tuple(bool(h) for h in ours) == mujoco_hits
+        return mujoco_hits
+
     d.qpos[:] = info.init_qpos
-    mujoco.mj_forward(model, d)
-    g, dist = contacts.mujoco_contacts(d)
-    assert not contacts.any_touching(g, dist, self_t) and not contacts.any_touching(g, dist, obs_t)
-    # legs crossed: self-collision
+    assert both() == (False, False)
     d.qpos[:] = _crossed_legs_qpos(info)
-    mujoco.mj_forward(model, d)
-    g, dist = contacts.mujoco_contacts(d)
-    assert contacts.any_touching(g, dist, self_t)
-    # obstacle moved onto the right shin
+    assert both() == (True, False)
     d.qpos[:] = info.init_qpos
     d.mocap_pos[info.obstacle_mocap[0]] = [0.05, -0.096, 0.0]
-    mujoco.mj_forward(model, d)
-    g, dist = contacts.mujoco_contacts(d)
-    assert contacts.any_touching(g, dist, obs_t)
+    assert both() == (False, True)
+
+

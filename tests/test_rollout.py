@@ -150,24 +150,22 @@ def test_evaluate_writes_tables_and_plots(smoke_run, tmp_path):
     out = tmp_path / "eval"
     r = subprocess.run([sys.executable, "-m", "mjx_biped.evaluate", "--policy", str(run / "policy.npz"),
                         "--output", str(out), "--episodes", "2", "--sweep-episodes", "1", "--magnitudes", "0,1.5",
-                        "--random-layouts", "2", "--mjx", "--noise-seeds", "7", "--sim-set", "ls_iterations=3"],
+                        "--random-layouts", "2", "--mjx", "--noise-seeds", "7", "--sim-set", "ls_iterations=3",
+                        "--heading-episodes", "1"],
                        capture_output=True, text=True, timeout=1100)  # fmt: skip
     assert r.returncode == 0, r.stderr[-3000:]
-    for name in (
-        "trajectory.png",
-        "paper_layout.md",
-        "paper_layout.csv",
-        "robustness.csv",
-        "robustness.md",
-        "robustness.png",
-        "random_layouts.md",
-        "random_trajectories.png",
-        "random_layouts_seeds.md",
-        "mjx_vs_mujoco.md",
-        "summary.json",
-    ):
+    for name in ("trajectory.png", "paper_layout.md", "paper_layout.csv", "start_headings.md", "start_headings.png",
+                 "robustness.csv", "robustness.md", "robustness.png", "random_layouts.md", "random_layouts.png",
+                 "random_layouts_seeds.md", "cases.png", "mjx_vs_mujoco.md", "summary.json"):  # fmt: skip
         assert (out / name).is_file(), name
     summary = json.loads((out / "summary.json").read_text())
+    assert [r["heading_deg"] for r in summary["start_headings"]] == [0, 45, 90, 135, 180, 225, 270, 315]
+    assert set(summary["cases"]) == {"turned away (180 deg)", "no obstacle", "wall on the left"}
+    # the same episodes in MJX and C MuJoCo: outcome rates agree within noise (the report says which)
+    for row in summary["mjx_vs_mujoco"]["rows"]:
+        assert row["verdict"] == "agree within noise", row
+    for line in ("paper layout (2 episodes): success", "start headings (8 x 1 episode)", "MJX vs C MuJoCo, paper:"):
+        assert line in r.stdout, r.stdout[-3000:]
     assert len(summary["robustness"]) == 2 * 2 * 2
     assert {row["axis"] for row in summary["robustness"]} == {"frontal", "sagittal"}
     assert summary["paper_layout"]["episodes"] == 2
@@ -175,7 +173,7 @@ def test_evaluate_writes_tables_and_plots(smoke_run, tmp_path):
     assert [row["noise_seed"] for row in summary["random_layouts_noise_seeds"]] == [1, 7]
     assert summary["sim_overrides"] == ["ls_iterations=3"] and summary["solver"]["ls_iterations"] == 3
     assert all(row["episodes"] == 2 for row in summary["random_layouts_noise_seeds"])
-    assert 0.0 <= summary["random_layouts"]["detour_left_fraction"] <= 1.0
+    assert summary["random_layouts"]["detour_left_fraction"] in (0.0, 0.5, 1.0)  # 2 layouts
     assert summary["random_layouts"]["detour_median_m"] >= summary["random_layouts"]["detour_min_m"] >= 0.0
 
 
