@@ -119,5 +119,3 @@ def test_touches_agree_with_c_mujoco_contact_pairs():
     d.qpos[:] = info.init_qpos
     d.mocap_pos[info.obstacle_mocap[0]] = [0.05, -0.096, 0.0]
     assert both() == (False, True)
-
-

@@ -255,3 +255,56 @@ def test_init_from_warm_starts_a_changed_task(smoke_run):
         t2._warm_start(init_train_state(other, t2.networks, t2.obs_size, t2.optimizer, jax.random.PRNGKey(0)))
     with pytest.raises(ConfigError, match="--init-from"):
         Trainer(cfg, run, resume=True, verbose=False, init_from=run)
+
+
+@pytest.mark.timeout(900)
+def test_sigterm_mid_call_stops_within_seconds_with_a_checkpoint_and_a_policy(tmp_path):
+    """A call takes far longer than the stop may: the run drops it, checkpoints the last finished one."""
+    out = tmp_path / "run"
+    # one call of 64 iterations (about 40 s on 2 cores) after the first: SIGTERM lands inside it
+    sets = [
+        "train.num_timesteps=100000",
+        "train.iterations_per_call=64",
+        "env.episode_length=40",
+        "train.checkpoint_every_steps=1",
+    ]
+    args = ["--config", "smoke", "--output", str(out), *[a for s in sets for a in ("--set", s)]]
+    proc = subprocess.Popen([sys.executable, str(ROOT / "train.py"), *args], cwd=tmp_path, text=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT)  # fmt: skip
+    lines = []
+    try:
+        for line in proc.stdout:
+            lines.append(line)
+            if "first call done" in line:
+                break
+        time.sleep(3.0)  # inside the second call now
+        t0 = time.monotonic()
+        proc.send_signal(signal.SIGTERM)
+        rest, _ = proc.communicate(timeout=120)
+        stop_s = time.monotonic() - t0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    text = "".join(lines) + rest
+    assert proc.returncode == 0, text[-3000:]
+    assert "SIGTERM: stopping; the call in progress is dropped" in text
+    assert stop_s < 30, f"stopped after {stop_s:.0f} s"  # plots and the export included
+    steps = sorted(int(p.name) for p in (out / "checkpoints").iterdir() if p.name.isdigit())
+    assert steps == [640 * 64]  # the first call's state: the dropped one is not saved
+    assert (out / "policy.npz").is_file() and (out / "summary.json").is_file()
+
+
+def test_library_train_follows_the_cli_rules(smoke_run, tmp_path):
+    from mjx_biped import load_config, train
+    from mjx_biped.config import ConfigError
+
+    out, _ = smoke_run
+    with pytest.raises(ConfigError, match="already holds a run"):
+        train(load_config("smoke"), output=out, verbose=False)
+    with pytest.raises(ConfigError, match="is a file"):
+        train(load_config("smoke"), output=out / "policy.npz", verbose=False)
+    cfg = load_config("smoke", ["train.num_timesteps=640", "train.log_every_steps=640", "env.episode_length=20"])
+    result = train(cfg, output=tmp_path / "lib", verbose=False)
+    assert result.policy_path == tmp_path / "lib" / "policy.npz" and result.policy_path.is_file()
+    for name in ("config.yaml", "metrics.csv", "summary.json", "learning_curves.png"):
+        assert (tmp_path / "lib" / name).is_file(), name
