@@ -132,7 +132,7 @@ def test_distance_detection_leaves_only_the_floor_pairs():
     cfg = load_config("paper", [("env.termination.detection", "contacts")])
     far = load_config("paper")
     assert far.env.termination.detection == "distance"  # the shipped configs' choice
-    assert variants.contact_slots(cfg) == 8 + 9 + 24  # foot-floor, leg-leg, leg-obstacle
+    assert variants.contact_slots(cfg) == 8 + 2 * (9 + 24)  # foot-floor 4 a foot; capsule pairs up to 2 each
     assert variants.contact_slots(far) == 8
     model, _ = build_model(far.env)
     floor = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "floor")
