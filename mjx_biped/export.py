@@ -99,6 +99,18 @@ def checkpoint_stage_config(cfg: Config, meta: dict) -> Config:
     return dataclasses.replace(cfg, env=stage_env(cfg.env, cfg.curriculum, int(stage)))
 
 
+def annotate_policy(path: str | Path, extra_meta: dict) -> Path:
+    """Add metadata to an existing policy.npz (for example provenance recorded elsewhere); weights untouched."""
+    path = Path(path)
+    with np.load(path, allow_pickle=False) as z:
+        arrays = {k: z[k] for k in z.files}
+    meta = json.loads(str(arrays["meta_json"]))
+    meta.update(extra_meta)
+    arrays["meta_json"] = np.array(json.dumps(meta))
+    np.savez_compressed(path, **arrays)
+    return path
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m mjx_biped.export", description="Export a checkpoint to policy.npz")
     p.add_argument("checkpoint", type=Path, help="run directory or its checkpoints/ directory")
