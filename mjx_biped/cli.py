@@ -31,8 +31,15 @@ Any config field can be overridden with --set SECTION.FIELD=VALUE (YAML syntax
 for the value, e.g. env.sim.kp=[200,200,200,250,80,80])."""
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """argparse whose errors are one line on stderr (``error: ...``, exit 2), like every other input error."""
+
+    def error(self, message: str):
+        self.exit(2, f"error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    p = OneLineParser(
         prog=Path(sys.argv[0]).name if sys.argv and sys.argv[0] else "train.py",
         description="Train the JVRC-1 obstacle-walking policy with Brax PPO on MJX.",
         epilog=EPILOG,
@@ -107,9 +114,10 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
-    print(f"done: {result.env_steps:,} env steps in {result.wall_time_s:.1f} s "
+    how = f"stopped ({result.stopped})" if result.stopped else "done"
+    print(f"{how}: {result.env_steps:,} env steps in {result.wall_time_s:.1f} s "
           f"(first step after {result.time_to_first_step_s:.1f} s); outputs in {output}")  # fmt: skip
-    return 0
+    return 130 if result.stopped == "interrupted" else 0
 
 
 if __name__ == "__main__":

@@ -5,13 +5,13 @@
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 from pathlib import Path
 
 import numpy as np
 
+from mjx_biped.cli import OneLineParser
 from mjx_biped.config import Config, dump_config
 from mjx_biped.numpy_policy import FORMAT_VERSION
 from mjx_biped.observation import observation_size
@@ -111,12 +111,32 @@ def annotate_policy(path: str | Path, extra_meta: dict) -> Path:
     return path
 
 
+def output_problem(out: Path) -> str | None:
+    """Why ``out`` cannot be written as a policy file, or None."""
+    import os
+
+    if out.is_dir():
+        return "is a directory; give a file name ending in .npz"
+    if out.suffix != ".npz":
+        return "must end in .npz"
+    parent = next((p for p in out.parents if p.exists()), Path("."))
+    if not parent.is_dir():
+        return f"{parent} is a file, not a directory"
+    if not os.access(parent, os.W_OK):
+        return f"{parent} is not writable"
+    return None
+
+
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m mjx_biped.export", description="Export a checkpoint to policy.npz")
+    p = OneLineParser(prog="python -m mjx_biped.export", description="Export a checkpoint to policy.npz")
     p.add_argument("checkpoint", type=Path, help="run directory or its checkpoints/ directory")
-    p.add_argument("-o", "--output", type=Path, default=Path("policy.npz"))
+    p.add_argument("-o", "--output", type=Path, default=Path("policy.npz"), help="the .npz to write")
     p.add_argument("--step", type=int, help="checkpoint step (default: latest)")
     args = p.parse_args(argv)
+    bad = output_problem(args.output)
+    if bad:
+        print(f"error: --output {args.output}: {bad}", file=sys.stderr)
+        return 2
     from mjx_biped.checkpoint import CheckpointError
     from mjx_biped.training import params_from_checkpoint
 

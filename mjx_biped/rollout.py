@@ -27,6 +27,7 @@ import numpy as np
 
 from mjx_biped import contacts, episode, observation
 from mjx_biped import scenario as scenario_lib
+from mjx_biped.cli import OneLineParser
 from mjx_biped.clock import clock_observation, clock_period
 from mjx_biped.metrics_log import plural
 from mjx_biped.numpy_policy import NumpyPolicy, PolicyFileError
@@ -208,7 +209,7 @@ EPILOG = """inputs:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m mjx_biped.rollout", description=__doc__.split("\n\n")[0],
+    p = OneLineParser(prog="python -m mjx_biped.rollout", description=__doc__.split("\n\n")[0],
                                 epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
     p.add_argument("--policy", type=Path, required=True, help="exported policy.npz")
     p.add_argument("--scenario", default="paper", help="paper, random, or a JSON scenario file")

@@ -78,6 +78,7 @@ class TrainResult:
     checkpoint_dir: Path | None
     policy_path: Path | None = None
     history: list[dict] = dataclasses.field(default_factory=list)
+    stopped: str = ""  # "SIGTERM" or "interrupted" when a signal ended the run early
 
 
 # ------------------------------------------------------------------ layout
@@ -428,6 +429,7 @@ class Trainer:
                 if call == 0:
                     first_step_s = clock()
                     self._log(f"first call done after {first_step_s:.1f} s (compile included)")
+                    stop.arm()
                 row = self._row(steps, run_wall(), n_iters * lay.steps_per_iteration / dt, sums, loss_m)
                 evaluated = None
                 if evaluate is not None and (steps - last_eval >= t.eval_every_steps or call == num_calls - 1):
@@ -486,7 +488,7 @@ class Trainer:
         result = TrainResult(
             config=cfg, output=out, env_steps=steps, wall_time_s=clock(), time_to_first_step_s=first_step_s,
             params=_params_of(final), metrics=metrics, checkpoint_dir=(out / "checkpoints") if out else None,
-            history=history,
+            history=history, stopped=stop.why,
         )  # fmt: skip
         if out is not None:
             self._finish(result, wall_before, call_times, steady, marks)
@@ -617,25 +619,37 @@ def _wait(x: jax.Array, stop: _StopFlag) -> bool:
 
 
 class _StopFlag:
-    """Turns SIGTERM into a clean stop (a checkpoint first); Ctrl-C raises as usual and checkpoints too."""
+    """SIGTERM and Ctrl-C, turned into a clean stop (checkpoint, export) once there is something to save.
+
+    Until the first call has finished (the compile: a blocking call no handler can interrupt) nothing new
+    has been trained, so both signals keep their default, immediate effect; :meth:`arm` then installs
+    the handlers, which the training loop polls. Outside the main thread signals are left alone.
+    """
+
+    SIGNALS = (signal.SIGTERM, signal.SIGINT)
 
     def __init__(self, enabled: bool):
         self.flag = False
         self.why = ""
-        self._old = None
+        self._old = {}
         if enabled:
             try:
-                self._old = signal.signal(signal.SIGTERM, self._handle)
+                self._old = {s: signal.signal(s, signal.SIG_DFL) for s in self.SIGNALS}
             except ValueError:  # not the main thread
-                self._old = None
+                self._old = {}
+
+    def arm(self) -> None:
+        if self._old:
+            signal.signal(signal.SIGTERM, self._handle)
+            signal.signal(signal.SIGINT, self._handle)
 
     def _handle(self, signum, frame) -> None:
         self.flag = True
-        self.why = "SIGTERM"
+        self.why = "SIGTERM" if signum == signal.SIGTERM else "interrupted"
 
     def restore(self) -> None:
-        if self._old is not None:
-            signal.signal(signal.SIGTERM, self._old)
+        for s, old in self._old.items():
+            signal.signal(s, old)
 
 
 def _params_of(ts: TrainState) -> tuple:

@@ -21,9 +21,11 @@ from pathlib import Path
 import numpy as np
 
 
-def render_episode(policy_path: Path, qpos: np.ndarray, scenario_json: dict, out: Path, fps: float) -> Path:
-    """Write ``out`` or raise RuntimeError saying what was tried."""
-    backends = [os.environ["MUJOCO_GL"]] if os.environ.get("MUJOCO_GL") else ["egl", "osmesa"]
+def render_episode(policy_path: Path, qpos: np.ndarray, scenario_json: dict, out: Path, fps: float,
+                   backends: list[str] | None = None) -> Path:  # fmt: skip
+    """Write ``out`` or raise RuntimeError saying what was tried (``backends``: MUJOCO_GL values to try)."""
+    if backends is None:
+        backends = [os.environ["MUJOCO_GL"]] if os.environ.get("MUJOCO_GL") else ["egl", "osmesa"]
     errors = []
     with tempfile.TemporaryDirectory() as tmp:
         ep = Path(tmp) / "episode.npz"

@@ -25,5 +25,12 @@ def test_chunked_equals_vmap_on_pytrees(batch, limit):
         np.testing.assert_allclose(np.asarray(got[k]), np.asarray(want[k]), rtol=1e-6, atol=1e-6)
 
 
-def test_cpu_backend_is_limited():
-    assert default_max_batch() == (CPU_MAX_BATCH if jax.default_backend() == "cpu" else None)
+def test_large_cpu_batches_run_as_a_loop_over_chunks():
+    """On the CPU a batch above CPU_MAX_BATCH becomes a loop over chunks (what avoids the LAPACK hang)."""
+    assert jax.default_backend() == "cpu" and default_max_batch() == CPU_MAX_BATCH
+    big = jnp.zeros((CPU_MAX_BATCH * 3 + 1, 3))
+    tree = {"a": jnp.zeros(big.shape[0])}
+    text = str(jax.make_jaxpr(vmap_chunked(_fn))(big, tree))
+    small = str(jax.make_jaxpr(vmap_chunked(_fn))(big[:CPU_MAX_BATCH], {"a": tree["a"][:CPU_MAX_BATCH]}))
+    assert "scan" in text and "scan" not in small
+    assert "scan" not in str(jax.make_jaxpr(vmap_chunked(_fn, max_batch=0))(big, tree))  # 0: never chunked

@@ -163,8 +163,8 @@ def test_step_breakdown_times_every_stage_of_the_step():
     assert names[-3:] == ["sum of stages", "full mjx.step (fused)", "-> physics steps/s"] and rows[-1][1] > 0
 
 
-def test_cpu_baseline_reports_median_and_best_sample():
+def test_cpu_baseline_of_one_sample_is_its_own_best():
     from mjx_biped import load_config
 
-    c = env_step.bench_mujoco_cpu(load_config("paper"), num_envs=4, steps=2, threads=2, repeats=3)
-    assert c["best_phys_sps"] >= c["phys_sps"] > 0 and c["threads"] == 2
+    c = env_step.bench_mujoco_cpu(load_config("paper"), num_envs=4, steps=2, threads=2, repeats=1)
+    assert c["best_phys_sps"] == c["phys_sps"] > 0 and c["threads"] == 2

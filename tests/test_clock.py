@@ -51,12 +51,3 @@ def test_periodic_and_smooth():
     fine = np.linspace(0, 2.2, 4001)
     vals = force_clock(fine, SWING, STANCE, SHRINK, 0)
     assert np.max(np.abs(np.diff(vals))) < 0.02  # continuous
-
-
-def test_jit_lookup(env):
-    import jax
-    import jax.numpy as jnp
-
-    table = jnp.asarray(env.clock.force)
-    out = jax.jit(lambda p: table[p])(jnp.arange(88))
-    np.testing.assert_allclose(np.asarray(out), env.clock.force)

@@ -2,6 +2,7 @@
 
 import dataclasses
 import json
+import os
 import subprocess
 import sys
 import textwrap
@@ -81,17 +82,35 @@ def test_rollout_cli_paper_and_file_scenarios(smoke_run, tmp_path):
     assert bad.returncode == 2 and "policy file not found" in bad.stderr
 
 
-def test_video_writes_or_explains(smoke_run, tmp_path):
-    run, _ = smoke_run
-    out = tmp_path / "ep.mp4"
+def _video(run, out, env=None):
     cmd = [sys.executable, "-m", "mjx_biped.rollout", "--policy", str(run / "policy.npz"), "--episodes", "1",
            "--video", str(out)]  # fmt: skip
-    r = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
-    if r.returncode == 0:
-        assert out.stat().st_size > 0
-    else:
-        assert r.returncode == 2
-        assert "OpenGL" in r.stderr or "imageio" in r.stderr, r.stderr[-2000:]
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=300, env={**os.environ, **(env or {})})
+
+
+def test_video_without_a_renderer_explains_what_it_needs(smoke_run, tmp_path):
+    from mjx_biped.video import render_episode
+
+    run = smoke_run[0]
+    qpos = np.zeros((3, 25))
+    with pytest.raises(RuntimeError) as e:
+        render_episode(run / "policy.npz", qpos, {"goal_xy": [3.0, 0.0]}, tmp_path / "ep.mp4", 40.0,
+                       backends=["no-such-backend"])  # fmt: skip
+    msg = str(e.value)
+    assert "could not render the video (no-such-backend:" in msg and "EGL" in msg and "OSMesa" in msg
+    assert not (tmp_path / "ep.mp4").exists()
+
+
+def test_video_into_a_missing_folder_is_refused_before_any_episode(smoke_run, tmp_path):
+    r = _video(smoke_run[0], tmp_path / "nope" / "ep.mp4")
+    assert r.returncode == 2 and "folder" in r.stderr and "does not exist" in r.stderr and "episode 0" not in r.stdout
+
+
+@pytest.mark.skipif(os.environ.get("MJX_BIPED_TEST_VIDEO") != "1", reason="rendering needs offscreen OpenGL with a "
+                    "working driver: set MJX_BIPED_TEST_VIDEO=1 where EGL or OSMesa works")  # fmt: skip
+def test_video_renders(smoke_run, tmp_path):
+    r = _video(smoke_run[0], tmp_path / "ep.mp4")
+    assert r.returncode == 0 and (tmp_path / "ep.mp4").stat().st_size > 1000, r.stderr[-2000:]
 
 
 @pytest.mark.timeout(900)
