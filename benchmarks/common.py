@@ -4,9 +4,7 @@ from __future__ import annotations
 
 import datetime
 import os
-import platform
 import shlex
-import subprocess
 import sys
 from pathlib import Path
 
@@ -16,25 +14,16 @@ RESULTS = Path(__file__).resolve().parent / "RESULTS.md"
 def device_name() -> str:
     import jax
 
-    d = jax.devices()[0]
-    if d.platform == "cpu":
-        cores = os.cpu_count()
-        return f"CPU ({platform.processor() or platform.machine()}, {cores} cores, jax {jax.__version__})"
-    return f"{d.device_kind} x{jax.device_count()} (jax {jax.__version__})"
+    from mjx_biped.provenance import device
+
+    return f"{device()} (jax {jax.__version__})"
 
 
 def commit() -> str:
-    # set by scripts/gpu_session.sh from the carried .commit: the GPU machine's tree has no or a stale .git
-    if os.environ.get("MJX_BIPED_COMMIT"):
-        return os.environ["MJX_BIPED_COMMIT"]
-    try:
-        out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True,
-                             cwd=Path(__file__).resolve().parent)  # fmt: skip
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], capture_output=True,
-                               text=True, cwd=Path(__file__).resolve().parent).stdout.strip()  # fmt: skip
-        return out.stdout.strip() + ("+dirty" if dirty else "")
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
+    # $MJX_BIPED_COMMIT is set by scripts/gpu_session.sh from the carried .commit (the GPU tree has no .git)
+    from mjx_biped.provenance import commit as source_commit
+
+    return source_commit()
 
 
 def command_line() -> str:
