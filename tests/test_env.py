@@ -41,6 +41,9 @@ def test_pure_functional(env, jit_reset, jit_step):
     n1, n2 = jit_step(s1, a), jit_step(s1, a)
     assert _tree_equal(n1, n2)
     assert _tree_equal(s1, s2)  # inputs untouched
+    # ... and the output is a function of them: another action or another key gives another result
+    assert not np.allclose(np.asarray(jit_step(s1, -a).pipeline_state.qpos), np.asarray(n1.pipeline_state.qpos))
+    assert not _tree_equal(jit_reset(jax.random.PRNGKey(4)).pipeline_state.qpos, s1.pipeline_state.qpos)
     phases = {int(jit_reset(jax.random.PRNGKey(k)).phase) for k in range(12)}
     assert len(phases) > 3  # random initial phase
 

@@ -308,3 +308,26 @@ def test_library_train_follows_the_cli_rules(smoke_run, tmp_path):
     assert result.policy_path == tmp_path / "lib" / "policy.npz" and result.policy_path.is_file()
     for name in ("config.yaml", "metrics.csv", "summary.json", "learning_curves.png"):
         assert (tmp_path / "lib" / name).is_file(), name
+
+
+def test_checkpoints_record_versions_and_warn_when_they_differ(smoke_run, tmp_path):
+    import shutil
+
+    from mjx_biped import checkpoint as ckpt
+    from mjx_biped.provenance import versions
+
+    src, _ = smoke_run
+    run = tmp_path / "old"
+    shutil.copytree(src, run)
+    last = max((p for p in (run / "checkpoints").iterdir() if p.name.isdigit()), key=lambda p: int(p.name))
+    meta_file = last / "meta" / "metadata"
+    meta = json.loads(meta_file.read_text())
+    assert meta["versions"] == versions() and meta["commit"] and meta["device"]
+    meta["versions"]["brax"] = "0.1.0"
+    meta_file.write_text(json.dumps(meta))
+    with pytest.warns(UserWarning, match=r"other library versions \(brax 0.1.0 -> "):
+        ckpt.read_meta(run / "checkpoints")
+    meta["format_version"] = 99
+    meta_file.write_text(json.dumps(meta))
+    with pytest.raises(ckpt.CheckpointError, match="has format 99, this version reads format 1"):
+        ckpt.read_meta(run / "checkpoints")
