@@ -89,10 +89,9 @@ def bench_physics(cfg, num_envs: int, steps: int, repeats: int) -> dict:
     qpos, ctrl = jnp.asarray(info.init_qpos, jnp.float32), jnp.asarray(info.default_pose, jnp.float32)
     batch = jax.vmap(lambda _: ph.data0.replace(qpos=qpos, ctrl=ctrl))(jnp.arange(num_envs))
     n = steps * cfg.env.sim.substeps
-    limit = 0 if ph.impl == "warp" else None
 
     def run(d):
-        return jax.lax.fori_loop(0, n, lambda _, x: vmap_chunked(lambda one: mjx.step(m, one), limit)(x), d)
+        return jax.lax.fori_loop(0, n, lambda _, x: vmap_chunked(lambda one: mjx.step(m, one), ph.batch_limit)(x), d)
 
     run = jax.jit(run)
     t0 = time.perf_counter()

@@ -26,7 +26,6 @@ import jax
 import jax.numpy as jnp
 
 from mjx_biped import episode, physics
-from mjx_biped.batching import vmap_chunked
 from mjx_biped.env import METRIC_KEYS, PHYSICS_KEYS, BipedEnv, EnvState
 
 # per-episode statistics published when an episode ends: return and length, the outcome (one-hot, exactly
@@ -47,10 +46,9 @@ class TrainingWrapper:
     def __init__(self, env: BipedEnv, stagger: bool = False):
         self.env = env
         self.stagger = stagger
-        # chunked on the CPU, where large batched LAPACK calls can deadlock (batching.py); warp has no LAPACK
-        limit = 0 if env.impl == "warp" else None
-        self._reset = vmap_chunked(env.reset, limit)
-        self._step = vmap_chunked(env.step, limit)
+        # chunked on the CPU with impl=jax, where large batched LAPACK calls can deadlock (batching.py)
+        self._reset = env.batched(env.reset)
+        self._step = env.batched(env.step)
 
     @property
     def observation_size(self) -> int:

@@ -24,6 +24,7 @@ class Curriculum:
     cfg: Config
     stage: int = 0
     stage_start: int = 0  # env steps when the current stage began
+    _envs: dict = dataclasses.field(default_factory=dict, repr=False)  # stage -> its env config, built once
 
     @property
     def stages(self):
@@ -41,7 +42,10 @@ class Curriculum:
         """The env config in effect in ``stage`` (default: the current one)."""
         if not self.active:
             return self.cfg.env
-        return stage_env(self.cfg.env, self.cfg.curriculum, self.stage if stage is None else stage)
+        stage = self.stage if stage is None else stage
+        if stage not in self._envs:
+            self._envs[stage] = stage_env(self.cfg.env, self.cfg.curriculum, stage)
+        return self._envs[stage]
 
     def task(self) -> Task:
         """The current stage's task values (NumPy float32)."""

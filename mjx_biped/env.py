@@ -23,6 +23,7 @@ from flax import struct
 
 from mjx_biped import contacts, episode, observation, physics, rewards
 from mjx_biped import scenario as scenario_lib
+from mjx_biped.batching import vmap_chunked
 from mjx_biped.clock import build_clock_tables, clock_observation
 from mjx_biped.config import Config, EnvConfig
 from mjx_biped.physics import mjx
@@ -116,6 +117,10 @@ class BipedEnv:
     def max_worlds(self) -> int:
         return self.physics.max_worlds
 
+    def batched(self, fn):
+        """``fn`` vmapped over a leading batch axis, in chunks where the backend needs them (batching.py)."""
+        return vmap_chunked(fn, self.physics.batch_limit)
+
     def default_task(self) -> Task:
         """The config's task values as arrays (what :meth:`reset` uses when given none)."""
         return jax.tree.map(jnp.asarray, self.task_defaults)
@@ -207,7 +212,7 @@ class BipedEnv:
         ctrl = episode.control_target(action, state.prev_action, self._default_pose, self.config.sim, jnp)
         data = physics.clear_overflow(state.pipeline_state).replace(ctrl=ctrl)
         model = self._model_for(state.scenario)
-        return jax.lax.fori_loop(0, self.substeps, lambda _, d: self.physics.step(model, d), data)
+        return jax.lax.fori_loop(0, self.substeps, lambda _, d: mjx.step(model, d), data)
 
     def step(self, state: EnvState, action: jax.Array) -> EnvState:
         cfg, info = self.config, self.model_info

@@ -45,7 +45,8 @@ from mjx_biped.cli import OneLineParser
 from mjx_biped.config import Config, ConfigError, config_from_dict, config_to_dict
 from mjx_biped.metrics_log import plural
 from mjx_biped.numpy_policy import NumpyPolicy, PolicyFileError
-from mjx_biped.rollout import MujocoRunner, summarize
+from mjx_biped.rollout import MujocoRunner
+from mjx_biped.rollout import rates as outcome_rates
 
 AXES = {"frontal": np.array([0.0, 1.0]), "sagittal": np.array([1.0, 0.0])}
 TARGETS = ("obstacles", "destination")
@@ -54,12 +55,6 @@ HEADINGS_DEG = tuple(range(0, 360, 45))
 RANDOM_SEED_BASE = 10_000  # evaluation layouts: never the training stream (JAX keys)
 RATE_COLUMNS = ["episodes", *[f"{k}_rate" for k in episode.OUTCOMES], "reached_rate", "mean_time_to_reach_s"]
 DETOUR_COLUMNS = ["detour_left_fraction", "detour_median_m", "detour_min_m"]
-
-
-def _rates(results) -> dict:
-    s = summarize(results)
-    s.pop("per_episode")
-    return s
 
 
 def displaced_layout(base, target: str, axis: str, magnitude: float, rng: np.random.Generator):
@@ -139,7 +134,7 @@ def _run_layouts(runner: MujocoRunner, layouts, noise_seed: int) -> tuple[list, 
     """One episode per layout, initial phase and pose noise from ``noise_seed``: results and rates."""
     rng = np.random.default_rng(noise_seed)
     res = [runner.episode(sc, rng) for sc in layouts]
-    return res, {**_rates(res), **detour_stats(layouts, res)}
+    return res, {**outcome_rates(res), **detour_stats(layouts, res)}
 
 
 def write_table(rows: list[dict], stem: Path, columns: list[str]) -> None:
@@ -193,7 +188,7 @@ def evaluate(policy_path: Path, output: Path, episodes: int = 100, sweep_episode
     base = scenario_lib.paper_scenario(cfg.scenario)
     rng = np.random.default_rng(seed)
     results = [runner.episode(base, rng) for _ in range(episodes)]
-    rates = _rates(results)
+    rates = outcome_rates(results)
     summary["paper_layout"] = rates
     write_table([rates], output / "paper_layout", RATE_COLUMNS)
     trajectory_plot([r.path_xy for r in results[:20]], base, output / "trajectory.png",
@@ -207,7 +202,7 @@ def evaluate(policy_path: Path, output: Path, episodes: int = 100, sweep_episode
     for h in HEADINGS_DEG:
         rng = np.random.default_rng([seed, 7, h])
         res = [runner.episode(turned(base, h), rng) for _ in range(heading_episodes)]
-        rows.append({"heading_deg": float(h), **_rates(res)})
+        rows.append({"heading_deg": float(h), **outcome_rates(res)})
         paths[float(h)] = (res[0].path_xy, res[0].outcome)
     summary["start_headings"] = rows
     write_table(rows, output / "start_headings", ["heading_deg", *RATE_COLUMNS])
@@ -227,7 +222,7 @@ def evaluate(policy_path: Path, output: Path, episodes: int = 100, sweep_episode
                 res = [
                     runner.episode(displaced_layout(base, target, axis, mag, rng), rng) for _ in range(sweep_episodes)
                 ]
-                rows.append({"target": target, "axis": axis, "magnitude_m": float(mag), **_rates(res)})
+                rows.append({"target": target, "axis": axis, "magnitude_m": float(mag), **outcome_rates(res)})
     summary["robustness"] = rows
     write_table(rows, output / "robustness", ["target", "axis", "magnitude_m", *RATE_COLUMNS])
     per_point = plural(sweep_episodes, "episode")

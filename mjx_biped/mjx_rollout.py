@@ -14,7 +14,6 @@ import jax
 import jax.numpy as jnp
 
 from mjx_biped import episode
-from mjx_biped.batching import vmap_chunked
 from mjx_biped.env import BipedEnv
 from mjx_biped.scenario import Scenario
 from mjx_biped.task import Task
@@ -41,11 +40,10 @@ def run_episodes(
         raise ValueError(f"{batch} episodes at once, but this env was built for at most {env.max_worlds} "
                          "(impl=warp sizes its contact buffer by it): BipedEnv(cfg, max_worlds=...)")  # fmt: skip
     task = env.default_task() if task is None else task
-    limit = 0 if env.impl == "warp" else None
-    reset = vmap_chunked(lambda k, sc: env.reset(k, sc, task), limit)
+    reset = env.batched(lambda k, sc: env.reset(k, sc, task))
     state = reset(keys, scenarios)
     stats0 = episode.new_stats(state.metrics["distance_to_goal"], state.metrics["min_clearance"], jnp)
-    step = vmap_chunked(env.step, limit)
+    step = env.batched(env.step)
 
     def body(carry, _):
         state, st = carry

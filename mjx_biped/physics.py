@@ -46,8 +46,8 @@ BUFFERS = (1 << 0) | (1 << 1) | (1 << 2) | (1 << 3) | (1 << 4) | (1 << 6) | (1 <
 GRAPH_MODES = {"warp": "WARP", "warp_staged": "WARP_STAGED", "jax": "JAX", "none": "NONE"}
 
 
-# Warp also runs its kernels on the CPU, slowly: allowed only when asked for, so that the tests can
-# exercise the warp code path on machines without a GPU
+# Warp also runs its kernels on the CPU, slowly: impl=warp is allowed there only when asked for, so that
+# the tests can exercise the warp code path on machines without a GPU (impl=auto still takes jax there)
 WARP_ON_CPU = "MJX_BIPED_WARP_ON_CPU"
 
 
@@ -79,7 +79,7 @@ def resolve_impl(sim: SimConfig, warp_ok: bool = True) -> str:
     ok, why = warp_status()
     if sim.impl == "warp" and not ok:
         raise ConfigError("env.sim.impl", f"warp cannot run here: {why}; use impl=jax or impl=auto")
-    return "warp" if ok else "jax"
+    return "warp" if ok and (sim.impl == "warp" or jax.default_backend() == "gpu") else "jax"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -93,8 +93,10 @@ class Physics:
     naconmax: int  # contacts per env (warp: times max_worlds in the shared buffer)
     njmax: int  # constraint rows per env
 
-    def step(self, model: mjx.Model, data: mjx.Data) -> mjx.Data:
-        return mjx.step(model, data)
+    @property
+    def batch_limit(self) -> int | None:
+        """``max_batch`` for :func:`mjx_biped.batching.vmap_chunked`: Warp calls no LAPACK, so it is never chunked."""
+        return 0 if self.impl == "warp" else None
 
 
 def build(mj_model: mujoco.MjModel, sim: SimConfig, max_worlds: int = 1, warp_ok: bool = True) -> Physics:

@@ -187,12 +187,17 @@ def make_scenario(kind: str, env_cfg, rng: np.random.Generator) -> scenario_lib.
     return scenario_lib.load_scenario_file(path, env_cfg.scenario.max_obstacles)
 
 
+def rates(results: list[EpisodeResult]) -> dict:
+    """Rates over C-MuJoCo episodes (:func:`mjx_biped.episode.summarize`)."""
+    if not results:
+        return {"episodes": 0}
+    stats = [r.stats() for r in results]
+    return episode.summarize({k: np.array([s[k] for s in stats]) for k in stats[0]})
+
+
 def summarize(results: list[EpisodeResult]) -> dict:
-    """Rates over C-MuJoCo episodes (:func:`mjx_biped.episode.summarize`) and each episode's record."""
-    stats = {k: np.array([r.stats()[k] for r in results]) for k in results[0].stats()} if results else None
-    out = episode.summarize(stats) if stats is not None else {"episodes": 0}
-    out["per_episode"] = [r.to_json() for r in results]
-    return out
+    """:func:`rates` and each episode's record (the rollout's JSON)."""
+    return {**rates(results), "per_episode": [r.to_json() for r in results]}
 
 
 # ---------------------------------------------------------------- CLI

@@ -280,7 +280,7 @@ class Trainer:
 
         def chunk(ts, env_state, n_iters):
             """``n_iters`` PPO iterations (traced: the last call of a run may be shorter)."""
-            ts1, env1, loss0, sums0 = jax.eval_shape(iteration, ts, env_state)
+            _, _, loss0, sums0 = jax.eval_shape(iteration, ts, env_state)
             zeros = lambda tree: jax.tree.map(lambda s: jnp.zeros(s.shape, s.dtype), tree)  # noqa: E731
 
             def body(_, carry):
@@ -402,7 +402,7 @@ class Trainer:
         host_ts = jax.device_get(rep)  # the last finished call's state: what a stop or a crash checkpoints
 
         history: list[dict] = list(log.rows) if log is not None else []
-        first_step_s, call_times, call_iters = float("nan"), [], []
+        first_step_s, call_times = float("nan"), []
         steps = last_ckpt = last_eval = start_step
         metrics: dict[str, float] = {}
         warned: set[str] = set()
@@ -423,7 +423,6 @@ class Trainer:
                 host_ts = jax.device_get(rep)
                 dt = time.monotonic() - t_call
                 call_times.append(dt)
-                call_iters.append(n_iters)
                 done_iters += n_iters
                 steps += n_iters * lay.steps_per_iteration
                 if call == 0:
@@ -448,11 +447,10 @@ class Trainer:
                 if log is not None:
                     log.write(row)
                     # steady rate: the calls after the first (its compile left out)
-                    rate = (
-                        (steps - start_step - lay.steps_per_iteration * call_iters[0]) / sum(call_times[1:])
-                        if len(call_times) > 1
-                        else None
+                    after_first = (
+                        steps - start_step - lay.steps_per_iteration * min(lay.iterations_per_call, total_iters)
                     )
+                    rate = after_first / sum(call_times[1:]) if len(call_times) > 1 else None
                     self._log(log.progress(row, rate, cur.describe()))
                 if on_progress is not None:
                     on_progress(row)
