@@ -60,6 +60,8 @@ run_mode() {
   esac
 }
 
+# a failing mode must not cut short the runs already started in the background
+trap wait EXIT
 # split the arguments at "--" and run each mode in turn; stop at the first that fails
 args=()
 for a in "$@" "--"; do
