@@ -11,9 +11,18 @@
 #   MODE train NAME SECS ARGS...   train.py --output runs/NAME ARGS for at most SECS s (SIGTERM: it
 #                         checkpoints and exports), then runs/NAME.tgz under $OUT
 #   MODE trainbg NAME SECS ARGS... the same in the background (runs share the GPU); MODE wait waits for them
+#   MODE collect SECS     (a later call) wait up to SECS s for a detached session, then bring its files to $OUT
+#   detach MODES...       as first word: run the modes in a session of their own, which outlives this call
+#                         (the machine stays while calls follow each other); its files go to /tmp/gs
 #   Several modes in one call: separate them with "--", e.g. setup -- check -- train paper 400 --seed 0
 #   (carry .whl, .wB and .commit: `git rev-parse --short HEAD > .commit`; .in/NAME.tgz to resume runs/NAME)
 set -uo pipefail
+GS=/tmp/gs
+if [ "${1:-}" = detach ]; then
+  shift; mkdir -p $GS
+  OUT=$GS setsid nohup bash "$0" "$@" >$GS/session.log 2>&1 </dev/null &
+  echo "detached (pid $!): bash $0 $*"; exit 0
+fi
 OUT=${OUT:-/tmp/out}
 mkdir -p "$OUT"
 R=$PWD
@@ -56,12 +65,20 @@ run_mode() {
       XLA_PYTHON_CLIENT_PREALLOCATE=false train "$@" &
       ;;
     wait) wait ;;
+    collect)
+      local t=0
+      while [ ! -f $GS/done ] && [ "$t" -lt "$1" ]; do sleep 5; t=$((t + 5)); done
+      if [ -f $GS/done ]; then echo "detached session finished"; else
+        echo "detached session still running after ${1}s: runs as they are now"
+        for d in runs/*/; do n=$(basename "$d"); [ -f "$GS/$n.tgz" ] || tar czf "$OUT/${n}_partial.tgz" "$d"; done
+      fi
+      tail -n 25 $GS/session.log; cp $GS/*.log $GS/*.tgz $GS/*.md "$OUT"/ 2>/dev/null; ls -la "$OUT" ;;
     *) echo "unknown mode $mode"; return 2 ;;
   esac
 }
 
 # a failing mode must not cut short the runs already started in the background
-trap wait EXIT
+trap 'wait; [ "$OUT" = $GS ] && touch $GS/done' EXIT
 # split the arguments at "--" and run each mode in turn; stop at the first that fails
 args=()
 for a in "$@" "--"; do
