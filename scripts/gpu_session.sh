@@ -72,7 +72,9 @@ run_mode() {
         echo "detached session still running after ${1}s: runs as they are now"
         for d in runs/*/; do n=$(basename "$d"); [ -f "$GS/$n.tgz" ] || tar czf "$OUT/${n}_partial.tgz" "$d"; done
       fi
-      tail -n 25 $GS/session.log; cp $GS/*.log $GS/*.tgz $GS/*.md "$OUT"/ 2>/dev/null; ls -la "$OUT" ;;
+      # at most 8 files come back: the logs in one archive, each run in its own
+      tail -n 25 $GS/session.log; cp $GS/session.log $GS/*.tgz "$OUT"/ 2>/dev/null
+      (cd $GS && tar czf "$OUT/logs.tgz" --exclude='*.tgz' --exclude=done .); ls -la "$OUT" ;;
     *) echo "unknown mode $mode"; return 2 ;;
   esac
 }
