@@ -35,6 +35,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import optax
+
+# before brax, which imports MJX too: physics imports it without its "Failed to import warp" prints
+from mjx_biped import physics  # noqa: F401
+
+# isort: split
 from brax.training import acting, gradients
 from brax.training.acme import running_statistics, specs
 from brax.training.agents.ppo import losses as ppo_losses
