@@ -37,6 +37,7 @@ def test_wheel_installs_and_trains_and_rolls_out_away_from_the_checkout(tmp_path
     train = [sys.executable, "-m", "mjx_biped.cli", "--config", "smoke", "--output", "run", *tiny]
     r = subprocess.run(train, capture_output=True, text=True, timeout=600, env=env, cwd=work)
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
+    assert "Failed to import" not in r.stdout + r.stderr, "MJX's warp import prints reach the user"
     assert (work / "run" / "policy.npz").is_file()
     roll = [sys.executable, "-m", "mjx_biped.rollout", "--policy", "run/policy.npz", "--episodes", "1"]
     r = subprocess.run(roll, capture_output=True, text=True, timeout=300, env=env, cwd=work)
