@@ -19,7 +19,7 @@
 set -uo pipefail
 GS=/tmp/gs
 if [ "${1:-}" = detach ]; then
-  shift; mkdir -p $GS
+  shift; rm -rf $GS; mkdir -p $GS  # a finished session's files (its "done") must not answer for this one
   OUT=$GS setsid nohup bash "$0" "$@" >$GS/session.log 2>&1 </dev/null &
   echo "detached (pid $!): bash $0 $*"; exit 0
 fi
@@ -70,7 +70,11 @@ run_mode() {
       while [ ! -f $GS/done ] && [ "$t" -lt "$1" ]; do sleep 5; t=$((t + 5)); done
       if [ -f $GS/done ]; then echo "detached session finished"; else
         echo "detached session still running after ${1}s: runs as they are now"
-        for d in runs/*/; do n=$(basename "$d"); [ -f "$GS/$n.tgz" ] || tar czf "$OUT/${n}_partial.tgz" "$d"; done
+        # this session's runs (a train log) that have no archive yet
+        for log in $GS/train_*.log; do
+          [ -f "$log" ] || continue; n=${log#"$GS"/train_}; n=${n%.log}
+          [ -f "$GS/$n.tgz" ] || tar czf "$OUT/${n}_partial.tgz" "runs/$n"
+        done
       fi
       # at most 8 files come back: the logs in one archive, each run in its own
       tail -n 25 $GS/session.log; cp $GS/session.log $GS/*.tgz "$OUT"/ 2>/dev/null
