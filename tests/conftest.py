@@ -6,6 +6,16 @@ import os
 
 # Tests run on the CPU wherever they are started (CI has no accelerator).
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
+# The many train.py subprocesses compile the same programs (a run, then its resume): a compilation
+# cache of this session only lets the later ones load them. It starts empty, so nothing stale is read.
+if "JAX_COMPILATION_CACHE_DIR" not in os.environ:
+    import atexit
+    import shutil
+    import tempfile
+
+    os.environ["JAX_COMPILATION_CACHE_DIR"] = tempfile.mkdtemp(prefix="mjx_biped_tests_jax_cache_")
+    atexit.register(shutil.rmtree, os.environ["JAX_COMPILATION_CACHE_DIR"], True)
+    os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "1")
 
 import subprocess  # noqa: E402
 import sys  # noqa: E402
