@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import functools
+import os
 import sys
+from collections.abc import Callable
 from pathlib import Path
 
 from mjx_biped.config import ConfigError, load_config
@@ -36,6 +39,23 @@ class OneLineParser(argparse.ArgumentParser):
 
     def error(self, message: str):
         self.exit(2, f"error: {message} (see {self.prog} --help)\n")
+
+
+def closed_stdout_ends_quietly(main: Callable[..., int]) -> Callable[..., int]:
+    """A reader that stops early (``| head``) ends the command with 141, as it would a Unix tool, not a traceback."""
+
+    @functools.wraps(main)
+    def run(*args, **kwargs) -> int:
+        try:
+            rc = main(*args, **kwargs)
+            sys.stdout.flush()
+            return rc
+        except BrokenPipeError:
+            # Python would hit the closed pipe again when it flushes stdout at exit
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+            return 141  # 128 + SIGPIPE: what the shell reports for a tool the pipe stopped
+
+    return run
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -72,6 +92,7 @@ def _cli_overrides(args) -> list:
     return ov
 
 
+@closed_stdout_ends_quietly
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)

@@ -41,7 +41,7 @@ import numpy as np
 
 from mjx_biped import episode
 from mjx_biped import scenario as scenario_lib
-from mjx_biped.cli import OneLineParser
+from mjx_biped.cli import OneLineParser, closed_stdout_ends_quietly
 from mjx_biped.config import Config, ConfigError, config_from_dict, config_to_dict
 from mjx_biped.metrics_log import plural
 from mjx_biped.numpy_policy import NumpyPolicy, PolicyFileError
@@ -335,6 +335,7 @@ def check_output_dir(output: Path) -> None:
         raise ConfigError("--output", f"{output} cannot be written ({parent} is not writable)")
 
 
+@closed_stdout_ends_quietly
 def main(argv: list[str] | None = None) -> int:
     p = OneLineParser(prog="python -m mjx_biped.evaluate", description="Evaluate an exported policy",
                                 epilog=__doc__.split("\n\n")[1],

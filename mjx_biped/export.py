@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mjx_biped.cli import OneLineParser
+from mjx_biped.cli import OneLineParser, closed_stdout_ends_quietly
 from mjx_biped.config import Config, dump_config
 from mjx_biped.numpy_policy import FORMAT_VERSION
 from mjx_biped.observation import observation_size
@@ -127,6 +127,7 @@ def output_problem(out: Path) -> str | None:
     return None
 
 
+@closed_stdout_ends_quietly
 def main(argv: list[str] | None = None) -> int:
     p = OneLineParser(prog="python -m mjx_biped.export", description="Export a checkpoint to policy.npz")
     p.add_argument("checkpoint", type=Path, help="run directory or its checkpoints/ directory")

@@ -27,7 +27,7 @@ import numpy as np
 
 from mjx_biped import contacts, episode, observation
 from mjx_biped import scenario as scenario_lib
-from mjx_biped.cli import OneLineParser
+from mjx_biped.cli import OneLineParser, closed_stdout_ends_quietly
 from mjx_biped.clock import clock_observation, clock_period
 from mjx_biped.metrics_log import plural
 from mjx_biped.numpy_policy import NumpyPolicy, PolicyFileError
@@ -213,6 +213,7 @@ EPILOG = """inputs:
   --json            one JSON object: rates, and per episode its outcome, arrival, path"""
 
 
+@closed_stdout_ends_quietly
 def main(argv: list[str] | None = None) -> int:
     p = OneLineParser(prog="python -m mjx_biped.rollout", description=__doc__.split("\n\n")[0],
                                 epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip

@@ -120,6 +120,22 @@ def test_outputs_that_are_files(tmp_path):
     _one_line(r, lines, "--output", "is a directory")
 
 
+@pytest.mark.timeout(120)
+def test_a_reader_that_stops_early_ends_the_command_without_a_traceback(tmp_path):
+    """`rollout ... | head -1`: the closed pipe ends the command with 141 (as SIGPIPE would), stderr empty."""
+    proc = subprocess.Popen([sys.executable, "-m", "mjx_biped.rollout", "--policy", str(POLICY), "--episodes", "3"],
+                            cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+    try:
+        assert proc.stdout.readline().startswith("episode 0:")
+        proc.stdout.close()
+        err = proc.stderr.read()
+        assert proc.wait(timeout=60) == 141, err[-2000:]
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert err == ""
+
+
 def test_train_arguments(tmp_path):
     for args, needle in ((["--seed", "-1"], "train.seed: must be >= 0"), (["--num-envs", "x"], "--num-envs"),
                          (["--resume", "nowhere"], "not a run directory")):  # fmt: skip
