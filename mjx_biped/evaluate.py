@@ -45,7 +45,7 @@ from mjx_biped.cli import OneLineParser, closed_stdout_ends_quietly
 from mjx_biped.config import Config, ConfigError, config_from_dict, config_to_dict
 from mjx_biped.metrics_log import plural
 from mjx_biped.numpy_policy import NumpyPolicy, PolicyFileError
-from mjx_biped.rollout import MujocoRunner
+from mjx_biped.rollout import MujocoRunner, warnings_text
 from mjx_biped.rollout import rates as outcome_rates
 
 AXES = {"frontal": np.array([0.0, 1.0]), "sagittal": np.array([1.0, 0.0])}
@@ -272,6 +272,9 @@ def evaluate(policy_path: Path, output: Path, episodes: int = 100, sweep_episode
         for row in cmp["rows"]:
             log(f"MJX vs C MuJoCo, {row['layouts']}: success {row['mjx_success']:.2f} vs {row['mujoco_success']:.2f} "
                 f"(difference {row['success_difference']:+.2f}, {row['verdict']})")  # fmt: skip
+    summary["c_mujoco_warnings"] = dict(runner.warnings)  # collected, not printed (diverging episodes)
+    if runner.warnings:
+        log(f"C MuJoCo warned: {warnings_text(runner.warnings)}")
     summary["wall_time_s"] = time.monotonic() - t0
     (output / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=False))
     return summary

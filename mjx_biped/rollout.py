@@ -15,11 +15,13 @@ here too instead of silently restarting from the initial pose.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import json
 import math
 import os
 import sys
+from collections import Counter
 from pathlib import Path
 
 import mujoco
@@ -46,6 +48,7 @@ class EpisodeResult:
     min_clearance: float
     path_length: float
     path_xy: np.ndarray = dataclasses.field(repr=False, default=None)
+    sim_warnings: dict[str, int] = dataclasses.field(default_factory=dict)  # C MuJoCo's: message -> count
 
     @property
     def success(self) -> bool:
@@ -64,12 +67,27 @@ class EpisodeResult:
         return d
 
 
+@contextlib.contextmanager
+def collected_mujoco_warnings():
+    """Within the block C MuJoCo's warnings (printed to stdout by default, one per solver call while a
+    simulation diverges) go to the yielded :class:`collections.Counter` instead; the previous handler
+    comes back after it."""
+    seen: Counter = Counter()
+    previous = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(lambda msg: seen.update([msg]))
+    try:
+        yield seen
+    finally:
+        mujoco.set_mju_user_warning(previous)
+
+
 class MujocoRunner:
     """Runs episodes of a policy in C MuJoCo with the env's control loop."""
 
     def __init__(self, env_cfg, policy):
         self.cfg = env_cfg
         self.policy = policy
+        self.warnings: Counter = Counter()  # C MuJoCo's warnings over all episodes run here
         self.model, self.info = build_model(env_cfg)
         n_obs = observation.observation_size(env_cfg.obs_mode, self.info.num_obstacles)
         if policy is not None and policy.observation_size != n_obs:
@@ -137,28 +155,29 @@ class MujocoRunner:
         path = [d.qpos[0:2].copy()]
         flags = episode.initial_flags()
         stats = episode.new_stats(np.linalg.norm(d.qpos[0:2] - sc.goal_xy), scenario_lib.clearance(d.qpos[0:2], sc))
-        for step in range(1, cfg.episode_length + 1):
-            action = np.clip(self.policy(self.observe(phase, sc)), -1.0, 1.0)
-            self.apply(action, prev)
-            prev = action
-            phase = (phase + 1) % self.period
-            self_hit, obstacle_hit = self.touches()
-            finite = np.all(np.isfinite(d.qpos)) & np.all(np.isfinite(d.qvel))
-            # a diverged state keeps the last finite distance and clearance for the statistics
-            distance = np.linalg.norm(d.qpos[0:2] - sc.goal_xy) if finite else stats["final_distance"]
-            res = episode.step_rules(flags, step, d.qpos[2], finite, self_hit, obstacle_hit, distance, cfg)
-            flags = res.flags
-            clear = scenario_lib.clearance(d.qpos[0:2], sc) if finite else stats["min_clearance"]
-            stats = episode.update_stats(stats, res.outcome, flags, 0.0, distance, clear, cfg.sim.control_dt)
-            path.append(d.qpos[0:2].copy())
-            if frame_fn is not None:
-                frame_fn(self.model, d)
-            if res.done:
-                break
+        with collected_mujoco_warnings() as warned:  # a diverging simulation warns in each solver call
+            for step in range(1, cfg.episode_length + 1):
+                action = np.clip(self.policy(self.observe(phase, sc)), -1.0, 1.0)
+                self.apply(action, prev)
+                prev = action
+                phase = (phase + 1) % self.period
+                self_hit, obstacle_hit = self.touches()
+                finite = np.all(np.isfinite(d.qpos)) & np.all(np.isfinite(d.qvel))
+                # a diverged state keeps the last finite distance and clearance for the statistics
+                distance = np.linalg.norm(d.qpos[0:2] - sc.goal_xy) if finite else stats["final_distance"]
+                res = episode.step_rules(flags, step, d.qpos[2], finite, self_hit, obstacle_hit, distance, cfg)
+                flags = res.flags
+                clear = scenario_lib.clearance(d.qpos[0:2], sc) if finite else stats["min_clearance"]
+                stats = episode.update_stats(stats, res.outcome, flags, 0.0, distance, clear, cfg.sim.control_dt)
+                path.append(d.qpos[0:2].copy())
+                if frame_fn is not None:
+                    frame_fn(self.model, d)
+                if res.done:
+                    break
         path = np.array(path)
         ok = np.all(np.isfinite(path), axis=-1)
         t = float(stats["time_to_reach_s"])
-        return EpisodeResult(
+        result = EpisodeResult(
             outcome=episode.OUTCOMES[int(stats["outcome"])],
             reached=bool(stats["reached"]),
             time_to_reach_s=None if np.isnan(t) else t,
@@ -167,7 +186,10 @@ class MujocoRunner:
             min_clearance=float(stats["min_clearance"]),
             path_length=float(np.sum(np.linalg.norm(np.diff(path[ok], axis=0), axis=-1))),
             path_xy=path[ok],
+            sim_warnings=dict(warned),
         )
+        self.warnings.update(warned)
+        return result
 
 
 def make_scenario(kind: str, env_cfg, rng: np.random.Generator) -> scenario_lib.Scenario:
@@ -200,6 +222,20 @@ def summarize(results: list[EpisodeResult]) -> dict:
     return {**rates(results), "per_episode": [r.to_json() for r in results]}
 
 
+def warnings_text(counts: dict[str, int]) -> str:
+    """C MuJoCo's warnings and their counts, on one line."""
+    return "; ".join(f"'{m}' x{n}" for m, n in counts.items())
+
+
+def warnings_note(results: list[EpisodeResult]) -> str | None:
+    """One line for all the episodes' C MuJoCo warnings, or None when there were none."""
+    warned = [r.sim_warnings for r in results if r.sim_warnings]
+    if not warned:
+        return None
+    total: Counter = sum((Counter(w) for w in warned), Counter())
+    return f"note: C MuJoCo warned in {len(warned)} of {plural(len(results), 'episode')}: {warnings_text(total)}"
+
+
 # ---------------------------------------------------------------- CLI
 
 
@@ -210,7 +246,7 @@ EPILOG = """inputs:
   --episodes N      N >= 1 episodes, each with a new initial phase and pose noise
   --seed S          S >= 0: the noise (and random layouts) of the episodes
   --video FILE.mp4  the first episode, rendered offscreen (needs '.[video]' and EGL or OSMesa)
-  --json            one JSON object: rates, and per episode its outcome, arrival, path"""
+  --json            one JSON object: rates, and per episode its outcome, arrival, path, C MuJoCo warnings"""
 
 
 @closed_stdout_ends_quietly
@@ -267,6 +303,9 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         if not args.json:
             print(f"video: {out}")
+    note = warnings_note(results)
+    if note:
+        print(note, file=sys.stderr)
     summary = summarize(results)
     if args.json:
         print(json.dumps(summary, allow_nan=False))

@@ -180,6 +180,7 @@ def test_evaluate_writes_tables_and_plots(smoke_run, tmp_path):
     summary = json.loads((out / "summary.json").read_text())
     assert [r["heading_deg"] for r in summary["start_headings"]] == [0, 45, 90, 135, 180, 225, 270, 315]
     assert set(summary["cases"]) == {"turned away (180 deg)", "no obstacle", "wall on the left"}
+    assert isinstance(summary["c_mujoco_warnings"], dict)
     # the same episodes in MJX and C MuJoCo: outcome rates agree within noise (the report says which)
     for row in summary["mjx_vs_mujoco"]["rows"]:
         assert row["verdict"] == "agree within noise", row
@@ -282,7 +283,7 @@ def test_shipped_policy_still_walks_to_the_goal(path):
 
 
 @pytest.mark.timeout(600)
-def test_a_diverging_simulation_is_a_fall_in_both_backends():
+def test_a_diverging_simulation_is_a_fall_in_both_backends(capfd):
     """Servo gains of 1e9 blow the simulation up in the first control step: both backends end the episode
     there as a fall. C MuJoCo would otherwise reset the state behind our back and carry on."""
     import jax
@@ -304,8 +305,16 @@ def test_a_diverging_simulation_is_a_fall_in_both_backends():
 
     sc = scenario_lib.paper_scenario(cfg.env.scenario)
     runner = MujocoRunner(cfg.env, Push())
+    handler = mujoco.get_mju_user_warning()
     res = runner.episode(sc, np.random.default_rng(0))
     assert (res.outcome, res.steps) == ("fall", 1)
+    # the solver's warnings while it diverged are counted in the result, not printed, and the handler is back
+    assert sum(res.sim_warnings.values()) >= 1 and "WARNING" not in capfd.readouterr().out
+    assert mujoco.get_mju_user_warning() is handler and runner.warnings == res.sim_warnings
+    from mjx_biped.rollout import warnings_note
+
+    note = warnings_note([res, dataclasses.replace(res, sim_warnings={})])
+    assert note.startswith("note: C MuJoCo warned in 1 of 2 episodes: '") and warnings_note([]) is None
     assert np.all(np.isfinite(res.path_xy)) and np.isfinite(res.final_distance)
     env = BipedEnv(cfg)
     out = jax.jit(env.step)(jax.jit(env.reset)(jax.random.PRNGKey(0)), jnp.ones(12))
