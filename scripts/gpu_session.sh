@@ -45,14 +45,17 @@ train() {
   local name=$1 secs=$2; shift 2
   local run=runs/$name
   [ -f ".in/$name.tgz" ] && [ ! -d "$run" ] && tar xzf ".in/$name.tgz"  # an earlier call's run, to --resume
-  local t0=$SECONDS
-  timeout -s TERM -k 60 "$secs" python3 train.py --output "$run" "$@" 2>&1 | tee "$OUT/train_$name.log"
-  local rc=${PIPESTATUS[0]} left=$((secs - SECONDS + t0))
+  local log=$OUT/train_$name.log t0=$SECONDS
+  : >"$log"
+  # SECS ARGS...: train.py for at most SECS s, its output also in the run's log
+  timed() { local s=$1; shift; timeout -s TERM -k 60 "$s" python3 train.py --output "$run" "$@" 2>&1 | tee -a "$log"; }
+  timed "$secs" "$@"
+  local rc=${PIPESTATUS[0]} took=$((SECONDS - t0)) left=$((secs - SECONDS + t0))
   # Warp is untested on a new machine: a run that dies in its first 4 minutes starts again on impl=jax
-  if [ "$rc" -ne 0 ] && [ "$rc" -ne 124 ] && [[ " $* " != *" --resume "* ]] && [ $((SECONDS - t0)) -lt 240 ] && [ "$left" -gt 120 ]; then
-    echo "train $name: exit $rc after $((SECONDS - t0))s; again with env.sim.impl=jax for ${left}s" | tee -a "$OUT/train_$name.log"
+  if [ "$rc" -ne 0 ] && [ "$rc" -ne 124 ] && [[ " $* " != *" --resume "* ]] && [ "$took" -lt 240 ] && [ "$left" -gt 120 ]; then
+    echo "train $name: exit $rc after ${took}s; again with env.sim.impl=jax for ${left}s" | tee -a "$log"
     rm -rf "$run"
-    timeout -s TERM -k 60 "$left" python3 train.py --output "$run" "$@" --set env.sim.impl=jax 2>&1 | tee -a "$OUT/train_$name.log"
+    timed "$left" "$@" --set env.sim.impl=jax
   fi
   tar czf "$OUT/$name.tgz" "$run"
 }
