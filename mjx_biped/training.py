@@ -178,7 +178,7 @@ class Trainer:
         if resume and init_from is not None:
             raise ConfigError("--init-from", "a resume continues its own checkpoint; pass one of --resume, --init-from")
         # warm start (fine-tuning): networks, normaliser and optimizer of another run, a new run
-        self.init_from = _checkpoint_dir(Path(init_from)) if init_from is not None else None
+        self.init_from = _init_from_dir(Path(init_from)) if init_from is not None else None
         self._origin: dict = {"init_from": None, "init_env_steps": None}  # warm-start source, kept across resumes
         if resume:
             if self.output is None:
@@ -672,6 +672,20 @@ def restore_train_state(ckdir: Path, target: TrainState, step: int | None = None
 def _checkpoint_dir(path: Path) -> Path:
     """A run directory's ``checkpoints/`` or the checkpoint directory itself."""
     return path / "checkpoints" if (path / "checkpoints").is_dir() else path
+
+
+def _init_from_dir(path: Path) -> Path:
+    """``--init-from``'s checkpoint directory, checked before the new run's directory is made."""
+    if path.is_file():  # most often an exported policy.npz, which holds neither critic nor optimizer state
+        raise ConfigError(
+            "--init-from", f"{path} is a file; it takes a run directory (or its checkpoints/), not an exported policy"
+        )
+    if not path.is_dir():
+        raise ConfigError("--init-from", f"{path} does not exist")
+    d = _checkpoint_dir(path)
+    if not ckpt.checkpoint_dirs(d):
+        raise ConfigError("--init-from", f"{path} holds no checkpoint")
+    return d
 
 
 def check_new_run_dir(output: Path) -> None:

@@ -137,10 +137,15 @@ def test_a_reader_that_stops_early_ends_the_command_without_a_traceback(tmp_path
 
 
 def test_train_arguments(tmp_path):
+    (tmp_path / "empty").mkdir()
     for args, needle in ((["--seed", "-1"], "train.seed: must be >= 0"), (["--num-envs", "x"], "--num-envs"),
-                         (["--resume", "nowhere"], "not a run directory")):  # fmt: skip
+                         (["--resume", "nowhere"], "not a run directory"),
+                         (["--init-from", str(POLICY)], "is a file; it takes a run directory"),
+                         (["--init-from", "nowhere"], "nowhere does not exist"),
+                         (["--init-from", "empty", "--output", "run"], "empty holds no checkpoint")):  # fmt: skip
         r, lines = _run([str(ROOT / "train.py"), "--config", "smoke", *args], tmp_path)
         _one_line(r, lines, needle)
+    assert not (tmp_path / "run").exists()
 
 
 def test_step_counts_round_to_whole_iterations_and_json_has_no_nan(tmp_path):
