@@ -352,6 +352,10 @@ class Trainer:
         wall_before = 0.0  # wall-clock of earlier sessions of this run (resume)
         marks: dict[str, dict] = {}  # first time evaluation success reached each of SUCCESS_MARKS
         main = jax.process_index() == 0  # multi-host: every process restores, one logs and checkpoints
+        # before the run's directory is made: a source that cannot be read leaves nothing behind
+        if self.init_from is not None and not self.resume:
+            ts, init_steps = self._warm_start(ts)
+            self._origin = {"init_from": str(self.init_from), "init_env_steps": init_steps}
         if out is not None:
             ckdir = out / "checkpoints"
             if self.resume:
@@ -368,9 +372,6 @@ class Trainer:
                 mngr = ckpt.manager(ckdir, keep=t.keep_checkpoints)
             else:
                 out = None
-        if self.init_from is not None and not self.resume:
-            ts, init_steps = self._warm_start(ts)
-            self._origin = {"init_from": str(self.init_from), "init_env_steps": init_steps}
         run_wall = lambda: wall_before + clock()  # what metrics and checkpoints record
         log = MetricsLog(out, t.num_timesteps, resume_step=start_step if self.resume else None) if out else None
 
@@ -675,17 +676,14 @@ def _checkpoint_dir(path: Path) -> Path:
 
 
 def _init_from_dir(path: Path) -> Path:
-    """``--init-from``'s checkpoint directory, checked before the new run's directory is made."""
+    """``--init-from``'s checkpoint directory; a file or a missing path is refused before anything is built."""
     if path.is_file():  # most often an exported policy.npz, which holds neither critic nor optimizer state
         raise ConfigError(
             "--init-from", f"{path} is a file; it takes a run directory (or its checkpoints/), not an exported policy"
         )
     if not path.is_dir():
         raise ConfigError("--init-from", f"{path} does not exist")
-    d = _checkpoint_dir(path)
-    if not ckpt.checkpoint_dirs(d):
-        raise ConfigError("--init-from", f"{path} holds no checkpoint")
-    return d
+    return _checkpoint_dir(path)
 
 
 def check_new_run_dir(output: Path) -> None:

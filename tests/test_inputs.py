@@ -142,7 +142,7 @@ def test_train_arguments(tmp_path):
                          (["--resume", "nowhere"], "not a run directory"),
                          (["--init-from", str(POLICY)], "is a file; it takes a run directory"),
                          (["--init-from", "nowhere"], "nowhere does not exist"),
-                         (["--init-from", "empty", "--output", "run"], "empty holds no checkpoint")):  # fmt: skip
+                         (["--init-from", "empty", "--output", "run"], "no checkpoint found in")):  # fmt: skip
         r, lines = _run([str(ROOT / "train.py"), "--config", "smoke", *args], tmp_path)
         _one_line(r, lines, needle)
     assert not (tmp_path / "run").exists()
