@@ -8,6 +8,7 @@
 #   MODE scaling ARGS...  training vs env throughput (benchmarks/train_scaling.py ARGS)
 #   MODE variants ARGS... config variants side by side (benchmarks/variants.py ARGS)
 #   MODE breakdown ARGS... stages of one mjx.step (benchmarks/step_breakdown.py ARGS)
+#   MODE solver ARGS...   solver budgets against convergence, and their cost (benchmarks/solver_budget.py ARGS)
 #   MODE train NAME SECS ARGS...   train.py --output runs/NAME ARGS for at most SECS s (SIGTERM: it
 #                         checkpoints and exports), then runs/NAME.tgz under $OUT
 #   MODE trainbg NAME SECS ARGS... the same in the background (runs share the GPU); MODE wait waits for them
@@ -87,6 +88,7 @@ run_mode() {
     scaling) python3 benchmarks/train_scaling.py "$@" 2>&1 | tee -a "$OUT/scaling.log" ;;
     breakdown) python3 benchmarks/step_breakdown.py "$@" 2>&1 | tee -a "$OUT/breakdown.log" ;;
     variants) python3 benchmarks/variants.py "$@" 2>&1 | tee -a "$OUT/variants.log" ;;
+    solver) python3 benchmarks/solver_budget.py "$@" 2>&1 | tee -a "$OUT/solver.log" ;;
     train) train "$@" ;;
     trainbg)
       # several runs on one GPU: no preallocation, or the second one finds no memory

@@ -1,13 +1,16 @@
 """Benchmark helpers: RESULTS.md blocks read back and plotted per block; config variants; the step breakdown."""
 
+import argparse
 import sys
 
+import numpy as np
 import pytest
 from conftest import ROOT
 
 sys.path.insert(0, str(ROOT / "benchmarks"))
 import env_step  # noqa: E402
 import plot_results  # noqa: E402
+import solver_budget  # noqa: E402
 import step_breakdown  # noqa: E402
 import variants  # noqa: E402
 
@@ -168,3 +171,41 @@ def test_cpu_baseline_of_one_sample_is_its_own_best():
 
     c = env_step.bench_mujoco_cpu(load_config("paper"), num_envs=4, steps=2, threads=2, repeats=1)
     assert c["best_phys_sps"] == c["phys_sps"] > 0 and c["threads"] == 2
+
+
+def test_solver_budget_errors_are_per_state_norm_ratios():
+    rng = np.random.default_rng(3)
+    ref, x = rng.normal(size=(50, 4)), rng.normal(size=(50, 4))
+    ref[7] = 0.0  # a state without constraint force is compared absolutely, not divided by zero
+    ratios = [np.sqrt(np.sum((x[i] - ref[i]) ** 2)) / max(np.sqrt(np.sum(ref[i] ** 2)), 1e-6) for i in range(50)]
+    med, p99 = solver_budget.relative_error(x, ref)
+    assert med == pytest.approx(np.median(ratios)) and p99 == pytest.approx(np.percentile(ratios, 99))
+    assert solver_budget.parse_budget("4/8") == (4, 8)
+    for bad in ("4", "4/0", "a/b"):
+        with pytest.raises(argparse.ArgumentTypeError):
+            solver_budget.parse_budget(bad)
+
+
+def test_solver_budget_table_on_policy_states(capsys):
+    rc = solver_budget.main(["--impl", "c", "jax", "--budget", "1/1", "20/50", "--every", "60", "--repeats", "1",
+                             "--no-record"])  # fmt: skip
+    out = capsys.readouterr().out
+    assert rc == 0
+    rows = {tuple(r.split(" | ")[:2]): r.split(" | ") for r in out.splitlines() if " | " in r and "|" != r[0]}
+    # 20/50 is C MuJoCo's own converged answer, and it converges there
+    assert rows[("C MuJoCo", "20/50")][2:7] == ["0.0e+00 / 0.0e+00"] * 3 + ["0.0%", "-"]
+    one = rows[("C MuJoCo", "1/1")]
+    assert 0.0 <= float(one[5].rstrip("%")) <= 100.0 and float(one[3].split(" / ")[1]) > 0  # one iteration is short
+    jax_row = rows[("MJX jax", "20/50")]
+    assert jax_row[5] == "-" and float(jax_row[4].split(" / ")[0]) < 1e-2  # float32 against the float64 reference
+
+
+def test_solver_budget_random_actions_and_bad_inputs(capsys):
+    rc = solver_budget.main(["--policy", "random", "--impl", "c", "--budget", "2/2", "--every", "40", "--no-record"])
+    assert rc == 0 and "states from 8 C MuJoCo episodes" in capsys.readouterr().out
+    for bad in (["--policy", "nowhere.npz"], ["--policy", "random", "--config", "nope"], ["--every", "0"]):
+        with pytest.raises(SystemExit) as e:
+            solver_budget.main([*bad, "--impl", "c", "--no-record"])
+        assert e.value.code == 2
+    err = capsys.readouterr().err
+    assert "nowhere.npz: no such file" in err and "nope" in err and "must be >= 1" in err
