@@ -245,6 +245,8 @@ def evaluate(policy_path: Path, output: Path, episodes: int = 100, sweep_episode
                  title=f"{name}: {len(cases)} of {len(layouts)} unseen layouts, failures first "
                        f"({rrates['success_rate']:.0%} success)")  # fmt: skip
     what = "the training distribution" if random_obstacles is None else f"{random_obstacles} obstacles each"
+    if layout_overrides:  # not the training distribution any more: say how
+        what += ", with " + " ".join(layout_overrides)
     log(f"random layouts ({len(layouts)}, {what}): {episode.outcome_line(rrates)}; largest detour on the left in "
         f"{rrates['detour_left_fraction']:.0%}, median {rrates['detour_median_m']:.2f} m")  # fmt: skip
     if noise_seeds:

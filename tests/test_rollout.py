@@ -170,7 +170,7 @@ def test_evaluate_writes_tables_and_plots(smoke_run, tmp_path):
     r = subprocess.run([sys.executable, "-m", "mjx_biped.evaluate", "--policy", str(run / "policy.npz"),
                         "--output", str(out), "--episodes", "2", "--sweep-episodes", "1", "--magnitudes", "0,1.5",
                         "--random-layouts", "2", "--mjx", "--noise-seeds", "7", "--sim-set", "ls_iterations=3",
-                        "--heading-episodes", "1"],
+                        "--heading-episodes", "1", "--layouts-set", "lateral_range=1.0"],
                        capture_output=True, text=True, timeout=1100)  # fmt: skip
     assert r.returncode == 0, r.stderr[-3000:]
     for name in ("trajectory.png", "paper_layout.md", "paper_layout.csv", "start_headings.md", "start_headings.png",
@@ -184,7 +184,8 @@ def test_evaluate_writes_tables_and_plots(smoke_run, tmp_path):
     # the same episodes in MJX and C MuJoCo: outcome rates agree within noise (the report says which)
     for row in summary["mjx_vs_mujoco"]["rows"]:
         assert row["verdict"] == "agree within noise", row
-    for line in ("paper layout (2 episodes): success", "start headings (8 x 1 episode)", "MJX vs C MuJoCo, paper:"):
+    for line in ("paper layout (2 episodes): success", "start headings (8 x 1 episode)", "MJX vs C MuJoCo, paper:",
+                 "random layouts (2, the training distribution, with lateral_range=1.0)"):  # fmt: skip
         assert line in r.stdout, r.stdout[-3000:]
     assert len(summary["robustness"]) == 2 * 2 * 2
     assert {row["axis"] for row in summary["robustness"]} == {"frontal", "sagittal"}
