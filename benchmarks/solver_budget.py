@@ -247,10 +247,11 @@ def main(argv=None) -> int:
                          *(f"{m:.1e} / {q:.1e}" for m, q in cells), limit, ls_limit, f"{r['ms']:.1f}"])  # fmt: skip
             print(" | ".join(rows[-1]), flush=True)
     table = markdown_table(headers, rows)
+    steps = "every control step" if args.every == 1 else f"every {args.every}th control step"
     print(table)
     if not args.no_record:
         append_results("Solver budget against convergence (benchmarks/solver_budget.py)", table,
-                       f"policy {Path(args.policy).name}; {n} states (every {args.every}th control step of "
+                       f"policy {Path(args.policy).name}; {n} states ({steps} of "
                        f"{len(outcomes)} episodes on the paper layout from 8 start headings: {kinds}), "
                        f"{'cold (zero warm start)' if args.cold else 'warm-started from the previous step'}; "
                        f"reference C MuJoCo {REFERENCE[0]}/{REFERENCE[1]} at tolerance {REFERENCE[2]:g}")  # fmt: skip

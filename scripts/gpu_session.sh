@@ -13,8 +13,8 @@
 #                         checkpoints and exports), then runs/NAME.tgz under $OUT
 #   MODE trainbg NAME SECS ARGS... the same in the background (runs share the GPU); MODE wait waits for them
 #   MODE collect SECS     (a later call) wait up to SECS s for a detached session, then bring its files to $OUT
-#   MODE warpcache        Warp's compiled kernels to $OUT/warpcache.tgz; carried back as .in/warpcache.tgz,
-#                         setup puts them in place, so a fresh machine starts with a warm kernel cache
+#   MODE caches           Warp's compiled kernels and JAX's compiled programs to $OUT/caches.tgz; carried
+#                         back as .in/caches.tgz, setup puts them in place, so a fresh machine starts warm
 #   detach MODES...       as first word: run the modes in a session of their own, which outlives this call
 #                         (the machine stays while calls follow each other); its files go to /tmp/gs
 #   Several modes in one call: separate them with "--", e.g. setup -- check -- train paper 400 --seed 0
@@ -31,7 +31,8 @@ mkdir -p "$OUT"
 R=$PWD
 export PYTHONPATH=/tmp/site:$PWD PYTHONUNBUFFERED=1 NCCL_NVLS_ENABLE=0
 export XLA_PYTHON_CLIENT_PREALLOCATE=${XLA_PYTHON_CLIENT_PREALLOCATE:-true} XLA_PYTHON_CLIENT_MEM_FRACTION=${XLA_PYTHON_CLIENT_MEM_FRACTION:-0.7}  # Warp allocates beside XLA
-export WARP_CACHE_PATH=/tmp/warpcache  # a known place, to bring back and to carry to the next machine
+# compile caches in a known place, to bring back and to carry to the next machine
+export WARP_CACHE_PATH=/tmp/caches/warp JAX_COMPILATION_CACHE_DIR=/tmp/caches/jax
 export MJX_BIPED_RESULTS="$OUT/RESULTS.md" MJX_BIPED_COMMIT=$(cat .commit 2>/dev/null || echo "unknown (.commit not carried)")
 
 setup() {
@@ -41,21 +42,30 @@ setup() {
     [ -f /tmp/wp/warp.so.xz.partaa ] || { echo "warp: first half missing (run MODE warpA in the call before)"; return 9; }
     (cd /tmp/site && tar xJf "$R/.wB/warp_slim.tar.xz") && cat /tmp/wp/warp.so.xz.partaa .wB/warp.so.xz.part* | xz -d > /tmp/site/warp/bin/warp.so || return 9
   fi
-  if [ -f .in/warpcache.tgz ] && [ ! -d $WARP_CACHE_PATH ]; then
-    mkdir -p $WARP_CACHE_PATH && tar xzf .in/warpcache.tgz -C $WARP_CACHE_PATH &&
-      echo "warp kernel cache from .in/warpcache.tgz: $(find $WARP_CACHE_PATH -type f | wc -l) files"
+  if [ -f .in/caches.tgz ] && [ ! -d /tmp/caches ]; then
+    mkdir -p /tmp/caches && tar xzf .in/caches.tgz -C /tmp/caches &&
+      echo "compile caches from .in/caches.tgz: $(find /tmp/caches/warp -type f 2>/dev/null | wc -l) Warp files," \
+        "$(find /tmp/caches/jax -type f 2>/dev/null | wc -l) JAX files"
   fi
   nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader
   python3 -c "import jax, mujoco, brax; from mjx_biped import physics as p; print('jax', jax.__version__, jax.devices(), 'mujoco', mujoco.__version__, 'brax', brax.__version__, 'warp:', p.warp_status())"
 }
 
-warpcache() {
-  [ -d $WARP_CACHE_PATH ] || { echo "warpcache: no kernel cache at $WARP_CACHE_PATH"; return 0; }
-  tar czf "$OUT/warpcache.tgz" -C $WARP_CACHE_PATH . 2>/dev/null  # kernels still being written are left for later
-  local kb; kb=$(du -k "$OUT/warpcache.tgz" | cut -f1)
-  # what comes back is at most 16 MiB a file, and it must travel beside .wB and .whl (64 MiB a call)
-  if [ "$kb" -gt 12000 ]; then echo "warpcache: ${kb} KiB, too large to carry; left out"; rm -f "$OUT/warpcache.tgz"
-  else echo "warpcache: $OUT/warpcache.tgz, ${kb} KiB (carry it as .in/warpcache.tgz)"; fi
+caches() {
+  [ -d /tmp/caches ] || { echo "caches: nothing compiled yet"; return 0; }
+  # what comes back is at most 16 MiB a file, and it must travel beside .wB and .whl (64 MiB a call):
+  # Warp's kernels (75-110 s of compile) matter most, so they go alone when both are too large
+  local kb dirs have
+  for dirs in "warp jax" "warp"; do
+    # shellcheck disable=SC2086  # two names on purpose
+    have=$(cd /tmp/caches && ls -d $dirs 2>/dev/null | xargs)
+    [ -n "$have" ] || continue
+    # shellcheck disable=SC2086  # files still being written are left for later
+    (cd /tmp/caches && tar czf "$OUT/caches.tgz" $have) 2>/dev/null
+    kb=$(du -k "$OUT/caches.tgz" | cut -f1)
+    if [ "$kb" -le 12000 ]; then echo "caches: $OUT/caches.tgz ($have), ${kb} KiB (carry it as .in/caches.tgz)"; return 0; fi
+  done
+  echo "caches: ${kb} KiB even without JAX's, too large to carry; left out"; rm -f "$OUT/caches.tgz"
 }
 
 train() {
@@ -81,7 +91,7 @@ run_mode() {
   local mode=$1; shift
   case "$mode" in
     warpA) mkdir -p /tmp/wp && cp .wA/* /tmp/wp/ && ls -la /tmp/wp ;;
-    warpcache) warpcache ;;
+    caches) caches ;;
     setup) setup ;;
     check) JAX_PLATFORMS=cuda python3 -m pytest -q -p no:cacheprovider tests/test_gpu.py 2>&1 | tee "$OUT/check.log" ;;  # conftest defaults to the CPU
     bench) python3 benchmarks/env_step.py "$@" 2>&1 | tee -a "$OUT/bench.log" ;;
@@ -109,7 +119,7 @@ run_mode() {
       # at most 8 files come back: the logs in one archive, each run in its own
       tail -n 25 $GS/session.log; cp $GS/session.log $GS/*.tgz "$OUT"/ 2>/dev/null
       (cd $GS && tar czf "$OUT/logs.tgz" --exclude='*.tgz' --exclude=done .)
-      warpcache  # also from a session still running: the machine may not last to its end
+      caches  # also from a session still running: the machine may not last to its end
       ls -la "$OUT" ;;
     *) echo "unknown mode $mode"; return 2 ;;
   esac
