@@ -20,12 +20,14 @@ measures what that costs in the physics, on states the policy actually visits:
   iteration without meeting the tolerance (C MuJoCo: its solver statistics;
   warp: its iteration-limit overflow bit; impl=jax reports none, so "-"), and
   for warp the share whose line search used all its iterations;
-* ms per forward pass of the whole batch (a speed only on the GPU; a full
-  control step is ``substeps`` of these, see variants.py for the env's rate).
+* ms per forward pass of the whole batch (a speed only on the GPU, where
+  ``--batch`` repeats the states to a training-sized batch; a control step is
+  ``substeps`` of these, see variants.py for the env's rate).
 
     python benchmarks/solver_budget.py --budget 1/1 2/2 4/8 8/16 20/50
     python benchmarks/solver_budget.py --policy random     # the states at the start of training
     MJX_BIPED_WARP_ON_CPU=1 python benchmarks/solver_budget.py --impl jax warp   # warp's CPU kernels
+    python benchmarks/solver_budget.py --impl jax warp --batch 8192 --budget 2/2 4/8 8/16   # GPU: speed too
 """
 
 from __future__ import annotations
@@ -133,8 +135,12 @@ def c_forward(model, states: dict, newton: int, ls: int, tolerance: float) -> di
     return {"qacc": qacc, "qfrc": qfrc, "at_limit": float(np.mean(stopped)), "ls_limit": None, "ms": ms}
 
 
-def mjx_forward(env_cfg, states: dict, impl: str, newton: int, ls: int, repeats: int) -> dict:
-    """MJX's forward pass of every state (one batch) at a budget, for impl jax or warp."""
+def mjx_forward(env_cfg, states: dict, impl: str, newton: int, ls: int, repeats: int, batch: int = 0) -> dict:
+    """MJX's forward pass of every state (one batch) at a budget, for impl jax or warp.
+
+    ``batch`` > the number of states times a batch of that many worlds (the states repeated), as
+    training steps thousands at once; the errors are of the states themselves.
+    """
     import dataclasses
 
     import jax
@@ -148,7 +154,8 @@ def mjx_forward(env_cfg, states: dict, impl: str, newton: int, ls: int, repeats:
     sim = dataclasses.replace(env_cfg.sim, impl=impl, solver_iterations=newton, ls_iterations=ls)
     mj_model, _ = build_model(dataclasses.replace(env_cfg, sim=sim))
     n = len(states["qpos"])
-    phys = physics.build(mj_model, sim, max_worlds=n)
+    size = max(n, batch)
+    phys = physics.build(mj_model, sim, max_worlds=size)
 
     def one(s):
         d = phys.data0.replace(**{f: jnp.asarray(v, jnp.float32) for f, v in s.items()})
@@ -156,14 +163,14 @@ def mjx_forward(env_cfg, states: dict, impl: str, newton: int, ls: int, repeats:
         return d.qacc, d.qfrc_constraint, physics.overflow_bits(d)
 
     run = jax.jit(vmap_chunked(one, phys.batch_limit))
-    args = {f: jnp.asarray(v) for f, v in states.items()}
+    args = {f: jnp.asarray(np.resize(v, (size, *v.shape[1:]))) for f, v in states.items()}
     jax.block_until_ready(run(args))  # compile
     times = []
     for _ in range(repeats):
         t0 = time.perf_counter()
         qacc, qfrc, bits = jax.block_until_ready(run(args))
         times.append(time.perf_counter() - t0)
-    bits = np.asarray(bits)
+    qacc, qfrc, bits = (np.asarray(x)[:n] for x in (qacc, qfrc, bits))
 
     def share(bit):
         return float(np.mean((bits & bit) != 0)) if impl == "warp" else None
@@ -193,12 +200,13 @@ def main(argv=None) -> int:
     p.add_argument("--every", type=int, default=10, help="keep every N-th control step's state")
     p.add_argument("--episodes", type=int, default=1, help="episodes per start heading")
     p.add_argument("--repeats", type=int, default=3, help="timed MJX calls (median)")
+    p.add_argument("--batch", type=int, default=0, help="MJX worlds per timed call (the states repeated; GPU speed)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--cold", action="store_true", help="solve from zero accelerations (a step after a reset)")
     p.add_argument("--no-record", action="store_true", help="print only; do not append to RESULTS.md")
     args = p.parse_args(argv)
-    if args.every < 1 or args.episodes < 1 or args.repeats < 1:
-        p.error("--every, --episodes and --repeats must be >= 1")
+    if args.every < 1 or args.episodes < 1 or args.repeats < 1 or args.batch < 0:
+        p.error("--every, --episodes and --repeats must be >= 1, --batch >= 0")
     if args.policy != "random" and not Path(args.policy).is_file():
         p.error(f"--policy {args.policy}: no such file (an exported policy.npz, or 'random')")
     if "warp" in args.impl:
@@ -228,14 +236,14 @@ def main(argv=None) -> int:
     headers = ["backend", "budget", "qacc error vs own converged (median / p99)",
                "constraint force error vs own converged (median / p99)",
                "constraint force error vs C converged (median / p99)", "stopped unconverged", "line search at budget",
-               f"ms per forward of {n}"]  # fmt: skip
+               f"ms per forward (C: {n} states; MJX: batch of {max(n, args.batch)})"]  # fmt: skip
     rows = []
     for impl in args.impl:
 
         def solve(newton, ls, impl=impl):
             if impl == "c":
                 return c_forward(model, states, newton, ls, model.opt.tolerance)
-            return mjx_forward(env_cfg, states, impl, newton, ls, args.repeats)
+            return mjx_forward(env_cfg, states, impl, newton, ls, args.repeats, args.batch)
 
         own = solve(*REFERENCE[:2])  # the backend's own answer at the reference budget (its float precision)
         for newton, ls in args.budget:

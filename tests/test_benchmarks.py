@@ -188,7 +188,7 @@ def test_solver_budget_errors_are_per_state_norm_ratios():
 
 def test_solver_budget_table_on_policy_states(capsys):
     rc = solver_budget.main(["--impl", "c", "jax", "--budget", "1/1", "20/50", "--every", "60", "--repeats", "1",
-                             "--no-record"])  # fmt: skip
+                             "--batch", "40", "--no-record"])  # fmt: skip
     out = capsys.readouterr().out
     assert rc == 0
     rows = {tuple(r.split(" | ")[:2]): r.split(" | ") for r in out.splitlines() if " | " in r and "|" != r[0]}
@@ -203,7 +203,12 @@ def test_solver_budget_table_on_policy_states(capsys):
 def test_solver_budget_random_actions_and_bad_inputs(capsys):
     rc = solver_budget.main(["--policy", "random", "--impl", "c", "--budget", "2/2", "--every", "40", "--no-record"])
     assert rc == 0 and "states from 8 C MuJoCo episodes" in capsys.readouterr().out
-    for bad in (["--policy", "nowhere.npz"], ["--policy", "random", "--config", "nope"], ["--every", "0"]):
+    for bad in (
+        ["--policy", "nowhere.npz"],
+        ["--policy", "random", "--config", "nope"],
+        ["--every", "0"],
+        ["--batch", "-1"],
+    ):
         with pytest.raises(SystemExit) as e:
             solver_budget.main([*bad, "--impl", "c", "--no-record"])
         assert e.value.code == 2
