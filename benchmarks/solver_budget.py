@@ -67,8 +67,9 @@ class RandomActions:
         return self.rng.uniform(-1.0, 1.0, 12)
 
 
-def collect_states(policy: str, config: str, every: int, episodes: int, seed: int) -> tuple[dict, object, list]:
-    """States of C MuJoCo episodes: arrays qpos, qvel, ctrl, qacc_warmstart, mocap_pos; the env config; outcomes.
+def collect_states(policy: str, config: str, every: int, episodes: int, seed: int) -> tuple[dict, object, object, list]:
+    """States of C MuJoCo episodes (arrays qpos, qvel, ctrl, qacc_warmstart, mocap_pos), the C model that made
+    them, the env config and the episodes' outcomes.
 
     ``policy``: an exported policy.npz (its own config), or "random" (uniform actions, config ``config``).
     """
@@ -105,14 +106,16 @@ def collect_states(policy: str, config: str, every: int, episodes: int, seed: in
     for h in HEADINGS_DEG:
         for _ in range(episodes):
             outcomes.append(runner.episode(turned(base, h), rng, frame_fn=record).outcome)
-    return {f: np.stack(v) for f, v in states.items()}, cfg, outcomes
+    return {f: np.stack(v) for f, v in states.items()}, runner.model, cfg, outcomes
 
 
-def c_forward(model, states: dict, newton: int, ls: int, tolerance: float) -> dict:
-    """C MuJoCo's forward pass of every state at a budget: qacc, qfrc_constraint, share stopped unconverged."""
+def c_forward(model, states: dict, newton: int, ls: int, tolerance: float | None = None) -> dict:
+    """C MuJoCo's forward pass of every state at a budget (``tolerance`` None: the model's own): qacc,
+    qfrc_constraint, share stopped unconverged."""
     import mujoco
 
     saved = model.opt.iterations, model.opt.ls_iterations, model.opt.tolerance
+    tolerance = model.opt.tolerance if tolerance is None else tolerance
     model.opt.iterations, model.opt.ls_iterations, model.opt.tolerance = newton, ls, tolerance
     d = mujoco.MjData(model)
     n = len(states["qpos"])
@@ -216,19 +219,17 @@ def main(argv=None) -> int:
         if not ok:
             p.error(f"--impl warp cannot run here: {why}")
 
-    from mjx_biped.rollout import MujocoRunner
-
     t0 = time.monotonic()
     try:
-        states, env_cfg, outcomes = collect_states(args.policy, args.config, args.every, args.episodes, args.seed)
+        collected = collect_states(args.policy, args.config, args.every, args.episodes, args.seed)
     except (ValueError, FileNotFoundError) as e:  # a bad policy file or config name: one line
         p.error(str(e))
+    states, model, env_cfg, outcomes = collected
     if args.cold:
         states["qacc_warmstart"] = np.zeros_like(states["qacc_warmstart"])
     n = len(states["qpos"])
     kinds = {o: outcomes.count(o) for o in sorted(set(outcomes))}
     print(f"{n} states from {len(outcomes)} C MuJoCo episodes ({kinds}) in {time.monotonic() - t0:.0f} s", flush=True)
-    model = MujocoRunner(env_cfg, None).model
     ref = c_forward(model, states, *REFERENCE)
     print(f"reference: C MuJoCo {REFERENCE[0]}/{REFERENCE[1]}, tolerance {REFERENCE[2]:g}: "
           f"{ref['at_limit']:.1%} of states still at the limit", flush=True)  # fmt: skip
@@ -242,7 +243,7 @@ def main(argv=None) -> int:
 
         def solve(newton, ls, impl=impl):
             if impl == "c":
-                return c_forward(model, states, newton, ls, model.opt.tolerance)
+                return c_forward(model, states, newton, ls)
             return mjx_forward(env_cfg, states, impl, newton, ls, args.repeats, args.batch)
 
         own = solve(*REFERENCE[:2])  # the backend's own answer at the reference budget (its float precision)
