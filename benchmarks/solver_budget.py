@@ -221,10 +221,10 @@ def main(argv=None) -> int:
 
     t0 = time.monotonic()
     try:
-        collected = collect_states(args.policy, args.config, args.every, args.episodes, args.seed)
+        states, model, env_cfg, outcomes = collect_states(args.policy, args.config, args.every, args.episodes,
+                                                          args.seed)  # fmt: skip
     except (ValueError, FileNotFoundError) as e:  # a bad policy file or config name: one line
         p.error(str(e))
-    states, model, env_cfg, outcomes = collected
     if args.cold:
         states["qacc_warmstart"] = np.zeros_like(states["qacc_warmstart"])
     n = len(states["qpos"])
