@@ -82,7 +82,10 @@ def learning_curves(metrics_csv: str | Path, out_png: str | Path, title: str = "
                     label=f"{name} (evaluation)")  # fmt: skip
     ax.set_ylim(-0.02, 1.02)
     ax.set_ylabel("share of episodes")
-    ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=8)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=8)
+    else:  # a run shorter than one episode
+        ax.text(0.5, 0.5, "no finished episode yet", ha="center", va="center", transform=ax.transAxes)
     if "curriculum/stage" in data:
         stage = data["curriculum/stage"]
         changes = np.flatnonzero(np.diff(stage) != 0) + 1

@@ -149,8 +149,9 @@ def test_train_arguments(tmp_path):
 
 
 def test_step_counts_round_to_whole_iterations_and_json_has_no_nan(tmp_path):
+    # the smoke run's env and layout (conftest.TINY): its compiled programs come from the session's cache
     args = ["--config", "smoke", "--output", "run", "--num-timesteps", "700", "--set", "train.log_every_steps=640",
-            "--set", "env.episode_length=20"]  # fmt: skip
+            "--set", "env.episode_length=40"]  # fmt: skip
     r = subprocess.run([sys.executable, str(ROOT / "train.py"), *args], capture_output=True, text=True, timeout=600,
                        cwd=tmp_path)  # fmt: skip
     assert r.returncode == 0, r.stderr[-2000:]

@@ -1,4 +1,5 @@
 import csv
+import warnings
 
 from mjx_biped.metrics_log import MetricsLog
 from mjx_biped.plotting import learning_curves, read_csv
@@ -24,6 +25,14 @@ def test_late_metrics_widen_the_csv_and_resume_trims(tmp_path):
     assert [float(r["env_steps"]) for r in _rows(tmp_path / "metrics.csv")] == [100.0, 200.0]
     resumed.write({"env_steps": 300, "sps": 1.0, "episode/return": 5.0})
     assert [r["episode/return"] for r in _rows(tmp_path / "metrics.csv")] == ["2.0", "3.0", "5.0"]
+
+
+def test_curves_of_a_run_shorter_than_an_episode(tmp_path):
+    log = MetricsLog(tmp_path, total_steps=100, tensorboard=False)
+    log.write({"env_steps": 100, "sps": 1.0, "episode/return": float("nan")})
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no outcome to draw: a note on the panel, not an empty legend's warning
+        assert learning_curves(tmp_path / "metrics.csv", tmp_path / "lc.png").stat().st_size > 0
 
 
 def test_progress_line_has_eta_from_the_steady_rate_and_rates(tmp_path):

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import ROOT, TINY
+from conftest import ROOT
 from conftest import run_train as _train
 
 
@@ -183,27 +183,35 @@ import mjx_biped.training as tr
 from mjx_biped import load_config
 # plain SGD: Adam turns the float-rounding noise of a near-zero gradient entry into a full step
 tr.make_optimizer = lambda cfg: optax.chain(optax.clip_by_global_norm(1.0), optax.sgd(1e-3))
-cfg = load_config("smoke", ["train.num_timesteps=320", "train.log_every_steps=160", "ppo.num_minibatches=1",
-                            "ppo.normalize_advantage=false", "env.episode_length=40", "ppo.unroll_length=10",
-                            "env.obs_mode=relative", "env.scenario.kind=random"])
-t = tr.Trainer(cfg, None, verbose=False, export=False)
+sets = ["train.log_every_steps=160", "ppo.num_minibatches=1", "ppo.normalize_advantage=false",
+        "env.episode_length=40", "ppo.unroll_length=10", "env.obs_mode=relative", "env.scenario.kind=random"]
+run = sys.argv[2] if len(sys.argv) > 2 else None  # a run directory: also write it, then resume it
+t = tr.Trainer(load_config("smoke", sets + ["train.num_timesteps=320"]), run, export=False)
 r = t.run()
 leaves = [np.asarray(x) for x in jax.tree.leaves(r.params)]
 np.savez(sys.argv[1], *leaves, spread=t.replica_spread, n=jax.device_count())
+if run:
+    tr.Trainer(load_config("smoke", sets + ["train.num_timesteps=480"]), run, resume=True, export=False).run()
 """
 
 
 @pytest.mark.timeout(1200)
-def test_two_virtual_devices_match_one(tmp_path):
+def test_two_virtual_devices_match_one_write_once_and_resume(tmp_path):
     """Envs split over 2 devices: the devices' parameter copies stay identical, and the run is the
-    one-device run up to float rounding (each env's noise comes from its global index)."""
+    one-device run up to float rounding (each env's noise comes from its global index). Its logs are
+    written once, not per device, and it resumes on 2 devices."""
+    from mjx_biped import load_config
+    from mjx_biped.config import ConfigError
+    from mjx_biped.training import Layout
+
     script = tmp_path / "equiv.py"
     script.write_text(EQUIV)
-    out = {}
+    out, run = {}, tmp_path / "multi"
     for n in (1, 2):
         env = {**os.environ, "JAX_PLATFORMS": "cpu", "XLA_FLAGS": f"--xla_force_host_platform_device_count={n}"}
-        r = subprocess.run([sys.executable, str(script), str(tmp_path / f"{n}.npz")], capture_output=True, text=True,
-                           timeout=900, env=env, cwd=tmp_path)  # fmt: skip
+        args = [str(tmp_path / f"{n}.npz"), *([str(run)] if n == 2 else [])]
+        r = subprocess.run([sys.executable, str(script), *args], capture_output=True, text=True, timeout=900,
+                           env=env, cwd=tmp_path)  # fmt: skip
         assert r.returncode == 0, r.stderr[-3000:]
         out[n] = np.load(tmp_path / f"{n}.npz")
     assert int(out[2]["n"]) == 2 and float(out[2]["spread"]) == 0.0
@@ -211,24 +219,13 @@ def test_two_virtual_devices_match_one(tmp_path):
     for k in leaves:
         np.testing.assert_allclose(out[2][k], out[1][k], rtol=1e-4, atol=2e-6, err_msg=k)
 
-
-@pytest.mark.timeout(1200)
-def test_two_virtual_devices_write_once_and_resume(tmp_path):
-    env = {"XLA_FLAGS": "--xla_force_host_platform_device_count=2", "JAX_PLATFORMS": "cpu"}
-    out = tmp_path / "multi"
-    args = ["--config", "smoke", "--output", str(out), "--no-export", *TINY, "--set", "train.num_timesteps=1280"]
-    r = _train(args, cwd=tmp_path, env=env)
-    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-3000:]
-    assert "16 envs on 2 x cpu" in r.stdout
-    rows = _csv(out / "metrics.csv")
-    assert [float(x["env_steps"]) for x in rows] == [640.0, 1280.0]  # written once, not per device
-    r = _train(["--resume", str(out), "--no-export", "--num-timesteps", "2560"], cwd=tmp_path, env=env)
-    assert r.returncode == 0, r.stderr[-3000:]
-    steps = sorted(int(p.name) for p in (out / "checkpoints").iterdir() if p.name.isdigit())
-    assert steps[-1] == 2560
-    bad = _train(["--config", "smoke", "--output", str(tmp_path / "odd"), "--num-envs", "3",
-                  "--set", "ppo.batch_size=3"], cwd=tmp_path, env=env, timeout=300)  # fmt: skip
-    assert bad.returncode == 2 and "cannot be split over 2 devices" in bad.stderr
+    assert "16 envs on 2 x cpu" in r.stdout and f"resumed {run / 'checkpoints'}" in r.stdout
+    rows = _csv(run / "metrics.csv")
+    assert [float(x["env_steps"]) for x in rows] == [160.0, 320.0, 480.0]  # written once, not per device
+    steps = sorted(int(p.name) for p in (run / "checkpoints").iterdir() if p.name.isdigit())
+    assert steps[-1] == 480
+    with pytest.raises(ConfigError, match="cannot be split over 2 devices"):
+        Layout.of(load_config("smoke", ["train.num_envs=3", "ppo.batch_size=3"]), 2)
 
 
 def test_init_from_warm_starts_a_changed_task(smoke_run):
@@ -271,7 +268,7 @@ def test_sigterm_mid_call_stops_within_seconds_with_a_checkpoint_and_a_policy(tm
     args = ["--config", "smoke", "--output", str(out), *[a for s in sets for a in ("--set", s)]]
     proc = subprocess.Popen([sys.executable, str(ROOT / "train.py"), *args], cwd=tmp_path, text=True,
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT)  # fmt: skip
-    lines = []
+    lines, drop_s = [], None
     try:
         for line in proc.stdout:
             lines.append(line)
@@ -280,15 +277,21 @@ def test_sigterm_mid_call_stops_within_seconds_with_a_checkpoint_and_a_policy(tm
         time.sleep(3.0)  # inside the second call now
         t0 = time.monotonic()
         proc.send_signal(signal.SIGTERM)
-        rest, _ = proc.communicate(timeout=120)
-        stop_s = time.monotonic() - t0
+        for line in proc.stdout:
+            lines.append(line)
+            if "SIGTERM: stopping; the call in progress is dropped" in line:
+                drop_s = time.monotonic() - t0
+                break
+        rest, _ = proc.communicate(timeout=180)
     finally:
         if proc.poll() is None:
             proc.kill()
     text = "".join(lines) + rest
     assert proc.returncode == 0, text[-3000:]
-    assert "SIGTERM: stopping; the call in progress is dropped" in text
-    assert stop_s < 30, f"stopped after {stop_s:.0f} s"  # plots and the export included
+    # The loop gives a call 5 s of grace; waiting for the call instead would take the rest of its
+    # ~40 s. What follows (checkpoint, export, plots) shares the cores with the dropped call, so its
+    # length says nothing about the stop and is not timed here.
+    assert drop_s is not None and drop_s < 20, f"the stop was seen after {drop_s} s"
     steps = sorted(int(p.name) for p in (out / "checkpoints").iterdir() if p.name.isdigit())
     assert steps == [640 * 64]  # the first call's state: the dropped one is not saved
     assert (out / "policy.npz").is_file() and (out / "summary.json").is_file()
@@ -303,7 +306,8 @@ def test_library_train_follows_the_cli_rules(smoke_run, tmp_path):
         train(load_config("smoke"), output=out, verbose=False)
     with pytest.raises(ConfigError, match="is a file"):
         train(load_config("smoke"), output=out / "policy.npz", verbose=False)
-    cfg = load_config("smoke", ["train.num_timesteps=640", "train.log_every_steps=640", "env.episode_length=20"])
+    # the smoke run's env (conftest.TINY): its compiled programs come from the session's cache
+    cfg = load_config("smoke", ["train.num_timesteps=640", "train.log_every_steps=640", "env.episode_length=40"])
     result = train(cfg, output=tmp_path / "lib", verbose=False)
     assert result.policy_path == tmp_path / "lib" / "policy.npz" and result.policy_path.is_file()
     for name in ("config.yaml", "metrics.csv", "summary.json", "learning_curves.png"):
