@@ -24,8 +24,8 @@ from pathlib import Path  # noqa: E402
 import pytest  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
-TINY = [
-    "--set", "train.num_timesteps=2560", "--set", "train.log_every_steps=640",
+TINY = [  # 2500 env steps round up to 4 whole iterations of 640: the smoke run also shows the rounding
+    "--set", "train.num_timesteps=2500", "--set", "train.log_every_steps=640",
     "--set", "train.checkpoint_every_steps=1280", "--set", "env.episode_length=40",
 ]  # fmt: skip
 

@@ -148,16 +148,11 @@ def test_train_arguments(tmp_path):
     assert not (tmp_path / "run").exists()
 
 
-def test_step_counts_round_to_whole_iterations_and_json_has_no_nan(tmp_path):
-    # the smoke run's env and layout (conftest.TINY): its compiled programs come from the session's cache
-    args = ["--config", "smoke", "--output", "run", "--num-timesteps", "700", "--set", "train.log_every_steps=640",
-            "--set", "env.episode_length=40"]  # fmt: skip
-    r = subprocess.run([sys.executable, str(ROOT / "train.py"), *args], capture_output=True, text=True, timeout=600,
-                       cwd=tmp_path)  # fmt: skip
-    assert r.returncode == 0, r.stderr[-2000:]
-    assert "train.num_timesteps 700 rounds up to whole iterations: 1,280 env steps (2 iterations of 640)" in r.stdout
-    assert "[100.0%] 1.28k/1.28k steps" in r.stdout and "2 calls" in r.stdout and "1 iteration/call" in r.stdout
-    json.loads((tmp_path / "run" / "summary.json").read_text(), parse_constant=lambda c: pytest.fail(c))
+def test_step_counts_round_to_whole_iterations_and_json_has_no_nan(smoke_run, tmp_path):
+    out, stdout = smoke_run
+    assert "train.num_timesteps 2,500 rounds up to whole iterations: 2,560 env steps (4 iterations of 640)" in stdout
+    assert "[100.0%] 2.56k/2.56k steps" in stdout and "4 calls" in stdout and "1 iteration/call" in stdout
+    json.loads((out / "summary.json").read_text(), parse_constant=lambda c: pytest.fail(c))
     r = subprocess.run([sys.executable, str(ROOT / "train.py"), "--config", "smoke", "--output", "zero",
                         "--num-timesteps", "0"], capture_output=True, text=True, timeout=600, cwd=tmp_path)  # fmt: skip
     assert r.returncode == 0, r.stderr[-2000:]
