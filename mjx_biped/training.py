@@ -59,7 +59,7 @@ from mjx_biped.metrics_log import MetricsLog, Stopwatch, fmt_steps, plural
 AXIS = "devices"
 ACTIVATIONS = {"relu": linen.relu, "swish": linen.swish, "tanh": linen.tanh, "elu": linen.elu}
 SUCCESS_MARKS = (0.5, 0.9, 0.95)  # evaluation success levels whose first wall-clock time summary.json records
-CPU_SPS = 2_500  # env steps/s of the smoke config measured on a 2-core CPU (README): for the size warning
+CPU_SPS = 1_600  # env steps/s of the paper config at 2048 envs on a 2-core CPU (RESULTS.md): for the size warning
 
 
 class TrainState(NamedTuple):
@@ -78,7 +78,7 @@ class TrainResult:
     env_steps: int
     wall_time_s: float
     time_to_first_step_s: float
-    params: tuple  # (normalizer, policy, value)
+    params: tuple  # (normalizer, policy, value), NumPy arrays
     metrics: dict[str, float]
     checkpoint_dir: Path | None
     policy_path: Path | None = None
@@ -392,7 +392,7 @@ class Trainer:
         if self.devices[0].platform == "cpu" and total_iters * lay.steps_per_iteration > 50 * CPU_SPS * 60:
             hours = total_iters * lay.steps_per_iteration / CPU_SPS / 3600
             self._log(f"warning: {fmt_steps(total_iters * lay.steps_per_iteration)} env steps with {t.num_envs:,} "
-                      f"envs on a CPU take about {hours:.0f} h (about {CPU_SPS:,} env steps/s measured on 2 cores); "
+                      f"envs on a CPU take about {hours:.0f} h (about {CPU_SPS:,} env steps/s on 2 cores); "
                       "for a quick run use --config smoke")  # fmt: skip
         if cur.active:
             self._log(f"curriculum: {cur.describe()} (from {cur.stage_start:,} env steps)")
@@ -487,7 +487,8 @@ class Trainer:
         self.replica_spread = _replica_spread(rep.params) if not dropped else None
         if self.replica_spread:
             self._log(f"warning: the devices' copies of the parameters differ by up to {self.replica_spread:.3g}")
-        final = jax.tree.map(jnp.asarray, host_ts)
+        # host arrays: a device op here would queue behind a dropped call and hold the stop for its whole length
+        final = host_ts
         steady = float(np.median(call_times[1:])) if len(call_times) > 1 else None
         result = TrainResult(
             config=cfg, output=out, env_steps=steps, wall_time_s=clock(), time_to_first_step_s=first_step_s,

@@ -95,7 +95,7 @@ def test_sigkill_then_resume_continues(smoke_run, tmp_path):
     out = tmp_path / "run"
     origin, _ = smoke_run  # a warm start, so the resume must also keep where it started from
     args = ["--config", "smoke", "--output", str(out), "--no-export", "--init-from", str(origin),
-            "--set", "train.num_timesteps=100000", "--set", "train.log_every_steps=640",
+            "--set", "train.num_timesteps=400000", "--set", "train.log_every_steps=640",
             "--set", "train.checkpoint_every_steps=1280", "--set", "train.keep_checkpoints=10",
             "--set", "env.episode_length=40"]  # fmt: skip
     proc = subprocess.Popen([sys.executable, str(ROOT / "train.py"), *args], cwd=tmp_path,
@@ -258,10 +258,10 @@ def test_init_from_warm_starts_a_changed_task(smoke_run):
 def test_sigterm_mid_call_stops_within_seconds_with_a_checkpoint_and_a_policy(tmp_path):
     """A call takes far longer than the stop may: the run drops it, checkpoints the last finished one."""
     out = tmp_path / "run"
-    # one call of 64 iterations (about 40 s on 2 cores) after the first: SIGTERM lands inside it
+    # calls of 256 iterations (about 60 s on 2 cores): SIGTERM lands inside the second
     sets = [
-        "train.num_timesteps=100000",
-        "train.iterations_per_call=64",
+        "train.num_timesteps=400000",
+        "train.iterations_per_call=256",
         "env.episode_length=40",
         "train.checkpoint_every_steps=1",
     ]
@@ -283,17 +283,19 @@ def test_sigterm_mid_call_stops_within_seconds_with_a_checkpoint_and_a_policy(tm
                 drop_s = time.monotonic() - t0
                 break
         rest, _ = proc.communicate(timeout=180)
+        exit_s = time.monotonic() - t0
     finally:
         if proc.poll() is None:
             proc.kill()
     text = "".join(lines) + rest
     assert proc.returncode == 0, text[-3000:]
     # The loop gives a call 5 s of grace; waiting for the call instead would take the rest of its
-    # ~40 s. What follows (checkpoint, export, plots) shares the cores with the dropped call, so its
-    # length says nothing about the stop and is not timed here.
+    # ~60 s, and so would the outputs or the exit if anything in them queued behind it on the device.
     assert drop_s is not None and drop_s < 20, f"the stop was seen after {drop_s} s"
+    # the dropped call runs about a minute more: the process must not wait for it
+    assert exit_s < 45, f"the process exited {exit_s:.1f} s after SIGTERM"
     steps = sorted(int(p.name) for p in (out / "checkpoints").iterdir() if p.name.isdigit())
-    assert steps == [640 * 64]  # the first call's state: the dropped one is not saved
+    assert steps == [640 * 256]  # the first call's state: the dropped one is not saved
     assert (out / "policy.npz").is_file() and (out / "summary.json").is_file()
 
 
