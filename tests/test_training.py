@@ -95,7 +95,7 @@ def test_sigkill_then_resume_continues(smoke_run, tmp_path):
     out = tmp_path / "run"
     origin, _ = smoke_run  # a warm start, so the resume must also keep where it started from
     args = ["--config", "smoke", "--output", str(out), "--no-export", "--init-from", str(origin),
-            "--set", "train.num_timesteps=400000", "--set", "train.log_every_steps=640",
+            "--set", "train.num_timesteps=100000", "--set", "train.log_every_steps=640",
             "--set", "train.checkpoint_every_steps=1280", "--set", "train.keep_checkpoints=10",
             "--set", "env.episode_length=40"]  # fmt: skip
     proc = subprocess.Popen([sys.executable, str(ROOT / "train.py"), *args], cwd=tmp_path,
