@@ -487,12 +487,11 @@ class Trainer:
         self.replica_spread = _replica_spread(rep.params) if not dropped else None
         if self.replica_spread:
             self._log(f"warning: the devices' copies of the parameters differ by up to {self.replica_spread:.3g}")
-        # host arrays: a device op here would queue behind a dropped call and hold the stop for its whole length
-        final = host_ts
         steady = float(np.median(call_times[1:])) if len(call_times) > 1 else None
+        # host arrays: a device op here would queue behind a dropped call and hold the stop for its whole length
         result = TrainResult(
             config=cfg, output=out, env_steps=steps, wall_time_s=clock(), time_to_first_step_s=first_step_s,
-            params=_params_of(final), metrics=metrics, checkpoint_dir=(out / "checkpoints") if out else None,
+            params=_params_of(host_ts), metrics=metrics, checkpoint_dir=(out / "checkpoints") if out else None,
             history=history, stopped=stop.why,
         )  # fmt: skip
         if out is not None:

@@ -292,7 +292,6 @@ def test_sigterm_mid_call_stops_within_seconds_with_a_checkpoint_and_a_policy(tm
     # The loop gives a call 5 s of grace; waiting for the call instead would take the rest of its
     # ~60 s, and so would the outputs or the exit if anything in them queued behind it on the device.
     assert drop_s is not None and drop_s < 20, f"the stop was seen after {drop_s} s"
-    # the dropped call runs about a minute more: the process must not wait for it
     assert exit_s < 45, f"the process exited {exit_s:.1f} s after SIGTERM"
     steps = sorted(int(p.name) for p in (out / "checkpoints").iterdir() if p.name.isdigit())
     assert steps == [640 * 256]  # the first call's state: the dropped one is not saved
