@@ -138,12 +138,13 @@ def main(argv: list[str] | None = None) -> int:
     how = f"stopped ({result.stopped})" if result.stopped else "done"
     print(f"{how}: {result.env_steps:,} env steps in {result.wall_time_s:.1f} s "
           f"(first step after {result.time_to_first_step_s:.1f} s); outputs in {output}")  # fmt: skip
-    if result.stopped == "SIGTERM":
-        # every output is written; a normal exit would wait in XLA's teardown for the dropped call to end
+    code = 130 if result.stopped == "interrupted" else 0
+    if result.stopped:
+        # every output is written; a normal exit would wait in XLA's teardown for a dropped call to end
         sys.stdout.flush()
         sys.stderr.flush()
-        os._exit(0)
-    return 130 if result.stopped == "interrupted" else 0
+        os._exit(code)
+    return code
 
 
 if __name__ == "__main__":
