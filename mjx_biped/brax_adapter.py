@@ -25,15 +25,14 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from mjx_biped import episode, physics
-from mjx_biped.env import METRIC_KEYS, PHYSICS_KEYS, BipedEnv, EnvState
+from mjx_biped import episode, physics, rewards
+from mjx_biped.env import PHYSICS_KEYS, BipedEnv, EnvState
 
 # per-episode statistics published when an episode ends: return and length, the outcome (one-hot, exactly
 # one is 1), first arrival and its time (0 where not reached), final distance, closest approach, the sum of
 # every reward term
 OUTCOME_KEYS = episode.OUTCOMES
-_TERMS = [k for k in METRIC_KEYS if k not in ("distance_to_goal", "min_clearance", "outcome", "reached", "collision",
-                                              "self_collision", "fall", *PHYSICS_KEYS)]  # fmt: skip
+_TERMS = (*rewards.LOCOMOTION_TERMS, *rewards.DISTANCE_TERMS)
 EPISODE_KEYS = (
     "return", "length", *OUTCOME_KEYS, "reached", "time_to_reach_s", "final_distance", "min_clearance",
     *[f"term/{k}" for k in _TERMS],
@@ -91,7 +90,7 @@ class TrainingWrapper:
     def step(self, state: EnvState, action: jax.Array) -> EnvState:
         nstate = self._step(state, action)
         m = nstate.metrics
-        stats = episode.update_stats(state.info["stats"], m["outcome"], nstate.flags, nstate.reward,
+        stats = episode.update_stats(state.info["stats"], m["outcome"], m["fall_cause"], nstate.flags, nstate.reward,
                                      m["distance_to_goal"], m["min_clearance"], self.env.dt, jnp)  # fmt: skip
         terms = {k: state.info["terms"][k] + m[k] for k in _TERMS}
         done = nstate.done > 0

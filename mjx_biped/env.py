@@ -39,7 +39,7 @@ PHYSICS_KEYS = ("buffer_overflow", "solver_limit", "linesearch_limit")
 METRIC_KEYS = (
     *rewards.LOCOMOTION_TERMS,
     *rewards.DISTANCE_TERMS,
-    "distance_to_goal", "min_clearance", "outcome", "reached", "collision", "self_collision", "fall",
+    "distance_to_goal", "min_clearance", "outcome", "fall_cause", "reached", "collision", "self_collision", "fall",
     *PHYSICS_KEYS,
 )  # fmt: skip
 
@@ -189,6 +189,7 @@ class BipedEnv:
         metrics["distance_to_goal"] = jnp.linalg.norm(qpos[0:2] - sc.goal_xy)
         metrics["min_clearance"] = scenario_lib.clearance(qpos[0:2], sc, jnp)
         metrics["outcome"] = jnp.asarray(episode.RUNNING, jnp.float32)
+        metrics["fall_cause"] = jnp.asarray(episode.NO_FALL, jnp.float32)
         return EnvState(
             pipeline_state=data,
             obs=obs,
@@ -263,6 +264,7 @@ class BipedEnv:
             distance_to_goal=jnp.where(finite, distance, state.metrics["distance_to_goal"]),
             min_clearance=jnp.where(finite, scenario_lib.clearance(base_xy, sc, jnp), state.metrics["min_clearance"]),
             outcome=res.outcome.astype(jnp.float32),
+            fall_cause=res.fall_cause.astype(jnp.float32),
             reached=res.flags.reached.astype(jnp.float32),
             collision=obstacle_hit.astype(jnp.float32),
             self_collision=self_hit.astype(jnp.float32),

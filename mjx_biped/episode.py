@@ -13,7 +13,8 @@ Every episode ends as exactly one of :data:`OUTCOMES`:
 - ``collision``: an obstacle was touched (it ends the episode unless
   ``termination.obstacle_contact`` is off; then it still decides the outcome);
 - ``fall``: base height out of [min_height, max_height], a non-finite state
-  (the simulation diverged), or legs crossing when that ends the episode;
+  (the simulation diverged), or legs crossing when that ends the episode
+  (which of them: :data:`FALL_CAUSES`, reported beside the outcome);
 - ``success``: the time limit came with the base inside ``success_radius`` of
   the destination, where it has been ever since it first got there: a robot
   that walks on past its destination has not arrived;
@@ -33,6 +34,10 @@ import numpy as np
 OUTCOMES = ("success", "collision", "fall", "timeout")
 SUCCESS, COLLISION, FALL, TIMEOUT = range(4)
 RUNNING = -1
+# what ended a fall; "base low" is a robot on the ground, "legs crossing" one still standing
+FALL_CAUSES = ("base low", "base high", "diverged", "legs crossing")
+BASE_LOW, BASE_HIGH, DIVERGED, LEGS_CROSSING = range(4)
+NO_FALL = -1
 
 
 def control_target(action, prev_action, default_pose, sim, xp=np):
@@ -68,6 +73,17 @@ class StepResult(NamedTuple):
     truncated: Any  # the time limit ends it now
     done: Any
     outcome: Any  # one of SUCCESS..TIMEOUT when done, RUNNING before
+    fall_cause: Any  # index into FALL_CAUSES when this step ends the episode as a fall would, else NO_FALL
+
+
+def fall_cause(base_z, finite, self_hit, tcfg, xp=np):
+    """Which of :data:`FALL_CAUSES` makes this step a fall, :data:`NO_FALL` if none: the first that holds of
+    a non-finite state, base_z < min_height, base_z > max_height, legs touching (if ``tcfg.self_collision``)."""
+    legs = xp.asarray(self_hit, dtype=bool) & bool(tcfg.self_collision)
+    code = xp.where(legs, LEGS_CROSSING, NO_FALL)
+    code = xp.where(base_z > tcfg.max_height, BASE_HIGH, code)
+    code = xp.where(base_z < tcfg.min_height, BASE_LOW, code)
+    return xp.where(~xp.asarray(finite, dtype=bool), DIVERGED, code).astype(np.int32)
 
 
 def step_rules(flags: Flags, step_count, base_z, finite, self_hit, obstacle_hit, distance, env_cfg,
@@ -89,19 +105,21 @@ def step_rules(flags: Flags, step_count, base_z, finite, self_hit, obstacle_hit,
         left=flags.left | (flags.reached & ~inside),
         reach_step=xp.where(first, step_count, flags.reach_step).astype(np.int32),
     )
-    failed = fall | (self_hit if tcfg.self_collision else False)
+    cause = fall_cause(base_z, finite, self_hit, tcfg, xp)
+    failed = cause != NO_FALL
     terminated = failed | (obstacle_hit if tcfg.obstacle_contact else False)
     truncated = (step_count >= env_cfg.episode_length) & ~terminated
     done = terminated | truncated
     arrived = new_flags.reached & ~new_flags.left
     final = xp.where(collided, COLLISION, xp.where(failed, FALL, xp.where(arrived, SUCCESS, TIMEOUT)))
     outcome = xp.where(done, final, RUNNING).astype(np.int32)
-    return StepResult(new_flags, fall, self_hit, obstacle_hit, terminated, truncated, done, outcome)
+    return StepResult(new_flags, fall, self_hit, obstacle_hit, terminated, truncated, done, outcome, cause)
 
 
 # ------------------------------------------------------------------ statistics
 
-STAT_KEYS = ("return", "length", "outcome", "reached", "time_to_reach_s", "final_distance", "min_clearance")
+STAT_KEYS = ("return", "length", "outcome", "fall_cause", "reached", "time_to_reach_s", "final_distance",
+             "min_clearance")  # fmt: skip
 
 
 def new_stats(distance, clearance, xp=np) -> dict[str, Any]:
@@ -111,6 +129,7 @@ def new_stats(distance, clearance, xp=np) -> dict[str, Any]:
         "return": zero,
         "length": zero,
         "outcome": xp.full(zero.shape, RUNNING, dtype=np.int32),
+        "fall_cause": xp.full(zero.shape, NO_FALL, dtype=np.int32),
         "reached": xp.zeros(zero.shape, dtype=bool),
         "time_to_reach_s": xp.full(zero.shape, np.nan, dtype=np.float32),
         "final_distance": zero + distance,
@@ -118,15 +137,16 @@ def new_stats(distance, clearance, xp=np) -> dict[str, Any]:
     }
 
 
-def update_stats(stats: dict, outcome, flags: Flags, reward, distance, clearance, dt: float,
+def update_stats(stats: dict, outcome, cause, flags: Flags, reward, distance, clearance, dt: float,
                  xp=np) -> dict[str, Any]:  # fmt: skip
-    """Statistics after one more step: its outcome code and flags (:func:`step_rules`), reward, distance
-    to the destination and clearance to the obstacles after it; ``dt`` the control step (s)."""
+    """Statistics after one more step: its outcome code, fall cause and flags (:func:`step_rules`), reward,
+    distance to the destination and clearance to the obstacles after it; ``dt`` the control step (s)."""
     reach = flags.reach_step
     return {
         "return": stats["return"] + reward,
         "length": stats["length"] + 1.0,
         "outcome": xp.asarray(outcome, dtype=np.int32),
+        "fall_cause": xp.asarray(cause, dtype=np.int32),
         "reached": flags.reached,
         "time_to_reach_s": xp.where(reach >= 0, reach * dt, np.nan).astype(np.float32),
         "final_distance": xp.asarray(distance, dtype=np.float32),
@@ -141,8 +161,9 @@ def outcome_names(codes) -> list[str]:
 def summarize(stats: dict[str, Any]) -> dict[str, Any]:
     """Rates and means over finished episodes (per-episode arrays of STAT_KEYS), as plain numbers.
 
-    Rates of the four outcomes add up to 1; ``reached_rate`` counts first arrivals; the time to
-    arrival is averaged over the episodes that arrived. Means of nothing are None (JSON null).
+    Rates of the four outcomes add up to 1; ``fall_causes`` splits ``fall_rate`` by
+    :data:`FALL_CAUSES`; ``reached_rate`` counts first arrivals; the time to arrival is averaged over
+    the episodes that arrived. Means of nothing are None (JSON null).
     """
     s = {k: np.asarray(stats[k]) for k in STAT_KEYS if k in stats}  # C MuJoCo computes no reward: no return
     n = int(s["outcome"].size)
@@ -155,6 +176,9 @@ def summarize(stats: dict[str, Any]) -> dict[str, Any]:
     out: dict[str, Any] = {"episodes": n}
     for code, name in enumerate(OUTCOMES):
         out[f"{name}_rate"] = mean(s["outcome"] == code)
+    if "fall_cause" in s:
+        fell = s["outcome"] == FALL
+        out["fall_causes"] = {c: mean(fell & (s["fall_cause"] == i)) for i, c in enumerate(FALL_CAUSES)}
     out["reached_rate"] = mean(s["reached"])
     out["mean_time_to_reach_s"] = mean(s["time_to_reach_s"][s["reached"]])
     if "return" in s:
@@ -165,6 +189,14 @@ def summarize(stats: dict[str, Any]) -> dict[str, Any]:
 
 
 def outcome_line(rates: dict) -> str:
-    """``success 0.95 | collision 0.05 | fall 0.00 | timeout 0.00 | reached 1.00`` from :func:`summarize`."""
-    names = [*OUTCOMES, "reached"]
-    return " | ".join(f"{n} {rates[f'{n}_rate']:.2f}" for n in names if rates.get(f"{n}_rate") is not None)
+    """``success 0.90 | collision 0.05 | fall 0.05 (base low 0.04, legs crossing 0.01) | timeout 0.00 | reached 1.00``
+    from :func:`summarize` (the fall's causes where it reports them)."""
+    parts = []
+    for n in (*OUTCOMES, "reached"):
+        rate = rates.get(f"{n}_rate")
+        if rate is None:
+            continue
+        causes = rates.get("fall_causes") if n == "fall" else None
+        why = ", ".join(f"{c} {v:.2f}" for c, v in (causes or {}).items() if v)
+        parts.append(f"{n} {rate:.2f}" + (f" ({why})" if why else ""))
+    return " | ".join(parts)

@@ -50,8 +50,8 @@ def run_episodes(
         nstate = step(state, policy_fn(state.obs))
         m = nstate.metrics
         alive = st["outcome"] == episode.RUNNING
-        new = episode.update_stats(st, m["outcome"], nstate.flags, nstate.reward, m["distance_to_goal"],
-                                   m["min_clearance"], env.dt, jnp)  # fmt: skip
+        new = episode.update_stats(st, m["outcome"], m["fall_cause"], nstate.flags, nstate.reward,
+                                   m["distance_to_goal"], m["min_clearance"], env.dt, jnp)  # fmt: skip
         st = jax.tree.map(lambda a, b: jnp.where(alive, a, b), new, st)
         path = nstate.pipeline_state.qpos[:, 0:2] if record_path else None
         return (nstate, st), path

@@ -47,6 +47,7 @@ class EpisodeResult:
     final_distance: float  # m, at the end (the last finite state's)
     min_clearance: float
     path_length: float
+    fall_cause: str | None = None  # one of mjx_biped.episode.FALL_CAUSES when the outcome is a fall
     path_xy: np.ndarray = dataclasses.field(repr=False, default=None)
     sim_warnings: dict[str, int] = dataclasses.field(default_factory=dict)  # C MuJoCo's: message -> count
 
@@ -57,9 +58,10 @@ class EpisodeResult:
     def stats(self) -> dict:
         """This episode as the statistics :func:`mjx_biped.episode.summarize` reads."""
         t = self.time_to_reach_s
-        return {"outcome": episode.OUTCOMES.index(self.outcome), "reached": self.reached, "length": self.steps,
-                "time_to_reach_s": np.nan if t is None else t, "final_distance": self.final_distance,
-                "min_clearance": self.min_clearance}  # fmt: skip
+        cause = episode.FALL_CAUSES.index(self.fall_cause) if self.fall_cause else episode.NO_FALL
+        return {"outcome": episode.OUTCOMES.index(self.outcome), "fall_cause": cause, "reached": self.reached,
+                "length": self.steps, "time_to_reach_s": np.nan if t is None else t,
+                "final_distance": self.final_distance, "min_clearance": self.min_clearance}  # fmt: skip
 
     def to_json(self) -> dict:
         d = dataclasses.asdict(self)
@@ -168,7 +170,8 @@ class MujocoRunner:
                 res = episode.step_rules(flags, step, d.qpos[2], finite, self_hit, obstacle_hit, distance, cfg)
                 flags = res.flags
                 clear = scenario_lib.clearance(d.qpos[0:2], sc) if finite else stats["min_clearance"]
-                stats = episode.update_stats(stats, res.outcome, flags, 0.0, distance, clear, cfg.sim.control_dt)
+                stats = episode.update_stats(stats, res.outcome, res.fall_cause, flags, 0.0, distance, clear,
+                                             cfg.sim.control_dt)  # fmt: skip
                 path.append(d.qpos[0:2].copy())
                 if frame_fn is not None:
                     frame_fn(self.model, d)
@@ -177,14 +180,16 @@ class MujocoRunner:
         path = np.array(path)
         ok = np.all(np.isfinite(path), axis=-1)
         t = float(stats["time_to_reach_s"])
+        outcome = int(stats["outcome"])
         result = EpisodeResult(
-            outcome=episode.OUTCOMES[int(stats["outcome"])],
+            outcome=episode.OUTCOMES[outcome],
             reached=bool(stats["reached"]),
             time_to_reach_s=None if np.isnan(t) else t,
             steps=int(stats["length"]),
             final_distance=float(stats["final_distance"]),
             min_clearance=float(stats["min_clearance"]),
             path_length=float(np.sum(np.linalg.norm(np.diff(path[ok], axis=0), axis=-1))),
+            fall_cause=episode.FALL_CAUSES[int(stats["fall_cause"])] if outcome == episode.FALL else None,
             path_xy=path[ok],
             sim_warnings=dict(warned),
         )
@@ -291,7 +296,8 @@ def main(argv: list[str] | None = None) -> int:
         results.append(r)
         if not args.json:
             ttr = f"{r.time_to_reach_s:.2f} s" if r.time_to_reach_s is not None else "-"
-            print(f"episode {ep}: {r.outcome} (reached: {ttr}, final distance {r.final_distance:.2f} m, "
+            why = f": {r.fall_cause}" if r.fall_cause else ""
+            print(f"episode {ep}: {r.outcome}{why} (reached: {ttr}, final distance {r.final_distance:.2f} m, "
                   f"min clearance {r.min_clearance:.2f} m, path {r.path_length:.2f} m, {r.steps} steps)")  # fmt: skip
     if video is not None:
         from mjx_biped.video import render_episode

@@ -108,6 +108,7 @@ def check_touch_detection(env, reset, step) -> None:
     q = q.at[info.leg_qpos_adr[LEG_JOINTS.index("L_HIP_R")]].set(-0.349)
     out = step(s.replace(pipeline_state=s.pipeline_state.replace(qpos=q)), jnp.zeros(12))
     assert float(out.metrics["self_collision"]) == 1.0 and float(out.done) == 1.0
+    assert int(out.metrics["fall_cause"]) == 3  # episode.FALL_CAUSES: legs crossing
     sc = s.scenario._replace(obstacles_xy=s.scenario.obstacles_xy.at[0].set(jnp.array([0.05, -0.096])))
     out2 = step(reset(jax.random.PRNGKey(0), sc), jnp.zeros(12))
     assert float(out2.metrics["collision"]) == 1.0 and float(out2.done) == 1.0

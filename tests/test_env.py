@@ -117,6 +117,7 @@ def test_non_finite_state_is_terminated_and_sanitised(env, jit_reset, jit_step):
     assert float(out.done) == 1.0
     assert np.all(np.isfinite(np.asarray(out.obs))) and np.isfinite(float(out.reward))
     assert float(out.metrics["fall"]) == 1.0 and int(out.metrics["outcome"]) == episode.FALL
+    assert episode.FALL_CAUSES[int(out.metrics["fall_cause"])] == "diverged"
 
 
 def test_self_and_obstacle_collisions_detected_in_mjx(env, jit_reset, jit_step):

@@ -20,6 +20,16 @@ def _cfg(**term):
 def _expected(collided, reached, left, z, finite, self_hit, obstacle_hit, distance, step, tcfg):
     """The rules in words: what one step does to the flags, whether the episode ends, and how."""
     fall = (not finite) or z < tcfg.min_height or z > tcfg.max_height
+    if not finite:
+        cause = "diverged"
+    elif z < tcfg.min_height:
+        cause = "base low"
+    elif z > tcfg.max_height:
+        cause = "base high"
+    elif tcfg.self_collision and self_hit:
+        cause = "legs crossing"
+    else:
+        cause = None
     touched = collided or obstacle_hit
     inside = distance < R
     now_reached = reached or inside
@@ -37,7 +47,7 @@ def _expected(collided, reached, left, z, finite, self_hit, obstacle_hit, distan
         outcome = episode.SUCCESS
     else:
         outcome = episode.TIMEOUT
-    return touched, now_reached, now_left, fall, ends_early, time_up, outcome
+    return touched, now_reached, now_left, fall, ends_early, time_up, outcome, cause
 
 
 CASES = list(itertools.product([False, True], [False, True], [False, True], [0.3, 0.8, 1.6], [True, False],
@@ -56,7 +66,8 @@ def test_rules_case_by_case(term):
         r = episode.step_rules(flags, step, z, np.bool_(finite), np.bool_(self_hit), np.bool_(obstacle_hit),
                                distance, cfg)  # fmt: skip
         got = (bool(r.flags.collided), bool(r.flags.reached), bool(r.flags.left), bool(r.fall), bool(r.terminated),
-               bool(r.truncated), int(r.outcome))  # fmt: skip
+               bool(r.truncated), int(r.outcome),
+               episode.FALL_CAUSES[int(r.fall_cause)] if int(r.fall_cause) != episode.NO_FALL else None)  # fmt: skip
         assert got == _expected(*c, cfg.termination), c
         assert bool(r.done) == (got[4] or got[5])
         # first arrival is stamped with its step, later ones keep it
@@ -111,19 +122,26 @@ def test_statistics_and_summary():
     for step, (d, c) in enumerate([(2.0, 0.5), (0.2, 0.3), (0.1, 0.8)], 1):
         r = episode.step_rules(flags, step, 0.8, True, False, False, d, _cfg())
         flags = r.flags
-        st = episode.update_stats(st, r.outcome, flags, 1.5, d, c, dt)
+        st = episode.update_stats(st, r.outcome, r.fall_cause, flags, 1.5, d, c, dt)
     np.testing.assert_allclose([st["return"], st["length"], st["min_clearance"]], [4.5, 3.0, 0.3], rtol=1e-6)
     assert bool(st["reached"]) and float(st["time_to_reach_s"]) == pytest.approx(2 * dt)
-    assert int(st["outcome"]) == episode.RUNNING  # 3 of T steps: not over
+    assert int(st["outcome"]) == episode.RUNNING and int(st["fall_cause"]) == episode.NO_FALL  # 3 of T: not over
     with pytest.raises(ValueError, match="not ended"):
         episode.summarize({k: np.asarray([v]) for k, v in st.items()})
-    runs = {"outcome": np.array([0, 0, 1, 3]), "reached": np.array([True, True, False, True]),
+    runs = {"outcome": np.array([0, 0, 1, 3]), "fall_cause": np.array([-1, -1, 0, -1]),  # a fall and a touch
+            "reached": np.array([True, True, False, True]),
             "time_to_reach_s": np.array([2.0, 4.0, np.nan, 1.0]), "length": np.array([10, 10, 4, 10]),
             "final_distance": np.array([0.1, 0.2, 2.0, 1.0]),
             "min_clearance": np.array([1.0, 1.0, 0.0, 1.0])}  # fmt: skip
     s = episode.summarize(runs)
     assert (s["success_rate"], s["collision_rate"], s["fall_rate"], s["timeout_rate"]) == (0.5, 0.25, 0.0, 0.25)
     assert s["reached_rate"] == 0.75 and s["mean_time_to_reach_s"] == pytest.approx(7 / 3)
+    assert s["fall_causes"] == dict.fromkeys(episode.FALL_CAUSES, 0.0)  # the collision's fall is not a fall
     assert "mean_return" not in s and cfg.episode_length == T
     line = episode.outcome_line(s)
     assert line.startswith("success 0.50 | collision 0.25 | fall 0.00 | timeout 0.25 | reached 0.75")
+    runs["outcome"] = np.array([2, 2, 2, 3])
+    runs["fall_cause"] = np.array([0, 3, 0, -1])
+    s = episode.summarize(runs)
+    assert s["fall_causes"] == {"base low": 0.5, "base high": 0.0, "diverged": 0.0, "legs crossing": 0.25}
+    assert "| fall 0.75 (base low 0.50, legs crossing 0.25) | timeout 0.25 |" in episode.outcome_line(s)

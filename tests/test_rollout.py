@@ -63,6 +63,7 @@ def test_numpy_policy_and_rollout_without_jax(smoke_run, tmp_path):
     assert sum(rates) == pytest.approx(1.0) and "reached_rate" in out and "mean_time_to_reach_s" in out
     for ep in out["per_episode"]:
         assert ep["outcome"] in ("success", "collision", "fall", "timeout")
+        assert (ep["fall_cause"] in ("base low", "base high", "diverged", "legs crossing")) == (ep["outcome"] == "fall")
         for key in ("reached", "time_to_reach_s", "min_clearance", "final_distance", "path_length", "steps"):
             assert key in ep
 
@@ -308,7 +309,7 @@ def test_a_diverging_simulation_is_a_fall_in_both_backends(capfd):
     runner = MujocoRunner(cfg.env, Push())
     handler = mujoco.get_mju_user_warning()
     res = runner.episode(sc, np.random.default_rng(0))
-    assert (res.outcome, res.steps) == ("fall", 1)
+    assert (res.outcome, res.fall_cause, res.steps) == ("fall", "diverged", 1)
     # the solver's warnings while it diverged are counted in the result, not printed, and the handler is back
     assert sum(res.sim_warnings.values()) >= 1 and "WARNING" not in capfd.readouterr().out
     assert mujoco.get_mju_user_warning() is handler and runner.warnings == res.sim_warnings
@@ -320,6 +321,7 @@ def test_a_diverging_simulation_is_a_fall_in_both_backends(capfd):
     env = BipedEnv(cfg)
     out = jax.jit(env.step)(jax.jit(env.reset)(jax.random.PRNGKey(0)), jnp.ones(12))
     assert float(out.done) == 1.0 and int(out.metrics["outcome"]) == 2  # episode.FALL
+    assert int(out.metrics["fall_cause"]) == 2  # episode.FALL_CAUSES: diverged, as in C MuJoCo
     # the same blow-up with MuJoCo's auto-reset left on: a finite state, nothing to see
     runner.model.opt.disableflags &= ~int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
     runner.reset(sc, np.random.default_rng(0))
