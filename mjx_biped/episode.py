@@ -95,7 +95,9 @@ def step_rules(flags: Flags, step_count, base_z, finite, self_hit, obstacle_hit,
     """
     tcfg = env_cfg.termination
     finite, self_hit, obstacle_hit = (xp.asarray(v, dtype=bool) for v in (finite, self_hit, obstacle_hit))
-    fall = (base_z < tcfg.min_height) | (base_z > tcfg.max_height) | ~finite
+    cause = fall_cause(base_z, finite, self_hit, tcfg, xp)
+    failed = cause != NO_FALL
+    fall = failed & (cause != LEGS_CROSSING)  # the base out of bounds or a diverged state
     collided = flags.collided | obstacle_hit
     inside = distance < env_cfg.scenario.success_radius
     first = inside & ~flags.reached
@@ -105,8 +107,6 @@ def step_rules(flags: Flags, step_count, base_z, finite, self_hit, obstacle_hit,
         left=flags.left | (flags.reached & ~inside),
         reach_step=xp.where(first, step_count, flags.reach_step).astype(np.int32),
     )
-    cause = fall_cause(base_z, finite, self_hit, tcfg, xp)
-    failed = cause != NO_FALL
     terminated = failed | (obstacle_hit if tcfg.obstacle_contact else False)
     truncated = (step_count >= env_cfg.episode_length) & ~terminated
     done = terminated | truncated
