@@ -29,13 +29,13 @@ from mjx_biped import episode, physics, rewards
 from mjx_biped.env import PHYSICS_KEYS, BipedEnv, EnvState
 
 # per-episode statistics published when an episode ends: return and length, the outcome (one-hot, exactly
-# one is 1), first arrival and its time (0 where not reached), final distance, closest approach, the sum of
-# every reward term
+# one is 1), the fall split by cause, first arrival and its time (0 where not reached), final distance,
+# closest approach, the sum of every reward term
 OUTCOME_KEYS = episode.OUTCOMES
 _TERMS = (*rewards.LOCOMOTION_TERMS, *rewards.DISTANCE_TERMS)
 EPISODE_KEYS = (
-    "return", "length", *OUTCOME_KEYS, "reached", "time_to_reach_s", "final_distance", "min_clearance",
-    *[f"term/{k}" for k in _TERMS],
+    "return", "length", *OUTCOME_KEYS, *[f"fall/{k}" for k in episode.FALL_CAUSE_KEYS], "reached",
+    "time_to_reach_s", "final_distance", "min_clearance", *[f"term/{k}" for k in _TERMS],
 )  # fmt: skip
 
 
@@ -95,10 +95,12 @@ class TrainingWrapper:
         terms = {k: state.info["terms"][k] + m[k] for k in _TERMS}
         done = nstate.done > 0
         counted = done & (state.info["partial"] == 0)
+        falls = episode.falls_by_cause(stats["outcome"], stats["fall_cause"], jnp)
         finished = {
             "return": stats["return"],
             "length": stats["length"],
             **{name: (stats["outcome"] == code).astype(jnp.float32) for code, name in enumerate(OUTCOME_KEYS)},
+            **{f"fall/{k}": v.astype(jnp.float32) for k, v in falls.items()},
             "reached": stats["reached"].astype(jnp.float32),
             "time_to_reach_s": jnp.where(stats["reached"], stats["time_to_reach_s"], 0.0),
             "final_distance": stats["final_distance"],

@@ -38,6 +38,7 @@ RUNNING = -1
 FALL_CAUSES = ("base low", "base high", "diverged", "legs crossing")
 BASE_LOW, BASE_HIGH, DIVERGED, LEGS_CROSSING = range(4)
 NO_FALL = -1
+FALL_CAUSE_KEYS = tuple(c.replace(" ", "_") for c in FALL_CAUSES)  # in metric names and csv columns
 
 
 def control_target(action, prev_action, default_pose, sim, xp=np):
@@ -154,6 +155,13 @@ def update_stats(stats: dict, outcome, cause, flags: Flags, reward, distance, cl
     }
 
 
+def falls_by_cause(outcome, cause, xp=np) -> dict[str, Any]:
+    """Per episode, for each of :data:`FALL_CAUSE_KEYS`: ended as a fall, by that cause (an episode that
+    collided as it fell is a collision, with no fall cause)."""
+    fell = xp.asarray(outcome) == FALL
+    return {k: fell & (xp.asarray(cause) == i) for i, k in enumerate(FALL_CAUSE_KEYS)}
+
+
 def outcome_names(codes) -> list[str]:
     return [OUTCOMES[int(c)] if 0 <= int(c) < len(OUTCOMES) else "running" for c in np.ravel(codes)]
 
@@ -177,8 +185,8 @@ def summarize(stats: dict[str, Any]) -> dict[str, Any]:
     for code, name in enumerate(OUTCOMES):
         out[f"{name}_rate"] = mean(s["outcome"] == code)
     if "fall_cause" in s:
-        fell = s["outcome"] == FALL
-        out["fall_causes"] = {c: mean(fell & (s["fall_cause"] == i)) for i, c in enumerate(FALL_CAUSES)}
+        by_cause = falls_by_cause(s["outcome"], s["fall_cause"]).values()
+        out["fall_causes"] = {c: mean(v) for c, v in zip(FALL_CAUSES, by_cause)}
     out["reached_rate"] = mean(s["reached"])
     out["mean_time_to_reach_s"] = mean(s["time_to_reach_s"][s["reached"]])
     if "return" in s:

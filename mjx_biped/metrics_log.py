@@ -14,6 +14,8 @@ import sys
 import time
 from pathlib import Path
 
+from mjx_biped.episode import FALL_CAUSE_KEYS, FALL_CAUSES, OUTCOMES, outcome_line
+
 # columns in a stable order; any other metric is appended after these
 CORE_COLUMNS = (
     "env_steps", "wall_time_s", "sps", "episodes", "episode/return", "episode/length",
@@ -108,8 +110,9 @@ class MetricsLog:
             parts.append(stage)
         if row.get("episodes", 0) > 0:
             parts += [f"return {row['episode/return']:.1f}", f"len {row['episode/length']:.0f}"]
-            parts += [f"{k} {row[f'episode/{k}']:.2f}" for k in ("success", "collision", "fall", "timeout", "reached")
-                      if f"episode/{k}" in row]  # fmt: skip
+            rates = {f"{k}_rate": row[f"episode/{k}"] for k in (*OUTCOMES, "reached") if f"episode/{k}" in row}
+            causes = {c: row.get(f"episode/fall/{k}", 0.0) for c, k in zip(FALL_CAUSES, FALL_CAUSE_KEYS)}
+            parts.append(outcome_line({**rates, "fall_causes": causes}))
         if "eval/success_rate" in row:
             parts.append(f"eval success {row['eval/success_rate']:.2f}")
         return " | ".join(parts)

@@ -49,7 +49,7 @@ from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
 
 from mjx_biped import checkpoint as ckpt
-from mjx_biped import provenance
+from mjx_biped import episode, provenance
 from mjx_biped.brax_adapter import EPISODE_KEYS, OUTCOME_KEYS, TrainingWrapper
 from mjx_biped.config import Config, ConfigError, config_from_dict, config_to_dict, dump_config
 from mjx_biped.curriculum import Curriculum
@@ -335,6 +335,8 @@ class Trainer:
             policy = make_policy(params, deterministic=True)
             stats = run_episodes(env, lambda obs: policy(obs, key)[0], jax.random.split(key, n), task=task)
             out = {k: jnp.mean(stats["outcome"] == code) for code, k in enumerate(OUTCOME_KEYS)}
+            falls = episode.falls_by_cause(stats["outcome"], stats["fall_cause"], jnp)
+            out.update({f"fall/{k}": jnp.mean(v) for k, v in falls.items()})
             out.update(reached=jnp.mean(stats["reached"]), **{k: jnp.mean(stats[k]) for k in ("return", "length")})
             return out
 

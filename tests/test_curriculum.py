@@ -111,6 +111,9 @@ def test_curriculum_run_logs_stages_evaluates_and_resumes_in_its_stage(tmp_path)
     assert all(x["eval/success_rate"] != "" for x in rows)  # the trainer's evaluation ran each call
     rates = [float(rows[-1][f"eval/{k}_rate"]) for k in ("success", "collision", "fall", "timeout")]
     assert sum(rates) == pytest.approx(1.0)
+    from mjx_biped.episode import FALL_CAUSE_KEYS
+
+    assert sum(float(rows[-1][f"eval/fall/{k}"]) for k in FALL_CAUSE_KEYS) == pytest.approx(rates[2])
     summary = json.loads((out / "summary.json").read_text())
     assert summary["curriculum"]["stage"] == 1 and summary["curriculum"]["name"] == "far"
     # the exported policy describes the stage it trained on last

@@ -45,6 +45,8 @@ def test_progress_line_has_eta_from_the_steady_rate_and_rates(tmp_path):
     line = log.progress(row, 50.0, "stage 1/2 easy")
     assert "ETA 00:00:15" in line and "50 sps" in line and "stage 1/2 easy" in line
     assert "success 0.25 | collision 0.25 | fall 0.50 | timeout 0.00 | reached 0.50" in line
+    split = log.progress({**row, "episode/fall/base_low": 0.25, "episode/fall/legs_crossing": 0.25}, 50.0)
+    assert "| fall 0.50 (base low 0.25, legs crossing 0.25) | timeout 0.00 |" in split
     done = log.progress({**row, "env_steps": 1000.0}, 50.0)
     assert "100.0%" in done and "ETA 00:00:00" in done
     log.close()

@@ -32,6 +32,12 @@ def test_smoke_run_writes_everything(smoke_run):
     for key in ("episode/return", "episode/length", "episode/success", "episode/collision", "episode/fall",
                 "episode/term/foot_force", "loss/total_loss", "sps"):  # fmt: skip
         assert key in rows[0]
+    from mjx_biped.episode import FALL_CAUSE_KEYS
+
+    for r in rows:  # the causes split the fall rate
+        if float(r["episodes"]) > 0:
+            split = sum(float(r[f"episode/fall/{k}"]) for k in FALL_CAUSE_KEYS)
+            assert split == pytest.approx(float(r["episode/fall"]), abs=1e-6)
     assert "ETA" in stdout and "sps" in stdout
     summary = json.loads((out / "summary.json").read_text())
     assert summary["env_steps"] == 2560 and summary["time_to_first_step_s"] > 0
