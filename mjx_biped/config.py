@@ -304,6 +304,9 @@ class TrainConfig:
     # how often (env steps) to log, evaluate-by-training-metrics and checkpoint
     log_every_steps: int = 1_000_000
     checkpoint_every_steps: int = 5_000_000
+    # and after a call that ends this long (s) after the last checkpoint (0: by steps only): a killed CPU run,
+    # whose 2 M env steps take 20 min, loses at most one call
+    checkpoint_every_s: float = 600.0
     keep_checkpoints: int = 3
     # training iterations fused into one compiled call (fewer host round trips)
     iterations_per_call: int = 0  # 0: chosen from log_every_steps
@@ -319,6 +322,7 @@ class TrainConfig:
         _require(self.seed >= 0, "seed", f"must be >= 0, got {self.seed}")
         _require(self.log_every_steps >= 1, "log_every_steps", "must be >= 1")
         _require(self.checkpoint_every_steps >= 1, "checkpoint_every_steps", "must be >= 1")
+        _require(self.checkpoint_every_s >= 0, "checkpoint_every_s", "must be >= 0 (0: by steps only)")
         _require(self.keep_checkpoints >= 1, "keep_checkpoints", "must be >= 1")
         _require(self.iterations_per_call >= 0, "iterations_per_call", "must be >= 0")
         _require(self.eval_every_steps >= 0, "eval_every_steps", "must be >= 0")

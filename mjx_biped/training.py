@@ -412,6 +412,7 @@ class Trainer:
         history: list[dict] = list(log.rows) if log is not None else []
         first_step_s, call_times = float("nan"), []
         steps = last_ckpt = last_eval = start_step
+        last_ckpt_s = clock()
         metrics: dict[str, float] = {}
         warned: set[str] = set()
         stop = _StopFlag(enabled=out is not None)
@@ -468,9 +469,10 @@ class Trainer:
                     why = f" (evaluation success {evaluated:.2f})" if evaluated is not None else ""
                     self._log(f"curriculum: {cur.describe()} from {steps:,} env steps{why}")
                 last = call == num_calls - 1 or stop.flag
-                if mngr is not None and (steps - last_ckpt >= t.checkpoint_every_steps or last):
+                late = 0 < t.checkpoint_every_s <= clock() - last_ckpt_s
+                if mngr is not None and (steps - last_ckpt >= t.checkpoint_every_steps or late or last):
                     self._save(mngr, host_ts, steps, run_wall(), marks)
-                    last_ckpt = steps
+                    last_ckpt, last_ckpt_s = steps, clock()
                 if stop.flag:
                     self._log(f"{stop.why}: checkpoint saved, stopping")
                     break

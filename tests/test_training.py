@@ -321,6 +321,23 @@ def test_library_train_follows_the_cli_rules(smoke_run, tmp_path):
         assert (tmp_path / "lib" / name).is_file(), name
 
 
+def test_a_run_also_checkpoints_by_wall_clock(smoke_run, tmp_path):
+    from mjx_biped import load_config, train
+    from mjx_biped.config import ConfigError
+
+    def saved(every_s, steps, name):
+        sets = [f"train.num_timesteps={steps}", "train.log_every_steps=640", "env.episode_length=40",
+                "train.checkpoint_every_steps=1000000", "train.keep_checkpoints=5",
+                f"train.checkpoint_every_s={every_s}"]  # fmt: skip
+        train(load_config("smoke", sets), output=tmp_path / name, verbose=False, export=False)
+        return sorted(int(p.name) for p in (tmp_path / name / "checkpoints").iterdir() if p.name.isdigit())
+
+    assert saved(1e-6, 1920, "by_time") == [640, 1280, 1920]  # every call ends "late"
+    assert saved(0, 1280, "by_steps") == [1280]  # by steps only: just the final one
+    with pytest.raises(ConfigError, match="checkpoint_every_s"):
+        load_config("smoke", ["train.checkpoint_every_s=-1"])
+
+
 def test_checkpoints_record_versions_and_warn_when_they_differ(smoke_run, tmp_path):
     import shutil
 
