@@ -304,8 +304,8 @@ class TrainConfig:
     # how often (env steps) to log, evaluate-by-training-metrics and checkpoint
     log_every_steps: int = 1_000_000
     checkpoint_every_steps: int = 5_000_000
-    # and after a call that ends this long (s) after the last checkpoint (0: by steps only): a killed CPU run,
-    # whose 2 M env steps take 20 min, loses at most one call
+    # and after a call that ends this long (s) after the last checkpoint (0: by steps only): a killed CPU run
+    # of the paper config (a call of 2 M env steps takes 15-20 min there) loses at most one call
     checkpoint_every_s: float = 600.0
     keep_checkpoints: int = 3
     # training iterations fused into one compiled call (fewer host round trips)
