@@ -95,12 +95,11 @@ class TrainingWrapper:
         terms = {k: state.info["terms"][k] + m[k] for k in _TERMS}
         done = nstate.done > 0
         counted = done & (state.info["partial"] == 0)
-        falls = episode.falls_by_cause(stats["outcome"], stats["fall_cause"], jnp)
+        ends = episode.outcome_flags(stats["outcome"], stats["fall_cause"], jnp)
         finished = {
             "return": stats["return"],
             "length": stats["length"],
-            **{name: (stats["outcome"] == code).astype(jnp.float32) for code, name in enumerate(OUTCOME_KEYS)},
-            **{f"fall/{k}": v.astype(jnp.float32) for k, v in falls.items()},
+            **{k: v.astype(jnp.float32) for k, v in ends.items()},
             "reached": stats["reached"].astype(jnp.float32),
             "time_to_reach_s": jnp.where(stats["reached"], stats["time_to_reach_s"], 0.0),
             "final_distance": stats["final_distance"],

@@ -162,6 +162,15 @@ def falls_by_cause(outcome, cause, xp=np) -> dict[str, Any]:
     return {k: fell & (xp.asarray(cause) == i) for i, k in enumerate(FALL_CAUSE_KEYS)}
 
 
+def outcome_flags(outcome, cause, xp=np) -> dict[str, Any]:
+    """Per episode: which of :data:`OUTCOMES` it ended as (exactly one is true) and, keyed
+    ``fall/<cause>``, :func:`falls_by_cause`; what training statistics and evaluations average."""
+    outcome = xp.asarray(outcome)
+    flags = {name: outcome == code for code, name in enumerate(OUTCOMES)}
+    flags.update({f"fall/{k}": v for k, v in falls_by_cause(outcome, cause, xp).items()})
+    return flags
+
+
 def outcome_names(codes) -> list[str]:
     return [OUTCOMES[int(c)] if 0 <= int(c) < len(OUTCOMES) else "running" for c in np.ravel(codes)]
 

@@ -334,9 +334,8 @@ class Trainer:
         def evaluate(params, key, task):
             policy = make_policy(params, deterministic=True)
             stats = run_episodes(env, lambda obs: policy(obs, key)[0], jax.random.split(key, n), task=task)
-            out = {k: jnp.mean(stats["outcome"] == code) for code, k in enumerate(OUTCOME_KEYS)}
-            falls = episode.falls_by_cause(stats["outcome"], stats["fall_cause"], jnp)
-            out.update({f"fall/{k}": jnp.mean(v) for k, v in falls.items()})
+            ends = episode.outcome_flags(stats["outcome"], stats["fall_cause"], jnp)
+            out = {k: jnp.mean(v) for k, v in ends.items()}
             out.update(reached=jnp.mean(stats["reached"]), **{k: jnp.mean(stats[k]) for k in ("return", "length")})
             return out
 
