@@ -48,26 +48,32 @@ def read_csv(path: str | Path) -> dict[str, np.ndarray]:
     return {k: np.array([float(r[k]) if r[k] not in ("", None) else np.nan for r in rows]) for k in rows[0]}
 
 
-def learning_curves(metrics_csv: str | Path, out_png: str | Path, title: str = "") -> Path:
-    """Episode return, episode length and the four outcome rates against env steps.
+FALL_CAUSE_STYLE = {  # thin purple lines under the fall rate: which rule ended the falls
+    "base_low": ":",
+    "base_high": (0, (1, 3)),
+    "diverged": "-.",
+    "legs_crossing": (0, (5, 2, 1, 2, 1, 2)),
+}
 
-    Training rates are lines; the trainer's evaluation is drawn with markers; curriculum stage changes
-    are vertical lines.
-    """
+
+def learning_figure(data: dict[str, np.ndarray], title: str = ""):
+    """The learning-curve figure of a metrics table (columns of `read_csv`)."""
     plt = _plt()
-    data = read_csv(metrics_csv)
-    fig, axes = plt.subplots(1, 3, figsize=(16, 4.2))
+    fig, axes = plt.subplots(1, 4, figsize=(20, 4.2))
     if not data or "env_steps" not in data:
         for ax in axes:
             ax.text(0.5, 0.5, "no data yet", ha="center", va="center", transform=ax.transAxes)
-        return _save(fig, out_png, 110)
+        return fig
     x = data["env_steps"] / 1e6
-    for ax, (key, label) in zip(axes[:2], (("episode/return", "episode return"),
-                                           ("episode/length", "episode length (steps)"))):  # fmt: skip
+    panels = (("episode/return", "episode return"), ("episode/length", "episode length (steps)"),
+              ("episode/final_distance", "final distance to the destination (m)"))  # fmt: skip
+    for ax, (key, label) in zip(axes[:3], panels):
         if key in data:
             ax.plot(x, data[key], lw=1.5, color="tab:blue")
         ax.set_ylabel(label)
-    ax = axes[2]
+    if "episode/final_distance" in data:
+        axes[2].set_ylim(bottom=0)
+    ax = axes[3]
     for name, (color, marker) in OUTCOME_STYLE.items():
         key = f"episode/{name}"
         if key in data and np.isfinite(data[key]).any():
@@ -80,6 +86,12 @@ def learning_curves(metrics_csv: str | Path, out_png: str | Path, title: str = "
             ok = np.isfinite(data[ekey])
             ax.plot(x[ok], data[ekey][ok], ls="--", marker=marker, ms=5, color=color, lw=1, zorder=4,
                     label=f"{name} (evaluation)")  # fmt: skip
+    for cause, ls in FALL_CAUSE_STYLE.items():
+        key = f"episode/fall/{cause}"
+        # causes that never ended an episode stay out of the legend
+        if key in data and np.nanmax(data[key], initial=0.0) > 0:
+            ax.plot(x, data[key], color=OUTCOME_STYLE["fall"][0], lw=0.9, ls=ls,
+                    label=f"fall: {cause.replace('_', ' ')}")  # fmt: skip
     ax.set_ylim(-0.02, 1.02)
     ax.set_ylabel("share of episodes")
     if ax.get_legend_handles_labels()[0]:
@@ -100,7 +112,16 @@ def learning_curves(metrics_csv: str | Path, out_png: str | Path, title: str = "
         a.grid(alpha=0.3)
     if title:
         fig.suptitle(title)
-    return _save(fig, out_png, 110)
+    return fig
+
+
+def learning_curves(metrics_csv: str | Path, out_png: str | Path, title: str = "") -> Path:
+    """Episode return, episode length, final distance and the outcome rates against env steps.
+
+    Training rates are lines; the trainer's evaluation is drawn with markers; falls are split by
+    cause where the log has the columns; curriculum stage changes are vertical lines.
+    """
+    return _save(learning_figure(read_csv(metrics_csv), title), out_png, 110)
 
 
 def draw_layout(ax, scenario, paths: Sequence[np.ndarray] = (), outcomes: Sequence[str] | None = None,

@@ -2,7 +2,7 @@ import csv
 import warnings
 
 from mjx_biped.metrics_log import MetricsLog
-from mjx_biped.plotting import learning_curves, read_csv
+from mjx_biped.plotting import learning_curves, learning_figure, read_csv
 
 
 def _rows(path):
@@ -50,3 +50,22 @@ def test_progress_line_has_eta_from_the_steady_rate_and_rates(tmp_path):
     done = log.progress({**row, "env_steps": 1000.0}, 50.0)
     assert "100.0%" in done and "ETA 00:00:00" in done
     log.close()
+
+
+def test_curves_split_falls_by_cause_and_draw_the_final_distance(tmp_path):
+    log = MetricsLog(tmp_path, total_steps=300, tensorboard=False)
+    for step, low, crossing in ((100, 0.4, 0.0), (200, 0.2, 0.1), (300, 0.1, 0.0)):
+        log.write({"env_steps": step, "sps": 1.0, "episode/return": 1.0, "episode/fall": low + crossing,
+                   "episode/final_distance": 3.0 - step / 100, "episode/fall/base_low": low,
+                   "episode/fall/legs_crossing": crossing, "episode/fall/diverged": 0.0})  # fmt: skip
+    fig = learning_figure(read_csv(tmp_path / "metrics.csv"))
+    outcomes = fig.axes[3].get_legend_handles_labels()[1]
+    # a cause that ended some episode gets a line; one that never did stays out of the legend
+    assert "fall: base low" in outcomes and "fall: legs crossing" in outcomes
+    assert "fall: diverged" not in outcomes and "fall: base high" not in outcomes
+    (distance,) = fig.axes[2].get_lines()
+    assert list(distance.get_ydata()) == [2.0, 1.0, 0.0]
+    assert "distance" in fig.axes[2].get_ylabel()
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
