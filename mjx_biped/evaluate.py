@@ -153,6 +153,9 @@ def write_table(rows: list[dict], stem: Path, columns: list[str]) -> None:
     stem.with_suffix(".md").write_text("\n".join(lines) + "\n")
 
 
+POLICY_PROVENANCE_KEYS = ("env_steps", "wall_time_s", "commit", "device", "impl", "init_from", "curriculum_stage")
+
+
 def evaluate(policy_path: Path, output: Path, episodes: int = 100, sweep_episodes: int = 20,
              magnitudes=DEFAULT_MAGNITUDES, random_layouts: int = 100, random_obstacles: int | None = None,
              seed: int = 0, mjx: bool = False, log=print, layout_overrides: Sequence[str] = (),
@@ -174,6 +177,8 @@ def evaluate(policy_path: Path, output: Path, episodes: int = 100, sweep_episode
     radius = cfg.scenario.success_radius
     summary: dict = {
         "policy": str(policy_path),
+        # which training made it, so a summary copied away from its policy still says so
+        "policy_provenance": {k: policy.meta.get(k) for k in POLICY_PROVENANCE_KEYS},
         "obs_mode": cfg.obs_mode,
         "success_radius": radius,
         "layout_overrides": list(layout_overrides),

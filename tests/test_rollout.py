@@ -182,6 +182,12 @@ def test_evaluate_writes_tables_and_plots(smoke_run, tmp_path):
     assert [r["heading_deg"] for r in summary["start_headings"]] == [0, 45, 90, 135, 180, 225, 270, 315]
     assert set(summary["cases"]) == {"turned away (180 deg)", "no obstacle", "wall on the left"}
     assert isinstance(summary["c_mujoco_warnings"], dict)
+    from mjx_biped.numpy_policy import NumpyPolicy
+
+    meta = NumpyPolicy(run / "policy.npz").meta
+    made_by = summary["policy_provenance"]
+    assert made_by["env_steps"] == meta["env_steps"] > 0
+    assert made_by["commit"] == meta["commit"] and made_by["init_from"] is None
     # the same episodes in MJX and C MuJoCo: outcome rates agree within noise (the report says which)
     for row in summary["mjx_vs_mujoco"]["rows"]:
         assert row["verdict"] == "agree within noise", row
