@@ -13,6 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
+from mjx_biped.episode import FALL_CAUSE_KEYS, FALL_CAUSES
+
 OUTCOME_STYLE = {  # colour, marker for the end of a path
     "success": ("tab:blue", "o"),
     "collision": ("tab:red", "X"),
@@ -48,12 +50,8 @@ def read_csv(path: str | Path) -> dict[str, np.ndarray]:
     return {k: np.array([float(r[k]) if r[k] not in ("", None) else np.nan for r in rows]) for k in rows[0]}
 
 
-FALL_CAUSE_STYLE = {  # thin purple lines under the fall rate: which rule ended the falls
-    "base_low": ":",
-    "base_high": (0, (1, 3)),
-    "diverged": "-.",
-    "legs_crossing": (0, (5, 2, 1, 2, 1, 2)),
-}
+# thin purple lines under the fall rate, one per entry of episode.FALL_CAUSES: which rule ended the falls
+FALL_CAUSE_LINES = (":", (0, (1, 3)), "-.", (0, (5, 2, 1, 2, 1, 2)))
 
 
 def learning_figure(data: dict[str, np.ndarray], title: str = ""):
@@ -86,12 +84,11 @@ def learning_figure(data: dict[str, np.ndarray], title: str = ""):
             ok = np.isfinite(data[ekey])
             ax.plot(x[ok], data[ekey][ok], ls="--", marker=marker, ms=5, color=color, lw=1, zorder=4,
                     label=f"{name} (evaluation)")  # fmt: skip
-    for cause, ls in FALL_CAUSE_STYLE.items():
-        key = f"episode/fall/{cause}"
+    for cause, key, ls in zip(FALL_CAUSES, FALL_CAUSE_KEYS, FALL_CAUSE_LINES, strict=True):
+        key = f"episode/fall/{key}"
         # causes that never ended an episode stay out of the legend
         if key in data and np.nanmax(data[key], initial=0.0) > 0:
-            ax.plot(x, data[key], color=OUTCOME_STYLE["fall"][0], lw=0.9, ls=ls,
-                    label=f"fall: {cause.replace('_', ' ')}")  # fmt: skip
+            ax.plot(x, data[key], color=OUTCOME_STYLE["fall"][0], lw=0.9, ls=ls, label=f"fall: {cause}")
     ax.set_ylim(-0.02, 1.02)
     ax.set_ylabel("share of episodes")
     if ax.get_legend_handles_labels()[0]:

@@ -59,6 +59,9 @@ def test_curves_split_falls_by_cause_and_draw_the_final_distance(tmp_path):
                    "episode/final_distance": 3.0 - step / 100, "episode/fall/base_low": low,
                    "episode/fall/legs_crossing": crossing, "episode/fall/diverged": 0.0})  # fmt: skip
     fig = learning_figure(read_csv(tmp_path / "metrics.csv"))
+    import matplotlib.pyplot as plt  # after learning_figure: it picks the non-interactive backend
+
+    plt.close(fig)  # read below, drawn nowhere
     outcomes = fig.axes[3].get_legend_handles_labels()[1]
     # a cause that ended some episode gets a line; one that never did stays out of the legend
     assert "fall: base low" in outcomes and "fall: legs crossing" in outcomes
@@ -66,6 +69,3 @@ def test_curves_split_falls_by_cause_and_draw_the_final_distance(tmp_path):
     (distance,) = fig.axes[2].get_lines()
     assert list(distance.get_ydata()) == [2.0, 1.0, 0.0]
     assert "distance" in fig.axes[2].get_ylabel()
-    import matplotlib.pyplot as plt
-
-    plt.close(fig)
