@@ -43,6 +43,7 @@ from mjx_biped import episode
 from mjx_biped import scenario as scenario_lib
 from mjx_biped.cli import OneLineParser, closed_stdout_ends_quietly
 from mjx_biped.config import Config, ConfigError, config_from_dict, config_to_dict
+from mjx_biped.export import POLICY_PROVENANCE_KEYS
 from mjx_biped.metrics_log import plural
 from mjx_biped.numpy_policy import NumpyPolicy, PolicyFileError
 from mjx_biped.rollout import MujocoRunner, warnings_text
@@ -151,9 +152,6 @@ def write_table(rows: list[dict], stem: Path, columns: list[str]) -> None:
     lines = ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
     lines += ["| " + " | ".join(fmt(r.get(c)) for c in columns) + " |" for r in rows]
     stem.with_suffix(".md").write_text("\n".join(lines) + "\n")
-
-
-POLICY_PROVENANCE_KEYS = ("env_steps", "wall_time_s", "commit", "device", "impl", "init_from", "curriculum_stage")
 
 
 def evaluate(policy_path: Path, output: Path, episodes: int = 100, sweep_episodes: int = 20,
