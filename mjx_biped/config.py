@@ -278,6 +278,9 @@ class PPOConfig:
     # added to the running variance: constant inputs (a fixed layout) keep std >= sqrt(eps)
     obs_std_eps: float = 0.01
     max_grad_norm: float = 1.0
+    # multiplies the std of the policy's Gaussian (before tanh), softplus(net output) + 0.001, all through
+    # training (Brax's var_scale); 1 is Brax's default, an initial std of about 0.69
+    policy_std_scale: float = 1.0
 
     def validate(self) -> None:
         _require(len(self.policy_hidden) >= 1, "policy_hidden", "needs at least one layer")
@@ -294,6 +297,7 @@ class PPOConfig:
         _require(self.entropy_cost >= 0, "entropy_cost", "must be >= 0")
         _require(self.max_grad_norm > 0, "max_grad_norm", "must be > 0")
         _require(self.obs_std_eps >= 0, "obs_std_eps", "must be >= 0")
+        _require(self.policy_std_scale > 0, "policy_std_scale", f"must be > 0, got {self.policy_std_scale}")
 
 
 @dataclasses.dataclass(frozen=True)

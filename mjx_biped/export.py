@@ -77,9 +77,9 @@ def export_policy(params: tuple, cfg: Config, out: str | Path, extra_meta: dict 
 
 
 PROVENANCE_KEYS = ("env_steps", "wall_time_s", "versions", "commit", "device", "host", "init_from", "init_env_steps",
-                   "curriculum")  # fmt: skip
-# what a policy.npz records of its training: the above, with the stage under its own name, and the backend
-POLICY_PROVENANCE_KEYS = (*(k for k in PROVENANCE_KEYS if k != "curriculum"), "curriculum_stage", "impl")
+                   "curriculum", "impl")  # fmt: skip
+# what a policy.npz records of its training: the above, with the stage under its own name
+POLICY_PROVENANCE_KEYS = tuple("curriculum_stage" if k == "curriculum" else k for k in PROVENANCE_KEYS)
 
 
 def provenance_of(meta: dict) -> dict:

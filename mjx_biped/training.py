@@ -40,7 +40,7 @@ import optax
 from mjx_biped import physics  # noqa: F401
 
 # isort: split
-from brax.training import acting, gradients
+from brax.training import acting, distribution, gradients
 from brax.training.acme import running_statistics, specs
 from brax.training.agents.ppo import losses as ppo_losses
 from brax.training.agents.ppo import networks as ppo_networks
@@ -125,13 +125,18 @@ class Layout:
 def make_networks(cfg: Config, obs_size: int, action_size: int) -> ppo_networks.PPONetworks:
     p = cfg.ppo
     normalize = running_statistics.normalize if p.normalize_observations else (lambda x, y: x)
-    return ppo_networks.make_ppo_networks(
+    nets = ppo_networks.make_ppo_networks(
         obs_size,
         action_size,
         preprocess_observations_fn=normalize,
         policy_hidden_layer_sizes=tuple(p.policy_hidden),
         value_hidden_layer_sizes=tuple(p.value_hidden),
         activation=ACTIVATIONS[p.activation],
+    )
+    if p.policy_std_scale == 1.0:
+        return nets
+    return nets.replace(
+        parametric_action_distribution=distribution.NormalTanhDistribution(action_size, var_scale=p.policy_std_scale)
     )
 
 
@@ -527,9 +532,9 @@ class Trainer:
         if self.export:
             from mjx_biped.export import export_policy, provenance_of
 
-            meta = provenance_of({"env_steps": result.env_steps, "wall_time_s": run_wall, **provenance.record(),
-                                  **self._origin, "curriculum": summary["curriculum"]})  # fmt: skip
-            meta["impl"] = self.env.impl
+            meta = provenance_of({"env_steps": result.env_steps, "wall_time_s": run_wall, "impl": self.env.impl,
+                                  **provenance.record(), **self._origin,
+                                  "curriculum": summary["curriculum"]})  # fmt: skip
             result.policy_path = export_policy(result.params, self.stage_config(), out / "policy.npz", meta)
 
     def stage_config(self) -> Config:
@@ -589,6 +594,7 @@ class Trainer:
             "action_size": self.act_size,
             "curriculum": self.curriculum.to_meta() if self.curriculum.active else None,
             "success_marks": marks,
+            "impl": self.env.impl,
             **provenance.record(),
             **self._origin,
         }

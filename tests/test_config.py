@@ -56,6 +56,7 @@ def test_overrides_parse_and_apply():
         ("env.scenario.wall_probability=2", "env.scenario.wall_probability"),
         ("env.sim.impl=cuda", "env.sim.impl"),
         ("env.sim.naconmax=-1", "env.sim.naconmax"),
+        ("ppo.policy_std_scale=0", "ppo.policy_std_scale"),
     ],
 )
 def test_bad_values_name_the_field(override, field):

@@ -57,6 +57,7 @@ def test_export_cli_and_numpy_policy_match_jax(smoke_run, tmp_path):
     assert r.returncode == 0, r.stderr
     pol = NumpyPolicy(tmp_path / "p.npz")
     assert pol.meta["env_steps"] == 2560 and pol.obs_mode == "paper"
+    assert pol.meta["impl"] == "jax"  # from the checkpoint, as the trainer's own export records it
     cfg, params, meta = params_from_checkpoint(out)
     infer = ppo_networks.make_inference_fn(make_networks(cfg, meta["obs_size"], 12))(params, deterministic=True)
     rng = np.random.default_rng(0)
@@ -359,3 +360,23 @@ def test_checkpoints_record_versions_and_warn_when_they_differ(smoke_run, tmp_pa
     meta_file.write_text(json.dumps(meta))
     with pytest.raises(ckpt.CheckpointError, match="has format 99, this version reads format 1"):
         ckpt.read_meta(run / "checkpoints")
+
+
+@pytest.mark.parametrize("scale", [0.5, 1.0])
+def test_policy_std_scale_scales_the_exploration_not_the_mean(scale):
+    import jax
+    import jax.numpy as jnp
+    from brax.training.acme import running_statistics, specs
+
+    from mjx_biped.config import load_config
+    from mjx_biped.training import make_networks
+
+    nets = make_networks(load_config("smoke", [f"ppo.policy_std_scale={scale}"]), 7, 12)
+    params = nets.policy_network.init(jax.random.PRNGKey(0))
+    normalizer = running_statistics.init_state(specs.Array((7,), jnp.dtype("float32")))
+    obs = jax.random.normal(jax.random.PRNGKey(1), (5, 7))
+    loc, raw = np.split(np.asarray(nets.policy_network.apply(normalizer, params, obs)), 2, axis=-1)
+    dist = nets.parametric_action_distribution.create_dist(jnp.concatenate([loc, raw], -1))
+    softplus = np.log1p(np.exp(raw))
+    np.testing.assert_allclose(np.asarray(dist.scale), scale * (softplus + 0.001), rtol=1e-5)
+    np.testing.assert_allclose(np.asarray(dist.loc), loc)
