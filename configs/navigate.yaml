@@ -15,6 +15,8 @@ env:
     goal_k: 0.5              # chosen: a pull that still matters 4 m away (0.07 per m there)
     arrival_weight: 0.5      # chosen: arrive and stay (e^-1 at 0.2 m)
     arrival_k: 5.0
+    termination_penalty: -20.0  # chosen: near the start the paper's terms sum to about -0.1 per step, so falling
+                               # early paid; with it the episodes grow 2x faster (RESULTS.md, 2026-12-18)
   scenario:
     kind: random
     max_obstacles: 4

@@ -120,6 +120,23 @@ def test_non_finite_state_is_terminated_and_sanitised(env, jit_reset, jit_step):
     assert episode.FALL_CAUSES[int(out.metrics["fall_cause"])] == "diverged"
 
 
+def test_termination_penalty_is_paid_once_on_the_step_that_ends_the_episode(jit_reset, jit_step):
+    s = jit_reset(jax.random.PRNGKey(0))
+    low = s.replace(pipeline_state=s.pipeline_state.replace(qpos=s.pipeline_state.qpos.at[2].set(0.3)))
+
+    def with_penalty(state, p):
+        reward = dict(state.task["reward"], termination_penalty=jnp.float32(p))
+        return state.replace(task=dict(state.task, reward=reward))
+
+    # a traced task value: the same compiled step, no recompile
+    free, paid = jit_step(with_penalty(low, 0.0), jnp.zeros(12)), jit_step(with_penalty(low, -20.0), jnp.zeros(12))
+    assert float(free.done) == 1.0 and float(free.metrics["fall"]) == 1.0
+    assert float(paid.reward) == pytest.approx(float(free.reward) - 20.0, abs=1e-4)
+    standing, standing_free = (jit_step(with_penalty(s, p), jnp.zeros(12)) for p in (-20.0, 0.0))
+    assert float(standing.done) == 0.0
+    assert float(standing.reward) == pytest.approx(float(standing_free.reward), abs=1e-6)
+
+
 def test_self_and_obstacle_collisions_detected_in_mjx(env, jit_reset, jit_step):
     from mjx_biped.robot_model import buffer_sizes, collision_pairs
 
