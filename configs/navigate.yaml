@@ -16,7 +16,7 @@ env:
     arrival_weight: 0.5      # chosen: arrive and stay (e^-1 at 0.2 m)
     arrival_k: 5.0
     termination_penalty: -20.0  # chosen: near the start the paper's terms sum to about -0.1 per step, so falling
-                               # early paid; with it the episodes grow 2x faster (RESULTS.md, 2026-12-18)
+                               # early paid; with it the same episode lengths came 2.5x sooner (RESULTS.md)
   scenario:
     kind: random
     max_obstacles: 4

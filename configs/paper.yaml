@@ -39,7 +39,7 @@ env:
     arrival_weight: 0.5      # chosen: a sharp second destination term (e^-1 at 0.2 m): arrive and stay there
     arrival_k: 5.0
     termination_penalty: -20.0  # chosen: near the start the paper's terms sum to about -0.1 per step, so falling
-                               # early paid; with it the episodes grow 2x faster (RESULTS.md, 2026-12-18)
+                               # early paid; with it the same episode lengths came 2.5x sooner (RESULTS.md)
   scenario:
     kind: paper
     max_obstacles: 4

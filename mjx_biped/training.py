@@ -133,8 +133,7 @@ def make_networks(cfg: Config, obs_size: int, action_size: int) -> ppo_networks.
         value_hidden_layer_sizes=tuple(p.value_hidden),
         activation=ACTIVATIONS[p.activation],
     )
-    if p.policy_std_scale == 1.0:
-        return nets
+    # Brax's own tanh-Gaussian, with its std scaled (var_scale 1: the same distribution)
     return nets.replace(
         parametric_action_distribution=distribution.NormalTanhDistribution(action_size, var_scale=p.policy_std_scale)
     )
