@@ -84,8 +84,8 @@ def learning_figure(data: dict[str, np.ndarray], title: str = ""):
             ok = np.isfinite(data[ekey])
             ax.plot(x[ok], data[ekey][ok], ls="--", marker=marker, ms=5, color=color, lw=1, zorder=4,
                     label=f"{name} (evaluation)")  # fmt: skip
-    for cause, key, ls in zip(FALL_CAUSES, FALL_CAUSE_KEYS, FALL_CAUSE_LINES, strict=True):
-        key = f"episode/fall/{key}"
+    for cause, cause_key, ls in zip(FALL_CAUSES, FALL_CAUSE_KEYS, FALL_CAUSE_LINES, strict=True):
+        key = f"episode/fall/{cause_key}"
         # causes that never ended an episode stay out of the legend
         if key in data and np.nanmax(data[key], initial=0.0) > 0:
             ax.plot(x, data[key], color=OUTCOME_STYLE["fall"][0], lw=0.9, ls=ls, label=f"fall: {cause}")

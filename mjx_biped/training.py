@@ -531,9 +531,7 @@ class Trainer:
         if self.export:
             from mjx_biped.export import export_policy, provenance_of
 
-            meta = provenance_of({"env_steps": result.env_steps, "wall_time_s": run_wall, "impl": self.env.impl,
-                                  **provenance.record(), **self._origin,
-                                  "curriculum": summary["curriculum"]})  # fmt: skip
+            meta = provenance_of(self._provenance(result.env_steps, run_wall))
             result.policy_path = export_policy(result.params, self.stage_config(), out / "policy.npz", meta)
 
     def stage_config(self) -> Config:
@@ -583,19 +581,25 @@ class Trainer:
         row.update({f"loss/{k}": float(v) for k, v in loss_m.items()})
         return row
 
+    def _provenance(self, steps: int, wall: float) -> dict:
+        """What a checkpoint, and a policy exported from it, record of this training (export.PROVENANCE_KEYS)."""
+        return {
+            "env_steps": steps,
+            "wall_time_s": wall,
+            "impl": self.env.impl,
+            "curriculum": self.curriculum.to_meta() if self.curriculum.active else None,
+            **provenance.record(),
+            **self._origin,
+        }
+
     def _save(self, mngr, host_ts: TrainState, steps: int, wall: float, marks: dict) -> None:
         state = dict(host_ts._asdict(), env_steps=np.asarray(steps, np.int64))
         meta = {
-            "env_steps": steps,
-            "wall_time_s": wall,
+            **self._provenance(steps, wall),
             "config": config_to_dict(self.cfg),
             "obs_size": self.obs_size,
             "action_size": self.act_size,
-            "curriculum": self.curriculum.to_meta() if self.curriculum.active else None,
             "success_marks": marks,
-            "impl": self.env.impl,
-            **provenance.record(),
-            **self._origin,
         }
         ckpt.save(mngr, steps, state, meta)
         self._log(f"checkpoint {steps:,}")
