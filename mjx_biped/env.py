@@ -251,12 +251,13 @@ class BipedEnv:
         distance = jnp.linalg.norm(base_xy - sc.goal_xy)
         step_count = state.step_count + 1
         res = episode.step_rules(state.flags, step_count, base_z, finite, self_hit, obstacle_hit, distance, cfg, jnp)
-        reward = reward + rcfg.termination_penalty * res.terminated.astype(reward.dtype)
 
         phase = (state.phase + 1) % self.clock.period
         obs = self._observe(data, phase, sc)
         obs = jnp.where(finite & jnp.all(jnp.isfinite(obs)), obs, 0.0)
+        # a diverged step ends the episode like a fall, so it pays the same penalty (not 0, which could pay)
         reward = jnp.where(jnp.isfinite(reward) & finite, reward, 0.0)
+        reward = reward + rcfg.termination_penalty * res.terminated.astype(reward.dtype)
 
         bits = physics.overflow_bits(data)
         metrics = {k: jnp.where(finite, v, 0.0) for k, v in terms.items()}

@@ -84,6 +84,12 @@ def learning_figure(data: dict[str, np.ndarray], title: str = ""):
             ok = np.isfinite(data[ekey])
             ax.plot(x[ok], data[ekey][ok], ls="--", marker=marker, ms=5, color=color, lw=1, zorder=4,
                     label=f"{name} (evaluation)")  # fmt: skip
+    # first arrival, whether or not the robot stayed: the gap to success is walking on past the goal
+    for key, style, label in (("episode/reached", "-", "reached (training episodes)"),
+                              ("eval/reached_rate", "--", "reached (evaluation)")):  # fmt: skip
+        if key in data and np.isfinite(data[key]).any():
+            ok = np.isfinite(data[key])
+            ax.plot(x[ok], data[key][ok], color="tab:green", lw=1.0, ls=style, label=label)
     for cause, cause_key, ls in zip(FALL_CAUSES, FALL_CAUSE_KEYS, FALL_CAUSE_LINES, strict=True):
         key = f"episode/fall/{cause_key}"
         # causes that never ended an episode stay out of the legend
@@ -115,8 +121,9 @@ def learning_figure(data: dict[str, np.ndarray], title: str = ""):
 def learning_curves(metrics_csv: str | Path, out_png: str | Path, title: str = "") -> Path:
     """Episode return, episode length, final distance and the outcome rates against env steps.
 
-    Training rates are lines; the trainer's evaluation is drawn with markers; falls are split by
-    cause where the log has the columns; curriculum stage changes are vertical lines.
+    The outcome panel also draws the first-arrival (``reached``) rate. Training rates are lines; the
+    trainer's evaluation is drawn with markers; falls are split by cause where the log has the columns;
+    curriculum stage changes are vertical lines.
     """
     return _save(learning_figure(read_csv(metrics_csv), title), out_png, 110)
 

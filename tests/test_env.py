@@ -110,6 +110,11 @@ def test_staggered_first_episodes_are_spread_and_not_counted(env):
     assert float(out.info["episode_metrics"]["length"][0]) == 0.0
 
 
+def _with_penalty(state, p):
+    reward = dict(state.task["reward"], termination_penalty=jnp.float32(p))
+    return state.replace(task=dict(state.task, reward=reward))
+
+
 def test_non_finite_state_is_terminated_and_sanitised(env, jit_reset, jit_step):
     s = jit_reset(jax.random.PRNGKey(0))
     bad = s.replace(pipeline_state=s.pipeline_state.replace(qvel=s.pipeline_state.qvel.at[0].set(jnp.nan)))
@@ -118,21 +123,19 @@ def test_non_finite_state_is_terminated_and_sanitised(env, jit_reset, jit_step):
     assert np.all(np.isfinite(np.asarray(out.obs))) and np.isfinite(float(out.reward))
     assert float(out.metrics["fall"]) == 1.0 and int(out.metrics["outcome"]) == episode.FALL
     assert episode.FALL_CAUSES[int(out.metrics["fall_cause"])] == "diverged"
+    # its terms are unknown (0), but it pays the termination penalty like any other fall
+    assert float(out.reward) == pytest.approx(float(out.task["reward"]["termination_penalty"]), abs=1e-6)
+    assert float(jit_step(_with_penalty(bad, -20.0), jnp.zeros(12)).reward) == pytest.approx(-20.0, abs=1e-6)
 
 
 def test_termination_penalty_is_paid_once_on_the_step_that_ends_the_episode(jit_reset, jit_step):
     s = jit_reset(jax.random.PRNGKey(0))
     low = s.replace(pipeline_state=s.pipeline_state.replace(qpos=s.pipeline_state.qpos.at[2].set(0.3)))
-
-    def with_penalty(state, p):
-        reward = dict(state.task["reward"], termination_penalty=jnp.float32(p))
-        return state.replace(task=dict(state.task, reward=reward))
-
     # a traced task value: the same compiled step, no recompile
-    free, paid = jit_step(with_penalty(low, 0.0), jnp.zeros(12)), jit_step(with_penalty(low, -20.0), jnp.zeros(12))
+    free, paid = jit_step(_with_penalty(low, 0.0), jnp.zeros(12)), jit_step(_with_penalty(low, -20.0), jnp.zeros(12))
     assert float(free.done) == 1.0 and float(free.metrics["fall"]) == 1.0
     assert float(paid.reward) == pytest.approx(float(free.reward) - 20.0, abs=1e-4)
-    standing, standing_free = (jit_step(with_penalty(s, p), jnp.zeros(12)) for p in (-20.0, 0.0))
+    standing, standing_free = (jit_step(_with_penalty(s, p), jnp.zeros(12)) for p in (-20.0, 0.0))
     assert float(standing.done) == 0.0
     assert float(standing.reward) == pytest.approx(float(standing_free.reward), abs=1e-6)
 

@@ -57,7 +57,8 @@ def test_curves_split_falls_by_cause_and_draw_the_final_distance(tmp_path):
     for step, low, crossing in ((100, 0.4, 0.0), (200, 0.2, 0.1), (300, 0.1, 0.0)):
         log.write({"env_steps": step, "sps": 1.0, "episode/return": 1.0, "episode/fall": low + crossing,
                    "episode/final_distance": 3.0 - step / 100, "episode/fall/base_low": low,
-                   "episode/fall/legs_crossing": crossing, "episode/fall/diverged": 0.0})  # fmt: skip
+                   "episode/fall/legs_crossing": crossing, "episode/fall/diverged": 0.0,
+                   "episode/reached": step / 1000})  # fmt: skip
     fig = learning_figure(read_csv(tmp_path / "metrics.csv"))
     import matplotlib.pyplot as plt  # after learning_figure: it picks the non-interactive backend
 
@@ -66,6 +67,9 @@ def test_curves_split_falls_by_cause_and_draw_the_final_distance(tmp_path):
     # a cause that ended some episode gets a line; one that never did stays out of the legend
     assert "fall: base low" in outcomes and "fall: legs crossing" in outcomes
     assert "fall: diverged" not in outcomes and "fall: base high" not in outcomes
+    # the first-arrival rate is drawn beside the outcomes; the evaluation's only where the log has it
+    reached = fig.axes[3].get_lines()[outcomes.index("reached (training episodes)")]
+    assert list(reached.get_ydata()) == [0.1, 0.2, 0.3] and "reached (evaluation)" not in outcomes
     (distance,) = fig.axes[2].get_lines()
     assert list(distance.get_ydata()) == [2.0, 1.0, 0.0]
     assert "distance" in fig.axes[2].get_ylabel()
