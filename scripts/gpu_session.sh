@@ -19,6 +19,7 @@
 #                         (the machine stays while calls follow each other); its files go to /tmp/gs
 #   Several modes in one call: separate them with "--", e.g. setup -- check -- train paper 400 --seed 0
 #   (carry .whl, .wB and .commit: `git rev-parse --short HEAD > .commit`; .in/NAME.tgz to resume runs/NAME)
+#   (the tree grows: run `bash scripts/fit_warp_parts.sh` first, so that calls A and B each fit 64 MiB)
 set -uo pipefail
 GS=/tmp/gs
 if [ "${1:-}" = detach ]; then
