@@ -122,6 +122,9 @@ class RewardConfig:
     arrival_k: float = 5.0
     # penalty added once when the episode ends early (fall, collision)
     termination_penalty: float = 0.0
+    # weight of the closing speed on the destination (m/s, clipped at progress_max_speed; 0 = off, as in the paper)
+    progress_weight: float = 0.0
+    progress_max_speed: float = 0.5
     target_height: float = 0.80
     # commanded speed for the height dead zone (0.01 + 0.05 * speed)
     nominal_speed: float = 0.3
@@ -132,6 +135,7 @@ class RewardConfig:
             _require(getattr(self, name) >= 0, name, "must be >= 0")
         _require(self.target_height > 0, "target_height", "must be > 0")
         _require(self.max_foot_speed > 0, "max_foot_speed", "must be > 0")
+        _require(self.progress_max_speed > 0, "progress_max_speed", "must be > 0")
         _require(self.nominal_speed >= 0, "nominal_speed", "must be >= 0")
 
 

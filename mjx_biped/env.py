@@ -244,6 +244,10 @@ class BipedEnv:
         terms.update(
             rewards.distance_terms(base_xy, sc.goal_xy, sc.start_xy, sc.obstacles_xy, sc.obstacle_active, rcfg)
         )
+        # from the state's own base position: after an auto-reset that is the new episode's start
+        terms["progress"] = rcfg.progress_weight * rewards.progress_score(
+            state.pipeline_state.qpos[0:2], base_xy, sc.goal_xy, self.dt, rcfg.progress_max_speed
+        )
         reward = rewards.total_reward(terms, rcfg)
 
         self_hit, obstacle_hit = self._touches(data, sc)

@@ -1,6 +1,6 @@
 """Reward terms (SPEC section 4), one small pure JAX function each.
 
-r = W1 * sum_i w_i term_i (locomotion) + W2 * sum_j w_j exp(-k_j d_j) (distance).
+r = W1 * sum_i w_i term_i (locomotion) + W2 * (sum_j w_j exp(-k_j d_j) + w_p progress) (distance).
 
 Every function is elementwise over leading batch axes, jit/vmap friendly, and
 tested against an independent NumPy evaluation in tests/test_rewards.py.
@@ -19,7 +19,7 @@ LOCOMOTION_TERMS = (
     "foot_force", "foot_velocity", "orientation", "height", "upper_body",
     "action_rate", "torque", "base_acceleration",
 )  # fmt: skip
-DISTANCE_TERMS = ("goal", "arrival", "obstacles", "start")
+DISTANCE_TERMS = ("goal", "arrival", "obstacles", "start", "progress")
 
 
 def _clock_score(clock: jnp.ndarray, normalized: jnp.ndarray) -> jnp.ndarray:
@@ -118,6 +118,18 @@ def distance_terms(
         "obstacles": cfg.obstacle_weight * jnp.sum(jnp.where(obstacle_active, obs, 0.0), axis=-1),
         "start": cfg.start_weight * distance_score(base_xy, start_xy, cfg.start_k),
     }
+
+
+def progress_score(prev_xy: jnp.ndarray, base_xy: jnp.ndarray, goal_xy: jnp.ndarray, dt: float,
+                   max_speed: float) -> jnp.ndarray:  # fmt: skip
+    """clip((|p_prev - p_goal| - |p_base - p_goal|) / dt, -v_max, v_max): closing speed on the destination (m/s).
+
+    Shaping with the distance as potential: over an episode it sums to about (d_0 - d_T) / dt, so it
+    pays for getting closer on every step rather than for where the robot stands (not in the paper).
+    The clip keeps a lunge or a fall forward from paying more than walking at ``max_speed``.
+    """
+    closing = jnp.linalg.norm(prev_xy - goal_xy, axis=-1) - jnp.linalg.norm(base_xy - goal_xy, axis=-1)
+    return jnp.clip(closing / dt, -max_speed, max_speed)
 
 
 def total_reward(terms: Mapping[str, jnp.ndarray], cfg) -> jnp.ndarray:

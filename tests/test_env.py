@@ -140,6 +140,26 @@ def test_termination_penalty_is_paid_once_on_the_step_that_ends_the_episode(jit_
     assert float(standing.reward) == pytest.approx(float(standing_free.reward), abs=1e-6)
 
 
+def test_progress_pays_the_closing_speed_from_the_states_own_base_position(env, jit_reset, jit_step):
+    s = jit_reset(jax.random.PRNGKey(0))
+    # a few steps in, so the base has moved; the task value changes nothing compiled
+    for _ in range(3):
+        s = jit_step(s, jnp.full(12, 0.3))
+
+    def weighted(state, w):
+        return state.replace(task=dict(state.task, reward=dict(state.task["reward"], progress_weight=jnp.float32(w))))
+
+    off, on = (jit_step(weighted(s, w), jnp.full(12, 0.3)) for w in (0.0, 2.0))
+    goal = np.asarray(s.scenario.goal_xy)
+    before, after = np.asarray(s.pipeline_state.qpos[:2]), np.asarray(on.pipeline_state.qpos[:2])
+    speed = (np.linalg.norm(before - goal) - np.linalg.norm(after - goal)) / env.dt
+    expected = 2.0 * np.clip(speed, -0.5, 0.5)
+    assert abs(speed) > 1e-3  # the base did move
+    assert float(on.metrics["progress"]) == pytest.approx(expected, abs=1e-4)
+    assert float(off.metrics["progress"]) == 0.0
+    assert float(on.reward) - float(off.reward) == pytest.approx(expected, abs=1e-4)
+
+
 def test_self_and_obstacle_collisions_detected_in_mjx(env, jit_reset, jit_step):
     from mjx_biped.robot_model import buffer_sizes, collision_pairs
 

@@ -83,6 +83,17 @@ def test_smoothing_scores():
     close(rewards.base_acceleration_score(acc), np.exp(-0.01 * np.sum(acc**2, -1)))
 
 
+def test_progress_score():
+    prev, base, goal = (RNG.uniform(-1, 4, (N, 2)) for _ in range(3))
+    base = prev + RNG.normal(size=(N, 2)) * 0.01  # a control step's worth of motion, some beyond the clip
+    dt, vmax = 0.025, 0.5
+    closing = np.linalg.norm(prev - goal, axis=-1) - np.linalg.norm(base - goal, axis=-1)
+    ref = np.minimum(np.maximum(closing / dt, -vmax), vmax)
+    assert (np.abs(closing / dt) > vmax).any() and (np.abs(closing / dt) < vmax).any()
+    # float32 distances of a few metres differ by ~1e-6 m, and the closing speed divides that by dt
+    close(jax.jit(rewards.progress_score, static_argnums=(3, 4))(prev, base, goal, dt, vmax), ref, tol=2e-4)
+
+
 def test_distance_terms():
     cfg = RewardConfig()
     base = RNG.uniform(-1, 4, (N, 2))
