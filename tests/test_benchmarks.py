@@ -8,6 +8,7 @@ import pytest
 from conftest import ROOT
 
 sys.path.insert(0, str(ROOT / "benchmarks"))
+import compare_runs  # noqa: E402
 import env_step  # noqa: E402
 import plot_results  # noqa: E402
 import solver_budget  # noqa: E402
@@ -214,3 +215,21 @@ def test_solver_budget_random_actions_and_bad_inputs(capsys):
         assert e.value.code == 2
     err = capsys.readouterr().err
     assert "nowhere.npz: no such file" in err and "nope" in err and "must be >= 1" in err
+
+
+def test_compare_runs_lines_up_the_env_steps_both_runs_logged(tmp_path, capsys):
+    a, b = tmp_path / "a.csv", tmp_path / "b.csv"
+    a.write_text("env_steps,episode/length,episode/fall\n1000000,20,1.0\n2000000,35.5,0.5\n")
+    b.write_text("env_steps,episode/length\n2000000,50\n3000000,70\n")
+    assert compare_runs.main(["--run", f"A={a}", "--run", f"B={b}", "--metric", "episode/length",
+                              "--metric", "episode/fall", "--out", str(tmp_path / "c.png")]) == 0  # fmt: skip
+    out = capsys.readouterr().out
+    # only 2 M is in both; a column a run lacks stays blank
+    assert "| 2.00 M | 35.5 | 50.0 | 0.50 |  |" in out and "1.00 M" not in out and "3.00 M" not in out
+    assert (tmp_path / "c.png").stat().st_size > 0
+    with pytest.raises(SystemExit):
+        compare_runs.main(["--run", f"A={a}", "--run", f"A={b}"])
+    with pytest.raises(SystemExit):
+        compare_runs.main(["--run", f"A={a}", "--metric", "episode/nothing"])
+    with pytest.raises(SystemExit):
+        compare_runs.main(["--run", f"A={tmp_path / 'missing.csv'}"])
