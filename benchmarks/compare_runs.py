@@ -34,7 +34,7 @@ def table(runs: dict[str, dict[str, np.ndarray]], metrics: list[str]) -> str:
     """Markdown: one row per env-steps value every run logged, one column per metric and run."""
     keyed = {name: {round(float(s) / 1e6, 2): i for i, s in enumerate(d["env_steps"])} for name, d in runs.items()}
     shared = sorted(set.intersection(*(set(k) for k in keyed.values())))
-    head = ["env steps"] + [f"{m.split('/')[-1]}: {name}" for m in metrics for name in runs]
+    head = ["env steps"] + [f"{m.removeprefix('episode/')}: {name}" for m in metrics for name in runs]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for steps in shared:
         cells = [f"{steps:.2f} M"]
