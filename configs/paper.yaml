@@ -41,7 +41,7 @@ env:
     termination_penalty: -20.0  # chosen: near the start the paper's terms sum to about -0.1 per step, so falling
                                # early paid; with it the same episode lengths came 2.5x sooner (RESULTS.md)
     progress_weight: 0.5     # chosen: pays the closing speed on the destination (m/s, clipped at 0.5); with it the
-                             # robot walked towards it from the start, 1.77 m short at 13.8 M env steps (2.62 without)
+                             # robot walked towards it from the start, 1.77 m short at 13.8 M env steps (2.62 with the penalty alone)
   scenario:
     kind: paper
     max_obstacles: 4

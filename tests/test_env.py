@@ -110,8 +110,9 @@ def test_staggered_first_episodes_are_spread_and_not_counted(env):
     assert float(out.info["episode_metrics"]["length"][0]) == 0.0
 
 
-def _with_penalty(state, p):
-    reward = dict(state.task["reward"], termination_penalty=jnp.float32(p))
+def _with_reward(state, **values):
+    """``state`` with reward task values set (traced: the same compiled step serves every value)."""
+    reward = dict(state.task["reward"], **{k: jnp.float32(v) for k, v in values.items()})
     return state.replace(task=dict(state.task, reward=reward))
 
 
@@ -125,17 +126,17 @@ def test_non_finite_state_is_terminated_and_sanitised(env, jit_reset, jit_step):
     assert episode.FALL_CAUSES[int(out.metrics["fall_cause"])] == "diverged"
     # its terms are unknown (0), but it pays the termination penalty like any other fall
     assert float(out.reward) == pytest.approx(float(out.task["reward"]["termination_penalty"]), abs=1e-6)
-    assert float(jit_step(_with_penalty(bad, -20.0), jnp.zeros(12)).reward) == pytest.approx(-20.0, abs=1e-6)
+    paid = jit_step(_with_reward(bad, termination_penalty=-20.0), jnp.zeros(12))
+    assert float(paid.reward) == pytest.approx(-20.0, abs=1e-6)
 
 
 def test_termination_penalty_is_paid_once_on_the_step_that_ends_the_episode(jit_reset, jit_step):
     s = jit_reset(jax.random.PRNGKey(0))
     low = s.replace(pipeline_state=s.pipeline_state.replace(qpos=s.pipeline_state.qpos.at[2].set(0.3)))
-    # a traced task value: the same compiled step, no recompile
-    free, paid = jit_step(_with_penalty(low, 0.0), jnp.zeros(12)), jit_step(_with_penalty(low, -20.0), jnp.zeros(12))
+    free, paid = (jit_step(_with_reward(low, termination_penalty=p), jnp.zeros(12)) for p in (0.0, -20.0))
     assert float(free.done) == 1.0 and float(free.metrics["fall"]) == 1.0
     assert float(paid.reward) == pytest.approx(float(free.reward) - 20.0, abs=1e-4)
-    standing, standing_free = (jit_step(_with_penalty(s, p), jnp.zeros(12)) for p in (-20.0, 0.0))
+    standing, standing_free = (jit_step(_with_reward(s, termination_penalty=p), jnp.zeros(12)) for p in (-20.0, 0.0))
     assert float(standing.done) == 0.0
     assert float(standing.reward) == pytest.approx(float(standing_free.reward), abs=1e-6)
 
@@ -145,11 +146,7 @@ def test_progress_pays_the_closing_speed_from_the_states_own_base_position(env, 
     # a few steps in, so the base has moved; the task value changes nothing compiled
     for _ in range(3):
         s = jit_step(s, jnp.full(12, 0.3))
-
-    def weighted(state, w):
-        return state.replace(task=dict(state.task, reward=dict(state.task["reward"], progress_weight=jnp.float32(w))))
-
-    off, on = (jit_step(weighted(s, w), jnp.full(12, 0.3)) for w in (0.0, 2.0))
+    off, on = (jit_step(_with_reward(s, progress_weight=w), jnp.full(12, 0.3)) for w in (0.0, 2.0))
     goal = np.asarray(s.scenario.goal_xy)
     before, after = np.asarray(s.pipeline_state.qpos[:2]), np.asarray(on.pipeline_state.qpos[:2])
     speed = (np.linalg.norm(before - goal) - np.linalg.norm(after - goal)) / env.dt

@@ -167,10 +167,14 @@ def test_env_step_reward_terms_recomputed_from_the_mjx_state(env, jit_reset, jit
     want["obstacles"] = rc.obstacle_weight * sum(np.exp(-rc.obstacle_k * np.linalg.norm(base - o))
                                                  for o, a in zip(sc.obstacles_xy, sc.obstacle_active) if a)  # fmt: skip
     want["start"] = rc.start_weight * np.exp(-rc.start_k * np.linalg.norm(base - sc.start_xy))
+    before = mjx.get_data(m, s.pipeline_state).qpos[:2]  # the base before the step
+    closing = (np.linalg.norm(before - sc.goal_xy) - np.linalg.norm(base - sc.goal_xy)) / cfg.sim.control_dt
+    want["progress"] = rc.progress_weight * min(max(closing, -rc.progress_max_speed), rc.progress_max_speed)
     for k, v in want.items():
         np.testing.assert_allclose(float(out.metrics[k]), v, rtol=2e-3, atol=2e-4, err_msg=k)
     assert max(force) > 1.0 and max(speeds) > 1e-3  # the terms were not trivially 0
     loco = sum(getattr(rc, k) * want[k] for k in ("foot_force", "foot_velocity", "orientation", "height", "upper_body"))
-    total = rc.w_locomotion * loco + rc.w_distance * sum(want[k] for k in ("goal", "arrival", "obstacles", "start"))
+    dist = sum(want[k] for k in ("goal", "arrival", "obstacles", "start", "progress"))
+    total = rc.w_locomotion * loco + rc.w_distance * dist
     np.testing.assert_allclose(float(out.reward), total, rtol=2e-3, atol=2e-4)
     assert jnp.isfinite(out.reward)
