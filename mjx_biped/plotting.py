@@ -72,7 +72,8 @@ def learning_figure(data: dict[str, np.ndarray], title: str = ""):
     if "episode/final_distance" in data:
         axes[2].set_ylim(bottom=0)
     ax = axes[3]
-    for name, (color, marker) in OUTCOME_STYLE.items():
+    # beside the outcomes, first arrival whether or not the robot stayed: its gap to success is walking on
+    for name, (color, marker) in {**OUTCOME_STYLE, "reached": ("tab:green", "^")}.items():
         key = f"episode/{name}"
         if key in data and np.isfinite(data[key]).any():
             # success drawn last and thickest: it is the one that matters
@@ -84,12 +85,6 @@ def learning_figure(data: dict[str, np.ndarray], title: str = ""):
             ok = np.isfinite(data[ekey])
             ax.plot(x[ok], data[ekey][ok], ls="--", marker=marker, ms=5, color=color, lw=1, zorder=4,
                     label=f"{name} (evaluation)")  # fmt: skip
-    # first arrival, whether or not the robot stayed: the gap to success is walking on past the goal
-    for key, style, label in (("episode/reached", "-", "reached (training episodes)"),
-                              ("eval/reached_rate", "--", "reached (evaluation)")):  # fmt: skip
-        if key in data and np.isfinite(data[key]).any():
-            ok = np.isfinite(data[key])
-            ax.plot(x[ok], data[key][ok], color="tab:green", lw=1.0, ls=style, label=label)
     for cause, cause_key, ls in zip(FALL_CAUSES, FALL_CAUSE_KEYS, FALL_CAUSE_LINES, strict=True):
         key = f"episode/fall/{cause_key}"
         # causes that never ended an episode stay out of the legend

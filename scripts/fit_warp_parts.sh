@@ -5,6 +5,7 @@
 # Usage, from the repo root, before the first device call:  bash scripts/fit_warp_parts.sh
 set -euo pipefail
 cd "$(git rev-parse --show-toplevel)"
+[ -f .wB/warp_slim.tar.xz ] && ls .wA/warp.so.xz.part* >/dev/null 2>&1 || { echo "no .wA/.wB here: run ../shared/device/fetch-warp first" >&2; exit 1; }
 limit=$((64 * 1024 * 1024))
 margin=$((1024 * 1024))  # .commit, a small .in/, files written before the call
 tree=$( (git ls-files -z; git ls-files -z --others --exclude-standard) | xargs -0 stat -c %s 2>/dev/null | awk '{s += $1} END {print s + 0}')
