@@ -125,6 +125,9 @@ class RewardConfig:
     # weight of the closing speed on the destination (m/s, clipped at progress_max_speed; 0 = off, as in the paper)
     progress_weight: float = 0.0
     progress_max_speed: float = 0.5
+    # share of the progress paid in an episode that a fall or collision takes back (0: none; 1: all, so that
+    # falling forward or walking into an obstacle pays nothing for the ground it covered)
+    progress_forfeit: float = 0.0
     target_height: float = 0.80
     # commanded speed for the height dead zone (0.01 + 0.05 * speed)
     nominal_speed: float = 0.3
@@ -136,6 +139,7 @@ class RewardConfig:
         _require(self.target_height > 0, "target_height", "must be > 0")
         _require(self.max_foot_speed > 0, "max_foot_speed", "must be > 0")
         _require(self.progress_max_speed > 0, "progress_max_speed", "must be > 0")
+        _require(0 <= self.progress_forfeit <= 1, "progress_forfeit", f"must be in [0, 1], got {self.progress_forfeit}")
         _require(self.nominal_speed >= 0, "nominal_speed", "must be >= 0")
 
 

@@ -245,8 +245,9 @@ class BipedEnv:
             rewards.distance_terms(base_xy, sc.goal_xy, sc.start_xy, sc.obstacles_xy, sc.obstacle_active, rcfg)
         )
         # from the state's own base position: after an auto-reset that is the new episode's start
+        prev_xy = state.pipeline_state.qpos[0:2]
         terms["progress"] = rcfg.progress_weight * rewards.progress_score(
-            state.pipeline_state.qpos[0:2], base_xy, sc.goal_xy, self.dt, rcfg.progress_max_speed
+            prev_xy, base_xy, sc.goal_xy, self.dt, rcfg.progress_max_speed
         )
         reward = rewards.total_reward(terms, rcfg)
 
@@ -259,12 +260,17 @@ class BipedEnv:
         phase = (state.phase + 1) % self.clock.period
         obs = self._observe(data, phase, sc)
         obs = jnp.where(finite & jnp.all(jnp.isfinite(obs)), obs, 0.0)
-        # a diverged step ends the episode like a fall, so it pays the same penalty (not 0, which could pay)
+        # a diverged step ends the episode like a fall: its own terms are unknown (0), but it pays the penalty
+        # (not 0, which could pay) and gives back the progress, both known from the state before it
+        ended = res.terminated.astype(reward.dtype)
+        paid = rewards.progress_paid(sc.start_xy, prev_xy, sc.goal_xy, self.dt)
+        forfeit = ended * rcfg.progress_forfeit * rcfg.progress_weight * paid
         reward = jnp.where(jnp.isfinite(reward) & finite, reward, 0.0)
-        reward = reward + rcfg.termination_penalty * res.terminated.astype(reward.dtype)
+        reward = reward + rcfg.termination_penalty * ended - rcfg.w_distance * forfeit
 
         bits = physics.overflow_bits(data)
         metrics = {k: jnp.where(finite, v, 0.0) for k, v in terms.items()}
+        metrics["progress"] = metrics["progress"] - forfeit
         metrics.update(  # a diverged state keeps the last finite distance and clearance
             distance_to_goal=jnp.where(finite, distance, state.metrics["distance_to_goal"]),
             min_clearance=jnp.where(finite, scenario_lib.clearance(base_xy, sc, jnp), state.metrics["min_clearance"]),

@@ -132,6 +132,16 @@ def progress_score(prev_xy: jnp.ndarray, base_xy: jnp.ndarray, goal_xy: jnp.ndar
     return jnp.clip(closing / dt, -max_speed, max_speed)
 
 
+def progress_paid(start_xy: jnp.ndarray, xy: jnp.ndarray, goal_xy: jnp.ndarray, dt: float) -> jnp.ndarray:
+    """(|p_start - p_goal| - |p - p_goal|) / dt: what :func:`progress_score` sums to from the start to ``p``.
+
+    Exact while no step hit the clip (one that did was paid less, so taking this back costs a lunge).
+    Taken back when an episode ends early (``progress_forfeit``), it makes the progress term shaping
+    with the start's potential at a fall or collision: progress counts only for a robot that stays up.
+    """
+    return (jnp.linalg.norm(start_xy - goal_xy, axis=-1) - jnp.linalg.norm(xy - goal_xy, axis=-1)) / dt
+
+
 def total_reward(terms: Mapping[str, jnp.ndarray], cfg) -> jnp.ndarray:
     """W1 * sum_i w_i term_i + W2 * sum of the (already weighted) distance terms."""
     loco = sum(getattr(cfg, name) * terms[name] for name in LOCOMOTION_TERMS)

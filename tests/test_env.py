@@ -157,6 +157,30 @@ def test_progress_pays_the_closing_speed_from_the_states_own_base_position(env, 
     assert float(on.reward) - float(off.reward) == pytest.approx(expected, abs=1e-4)
 
 
+def test_a_fall_takes_back_the_share_of_progress_set_by_progress_forfeit(env, jit_reset, jit_step):
+    s = jit_reset(jax.random.PRNGKey(0))
+    for _ in range(3):
+        s = jit_step(s, jnp.full(12, 0.3))
+
+    def step(state, forfeit):
+        return jit_step(_with_reward(state, progress_weight=2.0, progress_forfeit=forfeit), jnp.zeros(12))
+
+    # lifted by the termination height: the next step ends in a fall (base high)
+    qpos = s.pipeline_state.qpos.at[2].add(env.config.termination.max_height)
+    high = s.replace(pipeline_state=s.pipeline_state.replace(qpos=qpos))
+    keep, lose = step(high, 0.0), step(high, 0.5)
+    assert float(keep.done) == 1.0 and int(keep.metrics["outcome"]) == episode.FALL
+    goal, start = np.asarray(s.scenario.goal_xy), np.asarray(s.scenario.start_xy)
+    paid = (np.linalg.norm(start - goal) - np.linalg.norm(np.asarray(s.pipeline_state.qpos[:2]) - goal)) / env.dt
+    assert abs(paid) > 1e-2  # the base did move since the start
+    taken = 0.5 * 2.0 * paid
+    assert float(keep.metrics["progress"]) - float(lose.metrics["progress"]) == pytest.approx(taken, abs=1e-4)
+    w_distance = float(s.task["reward"]["w_distance"])
+    assert float(keep.reward) - float(lose.reward) == pytest.approx(w_distance * taken, abs=1e-4)
+    # a step that does not end the episode keeps all of it
+    assert float(step(s, 0.0).reward) == float(step(s, 1.0).reward)
+
+
 def test_self_and_obstacle_collisions_detected_in_mjx(env, jit_reset, jit_step):
     from mjx_biped.robot_model import buffer_sizes, collision_pairs
 

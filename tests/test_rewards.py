@@ -94,6 +94,17 @@ def test_progress_score():
     close(jax.jit(rewards.progress_score, static_argnums=(3, 4))(prev, base, goal, dt, vmax), ref, tol=2e-4)
 
 
+def test_progress_paid_is_what_progress_score_sums_to():
+    start, goal = RNG.uniform(-1, 4, (2, N, 2))
+    path = start + np.cumsum(RNG.normal(size=(50, N, 2)) * 0.003, axis=0)  # slow steps: the clip never binds
+    dt = 0.025
+    ref = (np.linalg.norm(start - goal, axis=-1) - np.linalg.norm(path[-1] - goal, axis=-1)) / dt
+    close(jax.jit(rewards.progress_paid, static_argnums=3)(start, path[-1], goal, dt), ref, tol=2e-3)
+    prev = np.concatenate([start[None], path[:-1]])
+    steps = np.asarray(jax.vmap(rewards.progress_score, (0, 0, None, None, None))(prev, path, goal, dt, 10.0))
+    close(steps.sum(0), ref, tol=2e-3)
+
+
 def test_distance_terms():
     cfg = RewardConfig()
     base = RNG.uniform(-1, 4, (N, 2))
