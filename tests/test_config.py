@@ -57,6 +57,7 @@ def test_overrides_parse_and_apply():
         ("env.sim.impl=cuda", "env.sim.impl"),
         ("env.sim.naconmax=-1", "env.sim.naconmax"),
         ("ppo.policy_std_scale=0", "ppo.policy_std_scale"),
+        ("env.reward.progress_forfeit=1.5", "env.reward.progress_forfeit"),
     ],
 )
 def test_bad_values_name_the_field(override, field):
