@@ -54,10 +54,10 @@ def figure(runs: dict[str, dict[str, np.ndarray]], metrics: list[str], out: Path
 
     fig, axes = plt.subplots(1, len(metrics), figsize=(4.6 * len(metrics), 3.8), squeeze=False)
     for ax, m in zip(axes[0], metrics):
-        for name, d in runs.items():
-            if m in d:
+        for i, (name, d) in enumerate(runs.items()):
+            if m in d:  # a run's colour is the same in every panel, also where an earlier run lacks the metric
                 ok = np.isfinite(d[m])
-                ax.plot(d["env_steps"][ok] / 1e6, d[m][ok], marker=".", lw=1.5, label=name)
+                ax.plot(d["env_steps"][ok] / 1e6, d[m][ok], marker=".", lw=1.5, label=name, color=f"C{i}")
         ax.set_xlabel("env steps (M)")
         ax.set_ylabel(m)
         ax.grid(alpha=0.3)

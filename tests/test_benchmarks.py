@@ -233,3 +233,18 @@ def test_compare_runs_lines_up_the_env_steps_both_runs_logged(tmp_path, capsys):
         compare_runs.main(["--run", f"A={a}", "--metric", "episode/nothing"])
     with pytest.raises(SystemExit):
         compare_runs.main(["--run", f"A={tmp_path / 'missing.csv'}"])
+
+
+def test_compare_runs_keeps_a_runs_colour_in_every_panel(tmp_path, monkeypatch):
+    import matplotlib.pyplot as plt
+
+    figs = []
+    monkeypatch.setattr(plt, "close", figs.append)  # keep the figure to look at its lines
+    runs = {
+        "A": {"env_steps": np.array([1e6, 2e6]), "episode/length": np.array([20.0, 30.0])},
+        "B": {"env_steps": np.array([1e6, 2e6]), "episode/length": np.array([25.0, 35.0]),
+              "episode/term/progress": np.array([1.0, 2.0])},
+    }  # fmt: skip
+    compare_runs.figure(runs, ["episode/length", "episode/term/progress"], tmp_path / "c.png")
+    colour = [{line.get_label(): line.get_color() for line in ax.get_lines()} for ax in figs[0].axes]
+    assert colour[0]["B"] == colour[1]["B"] != colour[0]["A"] and "A" not in colour[1]
