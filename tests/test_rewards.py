@@ -96,11 +96,12 @@ def test_progress_score():
 
 def test_progress_paid_is_what_progress_score_sums_to():
     start, goal = RNG.uniform(-1, 4, (2, N, 2))
-    path = start + np.cumsum(RNG.normal(size=(50, N, 2)) * 0.003, axis=0)  # slow steps: the clip never binds
+    path = start + np.cumsum(RNG.normal(size=(50, N, 2)) * 0.003, axis=0)  # a random walk of 50 steps
     dt = 0.025
     ref = (np.linalg.norm(start - goal, axis=-1) - np.linalg.norm(path[-1] - goal, axis=-1)) / dt
     close(jax.jit(rewards.progress_paid, static_argnums=3)(start, path[-1], goal, dt), ref, tol=2e-3)
     prev = np.concatenate([start[None], path[:-1]])
+    # its steps summed, with a clip (10 m/s) that never binds
     steps = np.asarray(jax.vmap(rewards.progress_score, (0, 0, None, None, None))(prev, path, goal, dt, 10.0))
     close(steps.sum(0), ref, tol=2e-3)
 
