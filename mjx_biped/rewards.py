@@ -128,8 +128,7 @@ def progress_score(prev_xy: jnp.ndarray, base_xy: jnp.ndarray, goal_xy: jnp.ndar
     pays for getting closer on every step rather than for where the robot stands (not in the paper).
     The clip keeps a lunge or a fall forward from paying more than walking at ``max_speed``.
     """
-    closing = jnp.linalg.norm(prev_xy - goal_xy, axis=-1) - jnp.linalg.norm(base_xy - goal_xy, axis=-1)
-    return jnp.clip(closing / dt, -max_speed, max_speed)
+    return jnp.clip(progress_paid(prev_xy, base_xy, goal_xy, dt), -max_speed, max_speed)
 
 
 def progress_paid(start_xy: jnp.ndarray, xy: jnp.ndarray, goal_xy: jnp.ndarray, dt: float) -> jnp.ndarray:

@@ -141,11 +141,16 @@ def test_termination_penalty_is_paid_once_on_the_step_that_ends_the_episode(jit_
     assert float(standing.reward) == pytest.approx(float(standing_free.reward), abs=1e-6)
 
 
-def test_progress_pays_the_closing_speed_from_the_states_own_base_position(env, jit_reset, jit_step):
+def _walked(jit_reset, jit_step, steps: int = 3):
+    """A state a few steps into an episode, so that the base has moved from its start."""
     s = jit_reset(jax.random.PRNGKey(0))
-    # a few steps in, so the base has moved; the task value changes nothing compiled
-    for _ in range(3):
+    for _ in range(steps):
         s = jit_step(s, jnp.full(12, 0.3))
+    return s
+
+
+def test_progress_pays_the_closing_speed_from_the_states_own_base_position(env, jit_reset, jit_step):
+    s = _walked(jit_reset, jit_step)  # the task value below changes nothing compiled
     off, on = (jit_step(_with_reward(s, progress_weight=w), jnp.full(12, 0.3)) for w in (0.0, 2.0))
     goal = np.asarray(s.scenario.goal_xy)
     before, after = np.asarray(s.pipeline_state.qpos[:2]), np.asarray(on.pipeline_state.qpos[:2])
@@ -158,9 +163,7 @@ def test_progress_pays_the_closing_speed_from_the_states_own_base_position(env, 
 
 
 def test_a_fall_takes_back_the_share_of_progress_set_by_progress_forfeit(env, jit_reset, jit_step):
-    s = jit_reset(jax.random.PRNGKey(0))
-    for _ in range(3):
-        s = jit_step(s, jnp.full(12, 0.3))
+    s = _walked(jit_reset, jit_step)
 
     def step(state, forfeit):
         return jit_step(_with_reward(state, progress_weight=2.0, progress_forfeit=forfeit), jnp.zeros(12))
