@@ -48,6 +48,9 @@ class EpisodeResult:
     min_clearance: float
     path_length: float
     fall_cause: str | None = None  # one of mjx_biped.episode.FALL_CAUSES when the outcome is a fall
+    # which way the base leaned as it fell to the ground (fall cause "base low"; :func:`fall_lean`), deg
+    fall_lean_deg: float | None = None  # from the base's heading: 0 forward, 90 left, +-180 back
+    fall_lean_to_goal_deg: float | None = None  # from the bearing of the destination: 0 towards it
     path_xy: np.ndarray = dataclasses.field(repr=False, default=None)
     sim_warnings: dict[str, int] = dataclasses.field(default_factory=dict)  # C MuJoCo's: message -> count
 
@@ -181,6 +184,9 @@ class MujocoRunner:
         ok = np.all(np.isfinite(path), axis=-1)
         t = float(stats["time_to_reach_s"])
         outcome = int(stats["outcome"])
+        lean = (None, None)
+        if outcome == episode.FALL and int(stats["fall_cause"]) == episode.BASE_LOW:
+            lean = fall_lean(d.xmat[self.info.pelvis_body], d.qpos[0:2], sc.goal_xy)
         result = EpisodeResult(
             outcome=episode.OUTCOMES[outcome],
             reached=bool(stats["reached"]),
@@ -190,11 +196,51 @@ class MujocoRunner:
             min_clearance=float(stats["min_clearance"]),
             path_length=float(np.sum(np.linalg.norm(np.diff(path[ok], axis=0), axis=-1))),
             fall_cause=episode.FALL_CAUSES[int(stats["fall_cause"])] if outcome == episode.FALL else None,
+            fall_lean_deg=lean[0],
+            fall_lean_to_goal_deg=lean[1],
             path_xy=path[ok],
             sim_warnings=dict(warned),
         )
         self.warnings.update(warned)
         return result
+
+
+LEAN_SECTORS = ("forward", "left", "backward", "right")  # 90 deg each, centred on 0, 90, 180, -90 deg
+
+
+def fall_lean(base_xmat: np.ndarray, base_xy: np.ndarray, goal_xy: np.ndarray) -> tuple[float, float]:
+    """Which way the base leans: the horizontal part of its up axis as an angle (deg, in (-180, 180]) from
+    the base's heading (its x axis on the floor; 0 forward, 90 left) and from the bearing of the destination
+    (0: it leans towards the destination, as a dive for the progress term would)."""
+    rot = np.asarray(base_xmat, dtype=float).reshape(3, 3)
+    lean = math.atan2(rot[1, 2], rot[0, 2])
+    heading = math.atan2(rot[1, 0], rot[0, 0])
+    to_goal = np.asarray(goal_xy, dtype=float) - np.asarray(base_xy, dtype=float)
+    bearing = math.atan2(to_goal[1], to_goal[0])
+
+    def wrapped(a: float) -> float:
+        deg = math.degrees(math.remainder(a, 2 * math.pi))
+        return 180.0 if deg == -180.0 else deg
+
+    return wrapped(lean - heading), wrapped(lean - bearing)
+
+
+def lean_shares(results: list[EpisodeResult]) -> dict | None:
+    """Over the falls with a lean: the share in each of :data:`LEAN_SECTORS` (they add up to 1) and the share
+    leaning within 45 deg of the destination's bearing; None when no episode fell to the ground."""
+    leans = np.array([(r.fall_lean_deg, r.fall_lean_to_goal_deg) for r in results if r.fall_lean_deg is not None])
+    if not len(leans):
+        return None
+    sector = np.round(leans[:, 0] / 90.0).astype(int) % 4  # 0 forward, 1 left, 2 backward, 3 right
+    out = {"falls": len(leans), **{k: float(np.mean(sector == i)) for i, k in enumerate(LEAN_SECTORS)}}
+    out["towards_destination"] = float(np.mean(np.abs(leans[:, 1]) <= 45.0))
+    return out
+
+
+def lean_line(shares: dict) -> str:
+    """``falls leaning forward 0.10, left 0.80, backward 0.05, right 0.05; towards the destination 0.85``"""
+    sectors = ", ".join(f"{k} {shares[k]:.2f}" for k in LEAN_SECTORS)
+    return f"falls leaning {sectors}; towards the destination {shares['towards_destination']:.2f}"
 
 
 def make_scenario(kind: str, env_cfg, rng: np.random.Generator) -> scenario_lib.Scenario:
@@ -215,11 +261,14 @@ def make_scenario(kind: str, env_cfg, rng: np.random.Generator) -> scenario_lib.
 
 
 def rates(results: list[EpisodeResult]) -> dict:
-    """Rates over C-MuJoCo episodes (:func:`mjx_biped.episode.summarize`)."""
+    """Rates over C-MuJoCo episodes (:func:`mjx_biped.episode.summarize`) and which way the falls leaned
+    (``fall_lean``: :func:`lean_shares`)."""
     if not results:
         return {"episodes": 0}
     stats = [r.stats() for r in results]
-    return episode.summarize({k: np.array([s[k] for s in stats]) for k in stats[0]})
+    out = episode.summarize({k: np.array([s[k] for s in stats]) for k in stats[0]})
+    out["fall_lean"] = lean_shares(results)
+    return out
 
 
 def summarize(results: list[EpisodeResult]) -> dict:
@@ -297,6 +346,9 @@ def main(argv: list[str] | None = None) -> int:
         if not args.json:
             ttr = f"{r.time_to_reach_s:.2f} s" if r.time_to_reach_s is not None else "-"
             why = f": {r.fall_cause}" if r.fall_cause else ""
+            if r.fall_lean_deg is not None:
+                why += (f", leaning {r.fall_lean_deg:+.0f} deg from its heading, "
+                        f"{r.fall_lean_to_goal_deg:+.0f} from the destination")  # fmt: skip
             print(f"episode {ep}: {r.outcome}{why} (reached: {ttr}, final distance {r.final_distance:.2f} m, "
                   f"min clearance {r.min_clearance:.2f} m, path {r.path_length:.2f} m, {r.steps} steps)")  # fmt: skip
     if video is not None:
@@ -317,6 +369,8 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(summary, allow_nan=False))
     else:
         print(f"{episode.outcome_line(summary)} over {plural(summary['episodes'], 'episode')}")
+        if summary["fall_lean"]:
+            print(lean_line(summary["fall_lean"]))
     return 0
 
 

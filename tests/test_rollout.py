@@ -64,6 +64,7 @@ def test_numpy_policy_and_rollout_without_jax(smoke_run, tmp_path):
     for ep in out["per_episode"]:
         assert ep["outcome"] in ("success", "collision", "fall", "timeout")
         assert (ep["fall_cause"] in ("base low", "base high", "diverged", "legs crossing")) == (ep["outcome"] == "fall")
+        assert (ep["fall_lean_deg"] is not None) == (ep["fall_cause"] == "base low")
         for key in ("reached", "time_to_reach_s", "min_clearance", "final_distance", "path_length", "steps"):
             assert key in ep
 
@@ -197,6 +198,8 @@ def test_evaluate_writes_tables_and_plots(smoke_run, tmp_path):
     assert len(summary["robustness"]) == 2 * 2 * 2
     assert {row["axis"] for row in summary["robustness"]} == {"frontal", "sagittal"}
     assert summary["paper_layout"]["episodes"] == 2
+    lean = summary["paper_layout"]["fall_lean"]  # None when neither smoke episode fell to the ground
+    assert lean is None or ("falls leaning forward" in r.stdout and lean["falls"] <= 2)
     assert "mjx_vs_mujoco" in summary
     assert [row["noise_seed"] for row in summary["random_layouts_noise_seeds"]] == [1, 7]
     assert summary["sim_overrides"] == ["ls_iterations=3"] and summary["solver"]["ls_iterations"] == 3
@@ -220,6 +223,61 @@ def test_lateral_excursion_sign_and_size():
     line = np.array([[0.0, 0.0], [1.0, 0.3], [2.0, -0.1], [3.0, 0.0]])
     assert lateral_excursion(line, [0, 0], [3, 0]) == pytest.approx(0.3)  # left of +x is +y
     assert lateral_excursion(line, [3, 0], [0, 0]) == pytest.approx(-0.3)  # walking the other way
+
+
+def test_fall_lean_is_measured_from_the_heading_and_from_the_destination():
+    from mjx_biped.rollout import fall_lean
+
+    def rot(axis, a):  # independent: Rodrigues' formula
+        k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]], dtype=float)
+        return np.eye(3) + np.sin(a) * k + (1 - np.cos(a)) * k @ k
+
+    yaw = np.radians(100.0)
+    # tipped 0.4 rad about the base's own y axis (nose down: forward), -x axis (left), and so on
+    for axis, want in (((0, 1, 0), 0.0), ((-1, 0, 0), 90.0), ((0, -1, 0), 180.0), ((1, 0, 0), -90.0)):
+        xmat = rot((0, 0, 1), yaw) @ rot(axis, 0.4)
+        # the destination straight ahead of the base: the lean from it is the lean from the heading
+        ahead = 2.0 * np.array([np.cos(yaw), np.sin(yaw)])
+        lean, to_goal = fall_lean(xmat, [1.0, -1.0], np.array([1.0, -1.0]) + ahead)
+        assert lean == pytest.approx(want, abs=1e-9) and to_goal == pytest.approx(want, abs=1e-9)
+    # the same forward lean with the destination on the base's left: 90 deg to its right
+    lean, to_goal = fall_lean(rot((0, 0, 1), yaw) @ rot((0, 1, 0), 0.4), [0.0, 0.0], [np.cos(yaw + 1.5708),
+                              np.sin(yaw + 1.5708)])  # fmt: skip
+    assert lean == pytest.approx(0.0, abs=1e-9) and to_goal == pytest.approx(-90.0, abs=1e-3)
+
+
+def test_a_robot_pushed_over_leans_the_way_it_fell():
+    """Gravity tilted towards +x (the paper's destination): facing it the robot falls forward, turned round
+    it falls backward, and both lean towards the destination."""
+    import math
+
+    from mjx_biped import load_config
+    from mjx_biped import scenario as scenario_lib
+    from mjx_biped.rollout import MujocoRunner, lean_line, lean_shares, rates
+
+    class Hold:
+        observation_size = 45
+
+        def __call__(self, obs):
+            return np.zeros(12)
+
+    cfg = load_config("paper")
+    runner = MujocoRunner(cfg.env, Hold())
+    runner.model.opt.gravity[:] = (4.0, 0.0, -9.81)
+    sc = scenario_lib.paper_scenario(cfg.env.scenario)
+    res = [runner.episode(sc._replace(start_yaw=np.float32(math.radians(h))), np.random.default_rng(0))
+           for h in (0, 180)]  # fmt: skip
+    assert [(r.outcome, r.fall_cause) for r in res] == [("fall", "base low")] * 2
+    assert abs(res[0].fall_lean_deg) < 20 and abs(res[1].fall_lean_deg) > 160
+    assert all(abs(r.fall_lean_to_goal_deg) < 20 for r in res)
+    standing = dataclasses.replace(res[0], outcome="timeout", fall_cause=None, fall_lean_deg=None,
+                                   fall_lean_to_goal_deg=None)  # fmt: skip
+    shares = lean_shares([*res, standing])
+    assert shares == {"falls": 2, "forward": 0.5, "left": 0.0, "backward": 0.5, "right": 0.0,
+                      "towards_destination": 1.0}  # fmt: skip
+    assert rates([*res, standing])["fall_lean"] == shares and lean_shares([standing]) is None
+    assert lean_line(shares) == ("falls leaning forward 0.50, left 0.00, backward 0.50, right 0.00; "
+                                 "towards the destination 1.00")  # fmt: skip
 
 
 def test_evaluation_layouts_are_fixed_and_full():
@@ -316,6 +374,7 @@ def test_a_diverging_simulation_is_a_fall_in_both_backends(capfd):
     handler = mujoco.get_mju_user_warning()
     res = runner.episode(sc, np.random.default_rng(0))
     assert (res.outcome, res.fall_cause, res.steps) == ("fall", "diverged", 1)
+    assert res.fall_lean_deg is None  # no state to lean: it diverged
     # the solver's warnings while it diverged are counted in the result, not printed, and the handler is back
     assert sum(res.sim_warnings.values()) >= 1 and "WARNING" not in capfd.readouterr().out
     assert mujoco.get_mju_user_warning() is handler and runner.warnings == res.sim_warnings
