@@ -201,7 +201,7 @@ def evaluate(policy_path: Path, output: Path, episodes: int = 100, sweep_episode
                     title=f"{name}: paper layout, {rates['success_rate']:.0%} success over "
                           f"{plural(episodes, 'episode')} (first 20 drawn)")  # fmt: skip
     log(f"paper layout ({plural(episodes, 'episode')}): {episode.outcome_line(rates)}")
-    if rates["fall_lean"]:
+    if rates.get("fall_lean"):
         log(f"  {lean_line(rates['fall_lean'])}")
 
     # 2. the paper layout from start headings all round
@@ -256,7 +256,7 @@ def evaluate(policy_path: Path, output: Path, episodes: int = 100, sweep_episode
         what += ", with " + " ".join(layout_overrides)
     log(f"random layouts ({len(layouts)}, {what}): {episode.outcome_line(rrates)}; largest detour on the left in "
         f"{rrates['detour_left_fraction']:.0%}, median {rrates['detour_median_m']:.2f} m")  # fmt: skip
-    if rrates["fall_lean"]:
+    if rrates.get("fall_lean"):  # none without falls, or without layouts
         log(f"  {lean_line(rrates['fall_lean'])}")
     if noise_seeds:
         # the same layouts with other initial phases and pose noise: how much of the rate is luck

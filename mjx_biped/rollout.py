@@ -369,7 +369,7 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(summary, allow_nan=False))
     else:
         print(f"{episode.outcome_line(summary)} over {plural(summary['episodes'], 'episode')}")
-        if summary["fall_lean"]:
+        if summary.get("fall_lean"):
             print(lean_line(summary["fall_lean"]))
     return 0
 
