@@ -186,7 +186,7 @@ class MujocoRunner:
         outcome = int(stats["outcome"])
         lean = (None, None)
         if outcome == episode.FALL and int(stats["fall_cause"]) == episode.BASE_LOW:
-            lean = fall_lean(d.xmat[self.info.pelvis_body], d.qpos[0:2], sc.goal_xy)
+            lean = fall_lean(d.qpos[3:7], d.qpos[0:2], sc.goal_xy)  # the base's free joint
         result = EpisodeResult(
             outcome=episode.OUTCOMES[outcome],
             reached=bool(stats["reached"]),
@@ -208,21 +208,21 @@ class MujocoRunner:
 LEAN_SECTORS = ("forward", "left", "backward", "right")  # 90 deg each, centred on 0, 90, 180, -90 deg
 
 
-def fall_lean(base_xmat: np.ndarray, base_xy: np.ndarray, goal_xy: np.ndarray) -> tuple[float, float]:
+def fall_lean(base_quat: np.ndarray, base_xy: np.ndarray, goal_xy: np.ndarray) -> tuple[float, float]:
     """Which way the base leans: the horizontal part of its up axis as an angle (deg, in (-180, 180]) from
-    the base's heading (its x axis on the floor; 0 forward, 90 left) and from the bearing of the destination
-    (0: it leans towards the destination, as a dive for the progress term would)."""
-    rot = np.asarray(base_xmat, dtype=float).reshape(3, 3)
-    lean = math.atan2(rot[1, 2], rot[0, 2])
-    heading = math.atan2(rot[1, 0], rot[0, 0])
+    the base's heading (:func:`mjx_biped.observation.heading`; 0 forward, 90 left) and from the bearing of
+    the destination (0: it leans towards the destination, as a dive for the progress term would)."""
+    quat = np.asarray(base_quat, dtype=float)
+    up = np.zeros(3)
+    mujoco.mju_rotVecQuat(up, np.array([0.0, 0.0, 1.0]), quat)
     to_goal = np.asarray(goal_xy, dtype=float) - np.asarray(base_xy, dtype=float)
-    bearing = math.atan2(to_goal[1], to_goal[0])
 
-    def wrapped(a: float) -> float:
-        deg = math.degrees(math.remainder(a, 2 * math.pi))
+    def lean_from(yaw: float) -> float:
+        forward, left = observation.to_heading_frame(up[:2], yaw)
+        deg = math.degrees(math.atan2(left, forward))
         return 180.0 if deg == -180.0 else deg
 
-    return wrapped(lean - heading), wrapped(lean - bearing)
+    return lean_from(float(observation.heading(quat))), lean_from(math.atan2(to_goal[1], to_goal[0]))
 
 
 def lean_shares(results: list[EpisodeResult]) -> dict | None:

@@ -226,11 +226,18 @@ def test_lateral_excursion_sign_and_size():
 
 
 def test_fall_lean_is_measured_from_the_heading_and_from_the_destination():
+    import mujoco
+
     from mjx_biped.rollout import fall_lean
 
     def rot(axis, a):  # independent: Rodrigues' formula
         k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]], dtype=float)
         return np.eye(3) + np.sin(a) * k + (1 - np.cos(a)) * k @ k
+
+    def quat(xmat):  # the orientation as the base's free joint holds it
+        q = np.zeros(4)
+        mujoco.mju_mat2Quat(q, xmat.ravel())
+        return q
 
     yaw = np.radians(100.0)
     # tipped 0.4 rad about the base's own y axis (nose down: forward), -x axis (left), and so on
@@ -238,11 +245,11 @@ def test_fall_lean_is_measured_from_the_heading_and_from_the_destination():
         xmat = rot((0, 0, 1), yaw) @ rot(axis, 0.4)
         # the destination straight ahead of the base: the lean from it is the lean from the heading
         ahead = 2.0 * np.array([np.cos(yaw), np.sin(yaw)])
-        lean, to_goal = fall_lean(xmat, [1.0, -1.0], np.array([1.0, -1.0]) + ahead)
+        lean, to_goal = fall_lean(quat(xmat), [1.0, -1.0], np.array([1.0, -1.0]) + ahead)
         assert lean == pytest.approx(want, abs=1e-9) and to_goal == pytest.approx(want, abs=1e-9)
     # the same forward lean with the destination on the base's left: 90 deg to its right
-    lean, to_goal = fall_lean(rot((0, 0, 1), yaw) @ rot((0, 1, 0), 0.4), [0.0, 0.0], [np.cos(yaw + 1.5708),
-                              np.sin(yaw + 1.5708)])  # fmt: skip
+    lean, to_goal = fall_lean(quat(rot((0, 0, 1), yaw) @ rot((0, 1, 0), 0.4)), [0.0, 0.0],
+                              [np.cos(yaw + 1.5708), np.sin(yaw + 1.5708)])  # fmt: skip
     assert lean == pytest.approx(0.0, abs=1e-9) and to_goal == pytest.approx(-90.0, abs=1e-3)
 
 
