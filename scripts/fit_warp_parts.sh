@@ -3,11 +3,12 @@
 # calls fits the 64 MiB a call may carry beside the working tree, which grows with the repository:
 #   call A carries the tree + .wA;  call B carries the tree + .wB + .whl (+ .commit, .in/ when resuming).
 # Usage, from the repo root, before the first device call:  bash scripts/fit_warp_parts.sh
+# (MARGIN_KB=N: room kept free in each call, 256 KiB by default; more when .in/ will be carried)
 set -euo pipefail
 cd "$(git rev-parse --show-toplevel)"
 [ -f .wB/warp_slim.tar.xz ] && ls .wA/warp.so.xz.part* >/dev/null 2>&1 || { echo "no .wA/.wB here: run ../shared/device/fetch-warp first" >&2; exit 1; }
 limit=$((64 * 1024 * 1024))
-margin=$((1024 * 1024))  # .commit, a small .in/, files written before the call
+margin=$((${MARGIN_KB:-256} * 1024))  # .commit, a small .in/, files written before the call
 tree=$( (git ls-files -z; git ls-files -z --others --exclude-standard) | xargs -0 stat -c %s 2>/dev/null | awk '{s += $1} END {print s + 0}')
 whl=$(du -sb .whl 2>/dev/null | cut -f1); whl=${whl:-0}
 slim=$(stat -c %s .wB/warp_slim.tar.xz)
