@@ -110,6 +110,9 @@ class RewardConfig:
     action_rate: float = 0.0
     torque: float = 0.0
     base_acceleration: float = 0.0
+    # walking where the base faces: exp(-(v_side / sideways_speed)^2) (0 = off, as in the paper)
+    sideways: float = 0.0
+    sideways_speed: float = 0.25
     # distance terms: w * exp(-k * |p_base - p|)
     goal_weight: float = 0.95
     obstacle_weight: float = -0.2
@@ -139,6 +142,7 @@ class RewardConfig:
         _require(self.target_height > 0, "target_height", "must be > 0")
         _require(self.max_foot_speed > 0, "max_foot_speed", "must be > 0")
         _require(self.progress_max_speed > 0, "progress_max_speed", "must be > 0")
+        _require(self.sideways_speed > 0, "sideways_speed", "must be > 0")
         _require(0 <= self.progress_forfeit <= 1, "progress_forfeit", f"must be in [0, 1], got {self.progress_forfeit}")
         _require(self.nominal_speed >= 0, "nominal_speed", "must be >= 0")
 

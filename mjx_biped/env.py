@@ -240,6 +240,7 @@ class BipedEnv:
             "action_rate": rewards.action_rate_score(action, state.prev_action),
             "torque": rewards.torque_change_score(data.actuator_force, state.prev_torque),
             "base_acceleration": rewards.base_acceleration_score(data.qacc[0:3]),
+            "sideways": rewards.sideways_score(qvel[0:2], qpos[3:7], rcfg.sideways_speed),
         }
         terms.update(
             rewards.distance_terms(base_xy, sc.goal_xy, sc.start_xy, sc.obstacles_xy, sc.obstacle_active, rcfg)

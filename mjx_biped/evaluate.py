@@ -19,6 +19,8 @@ Writes to DIR (tables as .md and .csv; summary.json holds every number):
   trajectory.png      top view of the paper-layout paths (paper Fig. 2)
   fall_lean           (in summary.json and the log) which way the falls to the ground leaned: from the
                       base's heading (forward, left, backward, right) and towards the destination
+  mean_sideways_speed (in summary.json and the log) the base's mean velocity along its own left axis
+                      (m/s, + left): about 0 for a robot that walks where it faces
 
 Every episode ends as one of success / collision / fall / timeout (mjx_biped.episode): success is
 being inside ``success_radius`` of the destination from first arrival to the end of the episode;
@@ -48,7 +50,7 @@ from mjx_biped.config import Config, ConfigError, config_from_dict, config_to_di
 from mjx_biped.export import POLICY_PROVENANCE_KEYS
 from mjx_biped.metrics_log import plural
 from mjx_biped.numpy_policy import NumpyPolicy, PolicyFileError
-from mjx_biped.rollout import MujocoRunner, lean_line, warnings_text
+from mjx_biped.rollout import MujocoRunner, gait_lines, warnings_text
 from mjx_biped.rollout import rates as outcome_rates
 
 AXES = {"frontal": np.array([0.0, 1.0]), "sagittal": np.array([1.0, 0.0])}
@@ -201,8 +203,8 @@ def evaluate(policy_path: Path, output: Path, episodes: int = 100, sweep_episode
                     title=f"{name}: paper layout, {rates['success_rate']:.0%} success over "
                           f"{plural(episodes, 'episode')} (first 20 drawn)")  # fmt: skip
     log(f"paper layout ({plural(episodes, 'episode')}): {episode.outcome_line(rates)}")
-    if rates.get("fall_lean"):
-        log(f"  {lean_line(rates['fall_lean'])}")
+    for line in gait_lines(rates):
+        log(f"  {line}")
 
     # 2. the paper layout from start headings all round
     rows, paths = [], {}
@@ -256,8 +258,8 @@ def evaluate(policy_path: Path, output: Path, episodes: int = 100, sweep_episode
         what += ", with " + " ".join(layout_overrides)
     log(f"random layouts ({len(layouts)}, {what}): {episode.outcome_line(rrates)}; largest detour on the left in "
         f"{rrates['detour_left_fraction']:.0%}, median {rrates['detour_median_m']:.2f} m")  # fmt: skip
-    if rrates.get("fall_lean"):  # none without falls, or without layouts
-        log(f"  {lean_line(rrates['fall_lean'])}")
+    for line in gait_lines(rrates):
+        log(f"  {line}")
     if noise_seeds:
         # the same layouts with other initial phases and pose noise: how much of the rate is luck
         seed_rows = [{"noise_seed": seed + 1, **rrates}]

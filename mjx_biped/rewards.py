@@ -12,12 +12,12 @@ from collections.abc import Mapping
 
 import jax.numpy as jnp
 
-from mjx_biped.observation import heading
+from mjx_biped.observation import heading, to_heading_frame
 
 # Locomotion terms that are weighted sums inside W1, in reporting order.
 LOCOMOTION_TERMS = (
     "foot_force", "foot_velocity", "orientation", "height", "upper_body",
-    "action_rate", "torque", "base_acceleration",
+    "action_rate", "torque", "base_acceleration", "sideways",
 )  # fmt: skip
 DISTANCE_TERMS = ("goal", "arrival", "obstacles", "start", "progress")
 
@@ -51,6 +51,17 @@ def orientation_score(quat: jnp.ndarray) -> jnp.ndarray:
     half = 0.5 * heading(quat, jnp)
     dot = quat[..., 0] * jnp.cos(half) + quat[..., 3] * jnp.sin(half)
     return jnp.exp(-10.0 * (1.0 - dot**2))
+
+
+def sideways_score(base_vel_xy: jnp.ndarray, quat: jnp.ndarray, scale: float) -> jnp.ndarray:
+    """exp(-(v_side / v_s)^2), v_side = the base's horizontal velocity along its own left axis (m/s).
+
+    Pays for walking where the robot faces (not in the paper): the policies trained without it moved
+    20-40 deg to the left of their heading, so turning no longer pointed their path (RESULTS.md).
+    ``base_vel_xy``: (..., 2) world velocity of the free joint; ``quat``: (..., 4) base orientation.
+    """
+    side = to_heading_frame(base_vel_xy, heading(quat, jnp), jnp)[..., 1]
+    return jnp.exp(-((side / scale) ** 2))
 
 
 def height_score(

@@ -51,6 +51,8 @@ class EpisodeResult:
     # which way the base leaned as it fell to the ground (fall cause "base low"; :func:`fall_lean`), deg
     fall_lean_deg: float | None = None  # from the base's heading: 0 forward, 90 left, +-180 back
     fall_lean_to_goal_deg: float | None = None  # from the bearing of the destination: 0 towards it
+    # mean velocity of the base along its own left axis over the episode (m/s, + left; :func:`sideways_velocity`)
+    sideways_speed: float | None = None
     path_xy: np.ndarray = dataclasses.field(repr=False, default=None)
     sim_warnings: dict[str, int] = dataclasses.field(default_factory=dict)  # C MuJoCo's: message -> count
 
@@ -160,6 +162,7 @@ class MujocoRunner:
         path = [d.qpos[0:2].copy()]
         flags = episode.initial_flags()
         stats = episode.new_stats(np.linalg.norm(d.qpos[0:2] - sc.goal_xy), scenario_lib.clearance(d.qpos[0:2], sc))
+        sideways = []
         with collected_mujoco_warnings() as warned:  # a diverging simulation warns in each solver call
             for step in range(1, cfg.episode_length + 1):
                 action = np.clip(self.policy(self.observe(phase, sc)), -1.0, 1.0)
@@ -173,6 +176,8 @@ class MujocoRunner:
                 res = episode.step_rules(flags, step, d.qpos[2], finite, self_hit, obstacle_hit, distance, cfg)
                 flags = res.flags
                 clear = scenario_lib.clearance(d.qpos[0:2], sc) if finite else stats["min_clearance"]
+                if finite:
+                    sideways.append(sideways_velocity(d.qvel[0:2], d.qpos[3:7]))
                 stats = episode.update_stats(stats, res.outcome, res.fall_cause, flags, 0.0, distance, clear,
                                              cfg.sim.control_dt)  # fmt: skip
                 path.append(d.qpos[0:2].copy())
@@ -198,6 +203,7 @@ class MujocoRunner:
             fall_cause=episode.FALL_CAUSES[int(stats["fall_cause"])] if outcome == episode.FALL else None,
             fall_lean_deg=lean[0],
             fall_lean_to_goal_deg=lean[1],
+            sideways_speed=float(np.mean(sideways)) if sideways else None,
             path_xy=path[ok],
             sim_warnings=dict(warned),
         )
@@ -225,6 +231,13 @@ def fall_lean(base_quat: np.ndarray, base_xy: np.ndarray, goal_xy: np.ndarray) -
     return lean_from(float(observation.heading(quat))), lean_from(math.atan2(to_goal[1], to_goal[0]))
 
 
+def sideways_velocity(base_vel_xy: np.ndarray, base_quat: np.ndarray) -> float:
+    """The base's horizontal velocity along its own left axis (m/s, + left): a robot that walks where it faces
+    has about 0 on average, one that crabs sideways does not (the same speed as the ``sideways`` reward term)."""
+    yaw = observation.heading(np.asarray(base_quat, dtype=float))
+    return float(observation.to_heading_frame(np.asarray(base_vel_xy, dtype=float), yaw)[1])
+
+
 def lean_shares(results: list[EpisodeResult]) -> dict | None:
     """Over the falls with a lean: the share in each of :data:`LEAN_SECTORS` (they add up to 1) and the share
     leaning within 45 deg of the destination's bearing; None when no episode fell to the ground."""
@@ -241,6 +254,18 @@ def lean_line(shares: dict) -> str:
     """``falls leaning forward 0.10, left 0.80, backward 0.05, right 0.05; towards the destination 0.85``"""
     sectors = ", ".join(f"{k} {shares[k]:.2f}" for k in LEAN_SECTORS)
     return f"falls leaning {sectors}; towards the destination {shares['towards_destination']:.2f}"
+
+
+def gait_lines(rates: dict) -> list[str]:
+    """What :func:`rates` says about the gait beyond the outcomes, one line each: the mean sideways speed,
+    and which way the falls leaned (none for what it does not have)."""
+    lines = []
+    if rates.get("mean_sideways_speed") is not None:
+        side = rates["mean_sideways_speed"]
+        lines.append(f"sideways speed {side:+.2f} m/s on average (+: to the left of its heading)")
+    if rates.get("fall_lean"):
+        lines.append(lean_line(rates["fall_lean"]))
+    return lines
 
 
 def make_scenario(kind: str, env_cfg, rng: np.random.Generator) -> scenario_lib.Scenario:
@@ -261,12 +286,14 @@ def make_scenario(kind: str, env_cfg, rng: np.random.Generator) -> scenario_lib.
 
 
 def rates(results: list[EpisodeResult]) -> dict:
-    """Rates over C-MuJoCo episodes (:func:`mjx_biped.episode.summarize`) and which way the falls leaned
-    (``fall_lean``: :func:`lean_shares`)."""
+    """Rates over C-MuJoCo episodes (:func:`mjx_biped.episode.summarize`), the mean of the episodes' sideways
+    speeds (``mean_sideways_speed``) and which way the falls leaned (``fall_lean``: :func:`lean_shares`)."""
     if not results:
         return {"episodes": 0}
     stats = [r.stats() for r in results]
     out = episode.summarize({k: np.array([s[k] for s in stats]) for k in stats[0]})
+    side = [r.sideways_speed for r in results if r.sideways_speed is not None]
+    out["mean_sideways_speed"] = float(np.mean(side)) if side else None
     out["fall_lean"] = lean_shares(results)
     return out
 
@@ -369,8 +396,8 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(summary, allow_nan=False))
     else:
         print(f"{episode.outcome_line(summary)} over {plural(summary['episodes'], 'episode')}")
-        if summary.get("fall_lean"):
-            print(lean_line(summary["fall_lean"]))
+        for line in gait_lines(summary):
+            print(line)
     return 0
 
 

@@ -69,6 +69,27 @@ def test_height_score():
     close(jax.jit(rewards.height_score, static_argnums=(3, 4))(base, feet, contact, 0.8, speed), np.array(ref))
 
 
+def test_sideways_score():
+    q = _random_quats(N)
+    vel = RNG.normal(size=(N, 2)) * 0.4
+    ref = []
+    for (w, x, y, z), (vx, vy) in zip(q, vel):
+        yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+        side = -math.sin(yaw) * vx + math.cos(yaw) * vy
+        ref.append(math.exp(-((side / 0.25) ** 2)))
+    close(jax.jit(rewards.sideways_score, static_argnums=2)(vel, q, 0.25), np.array(ref))
+
+
+def test_sideways_pays_for_walking_where_the_base_faces():
+    yaw = RNG.uniform(-np.pi, np.pi, N)
+    quat = np.stack([np.cos(yaw / 2), 0 * yaw, 0 * yaw, np.sin(yaw / 2)], -1)
+    forward = 0.5 * np.stack([np.cos(yaw), np.sin(yaw)], -1)
+    left = 0.25 * np.stack([-np.sin(yaw), np.cos(yaw)], -1)
+    close(rewards.sideways_score(forward, quat, 0.25), np.ones(N))
+    close(rewards.sideways_score(left, quat, 0.25), np.full(N, math.exp(-1)))
+    close(rewards.sideways_score(forward - left, quat, 0.25), np.full(N, math.exp(-1)))  # right is the same
+
+
 def test_upper_body_score():
     head, pelvis = RNG.normal(size=(N, 2)) * 0.2, RNG.normal(size=(N, 2)) * 0.2
     close(jax.jit(rewards.upper_body_score)(head, pelvis), np.exp(-10 * np.sum((head - pelvis) ** 2, -1)))

@@ -287,6 +287,39 @@ def test_a_robot_pushed_over_leans_the_way_it_fell():
                                  "towards the destination 1.00")  # fmt: skip
 
 
+def test_a_robot_pushed_sideways_moves_to_the_side_of_its_heading_it_is_pushed_to():
+    """Gravity tilted towards +y: facing +x the base moves to its left, turned round to its right; the
+    velocity is read in the base's heading frame (:func:`sideways_velocity`)."""
+    import math
+
+    from mjx_biped import load_config
+    from mjx_biped import scenario as scenario_lib
+    from mjx_biped.rollout import MujocoRunner, gait_lines, rates, sideways_velocity
+
+    class Hold:
+        observation_size = 45
+
+        def __call__(self, obs):
+            return np.zeros(12)
+
+    for yaw in (0.3, 2.0, -2.5):
+        quat = [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]
+        assert sideways_velocity([-math.sin(yaw), math.cos(yaw)], quat) == pytest.approx(1.0)
+        assert sideways_velocity([math.cos(yaw), math.sin(yaw)], quat) == pytest.approx(0.0, abs=1e-12)
+    cfg = load_config("paper")
+    runner = MujocoRunner(cfg.env, Hold())
+    runner.model.opt.gravity[:] = (0.0, 3.0, -9.81)
+    sc = scenario_lib.paper_scenario(cfg.env.scenario)
+    res = [runner.episode(sc._replace(start_yaw=np.float32(math.radians(h))), np.random.default_rng(0))
+           for h in (0, 180)]  # fmt: skip
+    assert res[0].sideways_speed > 0.05 and res[1].sideways_speed < -0.05
+    summary = rates(res)
+    assert summary["mean_sideways_speed"] == pytest.approx((res[0].sideways_speed + res[1].sideways_speed) / 2)
+    side = f"{summary['mean_sideways_speed']:+.2f}"
+    assert gait_lines(summary)[0] == f"sideways speed {side} m/s on average (+: to the left of its heading)"
+    assert gait_lines({"episodes": 0}) == []
+
+
 def test_evaluation_layouts_are_fixed_and_full():
     from mjx_biped import load_config
     from mjx_biped.evaluate import evaluation_layouts
