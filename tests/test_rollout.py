@@ -253,14 +253,14 @@ def test_fall_lean_is_measured_from_the_heading_and_from_the_destination():
     assert lean == pytest.approx(0.0, abs=1e-9) and to_goal == pytest.approx(-90.0, abs=1e-3)
 
 
-def test_a_robot_pushed_over_leans_the_way_it_fell():
-    """Gravity tilted towards +x (the paper's destination): facing it the robot falls forward, turned round
-    it falls backward, and both lean towards the destination."""
+def _pushed(gravity_xy) -> list:
+    """Paper-layout episodes of a robot holding its default pose under gravity tilted by ``gravity_xy``
+    (m/s^2), started facing +x and turned round."""
     import math
 
     from mjx_biped import load_config
     from mjx_biped import scenario as scenario_lib
-    from mjx_biped.rollout import MujocoRunner, lean_line, lean_shares, rates
+    from mjx_biped.rollout import MujocoRunner
 
     class Hold:
         observation_size = 45
@@ -270,10 +270,18 @@ def test_a_robot_pushed_over_leans_the_way_it_fell():
 
     cfg = load_config("paper")
     runner = MujocoRunner(cfg.env, Hold())
-    runner.model.opt.gravity[:] = (4.0, 0.0, -9.81)
+    runner.model.opt.gravity[:] = (*gravity_xy, -9.81)
     sc = scenario_lib.paper_scenario(cfg.env.scenario)
-    res = [runner.episode(sc._replace(start_yaw=np.float32(math.radians(h))), np.random.default_rng(0))
-           for h in (0, 180)]  # fmt: skip
+    return [runner.episode(sc._replace(start_yaw=np.float32(math.radians(h))), np.random.default_rng(0))
+            for h in (0, 180)]  # fmt: skip
+
+
+def test_a_robot_pushed_over_leans_the_way_it_fell():
+    """Gravity tilted towards +x (the paper's destination): facing it the robot falls forward, turned round
+    it falls backward, and both lean towards the destination."""
+    from mjx_biped.rollout import lean_line, lean_shares, rates
+
+    res = _pushed((4.0, 0.0))
     assert [(r.outcome, r.fall_cause) for r in res] == [("fall", "base low")] * 2
     assert abs(res[0].fall_lean_deg) < 20 and abs(res[1].fall_lean_deg) > 160
     assert all(abs(r.fall_lean_to_goal_deg) < 20 for r in res)
@@ -292,26 +300,13 @@ def test_a_robot_pushed_sideways_moves_to_the_side_of_its_heading_it_is_pushed_t
     velocity is read in the base's heading frame (:func:`sideways_velocity`)."""
     import math
 
-    from mjx_biped import load_config
-    from mjx_biped import scenario as scenario_lib
-    from mjx_biped.rollout import MujocoRunner, gait_lines, rates, sideways_velocity
-
-    class Hold:
-        observation_size = 45
-
-        def __call__(self, obs):
-            return np.zeros(12)
+    from mjx_biped.rollout import gait_lines, rates, sideways_velocity
 
     for yaw in (0.3, 2.0, -2.5):
         quat = [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]
         assert sideways_velocity([-math.sin(yaw), math.cos(yaw)], quat) == pytest.approx(1.0)
         assert sideways_velocity([math.cos(yaw), math.sin(yaw)], quat) == pytest.approx(0.0, abs=1e-12)
-    cfg = load_config("paper")
-    runner = MujocoRunner(cfg.env, Hold())
-    runner.model.opt.gravity[:] = (0.0, 3.0, -9.81)
-    sc = scenario_lib.paper_scenario(cfg.env.scenario)
-    res = [runner.episode(sc._replace(start_yaw=np.float32(math.radians(h))), np.random.default_rng(0))
-           for h in (0, 180)]  # fmt: skip
+    res = _pushed((0.0, 3.0))
     assert res[0].sideways_speed > 0.05 and res[1].sideways_speed < -0.05
     summary = rates(res)
     assert summary["mean_sideways_speed"] == pytest.approx((res[0].sideways_speed + res[1].sideways_speed) / 2)
