@@ -57,6 +57,11 @@ def to_heading_frame(vec_xy, yaw, xp=np):
     return xp.stack([c * x + s * y, -s * x + c * y], axis=-1)
 
 
+def sideways_velocity(vel_xy, quat, xp=np):
+    """World x-y velocities (..., 2) along the left axis of heading ``heading(quat)`` (m/s, + left)."""
+    return to_heading_frame(vel_xy, heading(quat, xp), xp)[..., 1]
+
+
 def robot_state(qpos, qvel, leg_qpos_adr, leg_qvel_adr, xp=np):
     """29 values: roll, pitch, base angular velocity, joint positions, joint velocities."""
     return xp.concatenate(

@@ -12,7 +12,7 @@ from collections.abc import Mapping
 
 import jax.numpy as jnp
 
-from mjx_biped.observation import heading, to_heading_frame
+from mjx_biped.observation import heading, sideways_velocity
 
 # Locomotion terms that are weighted sums inside W1, in reporting order.
 LOCOMOTION_TERMS = (
@@ -60,8 +60,7 @@ def sideways_score(base_vel_xy: jnp.ndarray, quat: jnp.ndarray, scale: float) ->
     20-40 deg to the left of their heading, so turning no longer pointed their path (RESULTS.md).
     ``base_vel_xy``: (..., 2) world velocity of the free joint; ``quat``: (..., 4) base orientation.
     """
-    side = to_heading_frame(base_vel_xy, heading(quat, jnp), jnp)[..., 1]
-    return jnp.exp(-((side / scale) ** 2))
+    return jnp.exp(-((sideways_velocity(base_vel_xy, quat, jnp) / scale) ** 2))
 
 
 def height_score(

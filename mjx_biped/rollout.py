@@ -51,7 +51,8 @@ class EpisodeResult:
     # which way the base leaned as it fell to the ground (fall cause "base low"; :func:`fall_lean`), deg
     fall_lean_deg: float | None = None  # from the base's heading: 0 forward, 90 left, +-180 back
     fall_lean_to_goal_deg: float | None = None  # from the bearing of the destination: 0 towards it
-    # mean velocity of the base along its own left axis over the episode (m/s, + left; :func:`sideways_velocity`)
+    # mean velocity of the base along its own left axis over the episode (m/s, + left; about 0 for a robot that
+    # walks where it faces; :func:`mjx_biped.observation.sideways_velocity`, as the ``sideways`` reward term)
     sideways_speed: float | None = None
     path_xy: np.ndarray = dataclasses.field(repr=False, default=None)
     sim_warnings: dict[str, int] = dataclasses.field(default_factory=dict)  # C MuJoCo's: message -> count
@@ -177,7 +178,7 @@ class MujocoRunner:
                 flags = res.flags
                 clear = scenario_lib.clearance(d.qpos[0:2], sc) if finite else stats["min_clearance"]
                 if finite:
-                    sideways.append(sideways_velocity(d.qvel[0:2], d.qpos[3:7]))
+                    sideways.append(float(observation.sideways_velocity(d.qvel[0:2], d.qpos[3:7])))
                 stats = episode.update_stats(stats, res.outcome, res.fall_cause, flags, 0.0, distance, clear,
                                              cfg.sim.control_dt)  # fmt: skip
                 path.append(d.qpos[0:2].copy())
@@ -229,13 +230,6 @@ def fall_lean(base_quat: np.ndarray, base_xy: np.ndarray, goal_xy: np.ndarray) -
         return 180.0 if deg == -180.0 else deg
 
     return lean_from(float(observation.heading(quat))), lean_from(math.atan2(to_goal[1], to_goal[0]))
-
-
-def sideways_velocity(base_vel_xy: np.ndarray, base_quat: np.ndarray) -> float:
-    """The base's horizontal velocity along its own left axis (m/s, + left): a robot that walks where it faces
-    has about 0 on average, one that crabs sideways does not (the same speed as the ``sideways`` reward term)."""
-    yaw = observation.heading(np.asarray(base_quat, dtype=float))
-    return float(observation.to_heading_frame(np.asarray(base_vel_xy, dtype=float), yaw)[1])
 
 
 def lean_shares(results: list[EpisodeResult]) -> dict | None:

@@ -297,15 +297,16 @@ def test_a_robot_pushed_over_leans_the_way_it_fell():
 
 def test_a_robot_pushed_sideways_moves_to_the_side_of_its_heading_it_is_pushed_to():
     """Gravity tilted towards +y: facing +x the base moves to its left, turned round to its right; the
-    velocity is read in the base's heading frame (:func:`sideways_velocity`)."""
+    velocity is read in the base's heading frame (:func:`mjx_biped.observation.sideways_velocity`)."""
     import math
 
-    from mjx_biped.rollout import gait_lines, rates, sideways_velocity
+    from mjx_biped.observation import sideways_velocity
+    from mjx_biped.rollout import gait_lines, rates
 
     for yaw in (0.3, 2.0, -2.5):
-        quat = [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]
-        assert sideways_velocity([-math.sin(yaw), math.cos(yaw)], quat) == pytest.approx(1.0)
-        assert sideways_velocity([math.cos(yaw), math.sin(yaw)], quat) == pytest.approx(0.0, abs=1e-12)
+        quat = np.array([math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)])
+        assert sideways_velocity(np.array([-math.sin(yaw), math.cos(yaw)]), quat) == pytest.approx(1.0)
+        assert sideways_velocity(np.array([math.cos(yaw), math.sin(yaw)]), quat) == pytest.approx(0.0, abs=1e-12)
     res = _pushed((0.0, 3.0))
     assert res[0].sideways_speed > 0.05 and res[1].sideways_speed < -0.05
     summary = rates(res)
