@@ -56,8 +56,8 @@ def orientation_score(quat: jnp.ndarray) -> jnp.ndarray:
 def sideways_score(base_vel_xy: jnp.ndarray, quat: jnp.ndarray, scale: float) -> jnp.ndarray:
     """exp(-(v_side / v_s)^2), v_side = the base's horizontal velocity along its own left axis (m/s).
 
-    Pays for walking where the robot faces (not in the paper): the policies trained without it moved
-    20-40 deg to the left of their heading, so turning no longer pointed their path (RESULTS.md).
+    Pays for walking where the robot faces (not in the paper): every policy trained without it moves
+    0.2-0.34 m/s to the left of its heading on the paper layout, the ones that arrive too (RESULTS.md).
     ``base_vel_xy``: (..., 2) world velocity of the free joint; ``quat``: (..., 4) base orientation.
     """
     return jnp.exp(-((sideways_velocity(base_vel_xy, quat, jnp) / scale) ** 2))

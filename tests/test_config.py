@@ -58,6 +58,7 @@ def test_overrides_parse_and_apply():
         ("env.sim.naconmax=-1", "env.sim.naconmax"),
         ("ppo.policy_std_scale=0", "ppo.policy_std_scale"),
         ("env.reward.progress_forfeit=1.5", "env.reward.progress_forfeit"),
+        ("env.reward.sideways_speed=0", "env.reward.sideways_speed"),
     ],
 )
 def test_bad_values_name_the_field(override, field):
