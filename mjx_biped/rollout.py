@@ -51,7 +51,7 @@ class EpisodeResult:
     # which way the base leaned as it fell to the ground (fall cause "base low"; :func:`fall_lean`), deg
     fall_lean_deg: float | None = None  # from the base's heading: 0 forward, 90 left, +-180 back
     fall_lean_to_goal_deg: float | None = None  # from the bearing of the destination: 0 towards it
-    # mean velocity of the base along its own left axis over the episode (m/s, + left; about 0 for a robot that
+    # mean velocity of the base along its own left axis until first arrival (m/s, + left; about 0 for a robot that
     # walks where it faces; :func:`mjx_biped.observation.sideways_velocity`, as the ``sideways`` reward term)
     sideways_speed: float | None = None
     path_xy: np.ndarray = dataclasses.field(repr=False, default=None)
@@ -177,7 +177,7 @@ class MujocoRunner:
                 res = episode.step_rules(flags, step, d.qpos[2], finite, self_hit, obstacle_hit, distance, cfg)
                 flags = res.flags
                 clear = scenario_lib.clearance(d.qpos[0:2], sc) if finite else stats["min_clearance"]
-                if finite:
+                if finite and not flags.reached:  # the walk only: standing at the destination would dilute it
                     sideways.append(float(observation.sideways_velocity(d.qvel[0:2], d.qpos[3:7])))
                 stats = episode.update_stats(stats, res.outcome, res.fall_cause, flags, 0.0, distance, clear,
                                              cfg.sim.control_dt)  # fmt: skip

@@ -253,9 +253,9 @@ def test_fall_lean_is_measured_from_the_heading_and_from_the_destination():
     assert lean == pytest.approx(0.0, abs=1e-9) and to_goal == pytest.approx(-90.0, abs=1e-3)
 
 
-def _pushed(gravity_xy) -> list:
+def _pushed(gravity_xy, goal_xy=None) -> list:
     """Paper-layout episodes of a robot holding its default pose under gravity tilted by ``gravity_xy``
-    (m/s^2), started facing +x and turned round."""
+    (m/s^2), started facing +x and turned round; ``goal_xy`` moves the destination."""
     import math
 
     from mjx_biped import load_config
@@ -272,6 +272,8 @@ def _pushed(gravity_xy) -> list:
     runner = MujocoRunner(cfg.env, Hold())
     runner.model.opt.gravity[:] = (*gravity_xy, -9.81)
     sc = scenario_lib.paper_scenario(cfg.env.scenario)
+    if goal_xy is not None:
+        sc = sc._replace(goal_xy=np.asarray(goal_xy, dtype=np.float32))
     return [runner.episode(sc._replace(start_yaw=np.float32(math.radians(h))), np.random.default_rng(0))
             for h in (0, 180)]  # fmt: skip
 
@@ -314,6 +316,15 @@ def test_a_robot_pushed_sideways_moves_to_the_side_of_its_heading_it_is_pushed_t
     side = f"{summary['mean_sideways_speed']:+.2f}"
     assert gait_lines(summary)[0] == f"sideways speed {side} m/s on average (+: to the left of its heading)"
     assert gait_lines({"episodes": 0}) == []
+
+
+def test_the_sideways_speed_counts_the_walk_to_the_destination_only():
+    """Started on its destination the robot has arrived at once: the push after it is no walk."""
+    from mjx_biped.rollout import rates
+
+    res = _pushed((0.0, 3.0), goal_xy=(0.0, 0.0))
+    assert all(r.reached and r.sideways_speed is None for r in res)
+    assert rates(res)["mean_sideways_speed"] is None
 
 
 def test_evaluation_layouts_are_fixed_and_full():
