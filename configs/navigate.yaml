@@ -17,6 +17,8 @@ env:
     arrival_k: 5.0
     termination_penalty: -20.0  # chosen: near the start the paper's terms sum to about -0.1 per step, so falling
                                # early paid; with it the same episode lengths came 2.5x sooner (RESULTS.md)
+    progress_weight: 0.5     # chosen as in paper.yaml: there, beside the penalty, the robot ended 1.77 m short at
+                             # 13.8 M env steps against 2.62 m with the penalty alone (RESULTS.md); unmeasured here
   scenario:
     kind: random
     max_obstacles: 4
