@@ -86,16 +86,33 @@ def provenance_of(meta: dict) -> dict:
     """What a policy file records of the checkpoint it came from (training steps, time, versions, origin)."""
     out = {k: meta.get(k) for k in PROVENANCE_KEYS}
     out["curriculum_stage"] = out.pop("curriculum")
+    if out["curriculum_stage"] is not None:
+        out["curriculum_stage"] = {**out["curriculum_stage"], "trained_stage": trained_stage(meta)}
     return out
 
 
+def trained_stage(meta: dict) -> int | None:
+    """The curriculum stage a checkpoint's weights last trained in (None without a curriculum).
+
+    A checkpoint written at the step its stage began records that new stage, which its weights
+    have not trained on yet: they come from the stage before.
+    """
+    cur = meta.get("curriculum") or {}
+    if cur.get("stage") is None:
+        return None
+    stage = int(cur["stage"])
+    if stage > 0 and int(cur.get("stage_start", 0)) >= int(meta.get("env_steps") or 0):
+        return stage - 1
+    return stage
+
+
 def checkpoint_stage_config(cfg: Config, meta: dict) -> Config:
-    """``cfg`` with the env of the curriculum stage the checkpoint was in (what the policy trained on last)."""
+    """``cfg`` with the env of the curriculum stage the checkpoint's weights trained in last."""
     import dataclasses
 
     from mjx_biped.config import stage_env
 
-    stage = (meta.get("curriculum") or {}).get("stage")
+    stage = trained_stage(meta)
     if stage is None or not cfg.curriculum.stages:
         return cfg
     return dataclasses.replace(cfg, env=stage_env(cfg.env, cfg.curriculum, int(stage)))

@@ -529,14 +529,11 @@ class Trainer:
         }
         (out / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=False))
         if self.export:
-            from mjx_biped.export import export_policy, provenance_of
+            from mjx_biped.export import checkpoint_stage_config, export_policy, provenance_of
 
-            meta = provenance_of(self._provenance(result.env_steps, run_wall))
-            result.policy_path = export_policy(result.params, self.stage_config(), out / "policy.npz", meta)
-
-    def stage_config(self) -> Config:
-        """The config with the env of the curriculum's current stage: what the policy last trained on."""
-        return dataclasses.replace(self.cfg, env=self.curriculum.env_config())
+            meta = self._provenance(result.env_steps, run_wall)
+            cfg = checkpoint_stage_config(self.cfg, meta)
+            result.policy_path = export_policy(result.params, cfg, out / "policy.npz", provenance_of(meta))
 
     def _warn_physics(self, row: dict, warned: set) -> None:
         """Warp's overflows, once each, with how often they happen (never silently)."""

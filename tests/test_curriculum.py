@@ -46,6 +46,24 @@ def test_stages_end_by_steps_or_by_evaluation_after_min_steps():
     assert (again.stage, again.stage_start) == (2, 2560)
 
 
+def test_a_checkpoint_written_as_its_stage_begins_exports_the_stage_it_trained_in():
+    """The stage change is saved with the call's checkpoint, before any training in the new stage."""
+    from mjx_biped.export import checkpoint_stage_config, provenance_of, trained_stage
+
+    cfg = _cfg()
+    cur = Curriculum(cfg)
+    assert cur.update(1280, None)
+    at_change = {"env_steps": 1280, "curriculum": cur.to_meta()}
+    later = {"env_steps": 1920, "curriculum": cur.to_meta()}
+    assert (trained_stage(at_change), trained_stage(later), trained_stage({"env_steps": 5})) == (0, 1, None)
+    assert checkpoint_stage_config(cfg, at_change).env.scenario.obstacle_count == (0, 1)
+    assert checkpoint_stage_config(cfg, later).env.scenario.obstacle_count == (2, 4)
+    assert provenance_of(at_change)["curriculum_stage"] == {"stage": 1, "stage_start": 1280, "name": "far",
+                                                            "trained_stage": 0}  # fmt: skip
+    # the first stage begins at 0 env steps: its checkpoints are of that stage
+    assert trained_stage({"env_steps": 0, "curriculum": {"stage": 0, "stage_start": 0}}) == 0
+
+
 def test_task_values_reach_the_env_without_recompiling():
     """The env reads reward and layout values from its state: changing them changes episodes, not code."""
     import jax
