@@ -8,7 +8,7 @@ import sys
 import pytest
 from conftest import ROOT
 
-POLICY = ROOT / "assets" / "policies" / "paper_141M.npz"
+POLICY = ROOT / "assets" / "policies" / "paper_scratch_83M.npz"
 
 
 def _run(args, tmp_path, timeout=120):
