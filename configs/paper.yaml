@@ -86,6 +86,17 @@ curriculum:
   stages:
     - name: paper layout
       success: 0.9
-    - name: jittered layout
+    # chosen: the jitter grows in steps, each after 90 % evaluation success on the one before. A jump from the
+    # fixed layout to +-0.25 m made the 82.6 M policy fall (training success 0.85 -> 0.00 in 4 M env steps);
+    # from the same checkpoint +-0.05 m kept 0.56 and rose to 0.65 within 4 M (RESULTS.md)
+    - name: jitter 0.05 m
+      set:
+        scenario.paper_jitter: 0.05
+      success: 0.9
+    - name: jitter 0.1 m
+      set:
+        scenario.paper_jitter: 0.1
+      success: 0.9
+    - name: jitter 0.25 m
       set:
         scenario.paper_jitter: 0.25
