@@ -97,3 +97,19 @@ class Curriculum:
             return
         self.stage = min(int(meta["stage"]), len(self.stages) - 1)
         self.stage_start = int(meta["stage_start"])
+
+
+def trained_stage(meta: dict) -> int | None:
+    """The curriculum stage a checkpoint's weights last trained in (None without a curriculum).
+
+    ``meta`` is a checkpoint's (``env_steps`` and :meth:`Curriculum.to_meta` under ``curriculum``).
+    A checkpoint written at the step its stage began records that new stage, which its weights
+    have not trained on yet: they come from the stage before.
+    """
+    cur = meta.get("curriculum") or {}
+    if cur.get("stage") is None:
+        return None
+    stage = int(cur["stage"])
+    if stage > 0 and int(cur.get("stage_start", 0)) >= int(meta.get("env_steps") or 0):
+        return stage - 1
+    return stage

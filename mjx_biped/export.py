@@ -13,6 +13,7 @@ import numpy as np
 
 from mjx_biped.cli import OneLineParser, closed_stdout_ends_quietly
 from mjx_biped.config import Config, dump_config
+from mjx_biped.curriculum import trained_stage
 from mjx_biped.numpy_policy import FORMAT_VERSION
 from mjx_biped.observation import observation_size
 
@@ -91,21 +92,6 @@ def provenance_of(meta: dict) -> dict:
     return out
 
 
-def trained_stage(meta: dict) -> int | None:
-    """The curriculum stage a checkpoint's weights last trained in (None without a curriculum).
-
-    A checkpoint written at the step its stage began records that new stage, which its weights
-    have not trained on yet: they come from the stage before.
-    """
-    cur = meta.get("curriculum") or {}
-    if cur.get("stage") is None:
-        return None
-    stage = int(cur["stage"])
-    if stage > 0 and int(cur.get("stage_start", 0)) >= int(meta.get("env_steps") or 0):
-        return stage - 1
-    return stage
-
-
 def checkpoint_stage_config(cfg: Config, meta: dict) -> Config:
     """``cfg`` with the env of the curriculum stage the checkpoint's weights trained in last."""
     import dataclasses
@@ -115,7 +101,7 @@ def checkpoint_stage_config(cfg: Config, meta: dict) -> Config:
     stage = trained_stage(meta)
     if stage is None or not cfg.curriculum.stages:
         return cfg
-    return dataclasses.replace(cfg, env=stage_env(cfg.env, cfg.curriculum, int(stage)))
+    return dataclasses.replace(cfg, env=stage_env(cfg.env, cfg.curriculum, stage))
 
 
 def annotate_policy(path: str | Path, extra_meta: dict) -> Path:

@@ -48,7 +48,8 @@ def test_stages_end_by_steps_or_by_evaluation_after_min_steps():
 
 def test_a_checkpoint_written_as_its_stage_begins_exports_the_stage_it_trained_in():
     """The stage change is saved with the call's checkpoint, before any training in the new stage."""
-    from mjx_biped.export import checkpoint_stage_config, provenance_of, trained_stage
+    from mjx_biped.curriculum import trained_stage
+    from mjx_biped.export import checkpoint_stage_config, provenance_of
 
     cfg = _cfg()
     cur = Curriculum(cfg)
