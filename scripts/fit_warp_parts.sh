@@ -3,12 +3,15 @@
 # calls fits the 64 MiB a call may carry beside the working tree, which grows with the repository:
 #   call A carries the tree + .wA;  call B carries the tree + .wB + .whl (+ .commit, .in/ when resuming).
 # Usage, from the repo root, before the first device call:  bash scripts/fit_warp_parts.sh
-# (MARGIN_KB=N: room kept free in each call, 256 KiB by default; more when .in/ will be carried)
+# (MARGIN_KB=N: room kept free in each call, 1 MiB by default; more when .in/ will be carried)
 set -euo pipefail
 cd "$(git rev-parse --show-toplevel)"
 [ -f .wB/warp_slim.tar.xz ] && ls .wA/warp.so.xz.part* >/dev/null 2>&1 || { echo "no .wA/.wB here: run ../shared/device/fetch-warp first" >&2; exit 1; }
 limit=$((64 * 1024 * 1024))
-margin=$((${MARGIN_KB:-256} * 1024))  # .commit, a small .in/, files written before the call
+# the viewer's wheels (mujoco-studio, pyopengl: 12 MB) are not needed headless; mujoco imports without them
+mkdir -p .whl-viewer
+for w in .whl/mujoco_studio-*.whl .whl/pyopengl-*.whl; do [ -f "$w" ] && mv "$w" .whl-viewer/; done
+margin=$((${MARGIN_KB:-1024} * 1024))  # .commit, a small .in/, files written before the call, the transfer's own overhead
 tree=$( (git ls-files -z; git ls-files -z --others --exclude-standard) | xargs -0 stat -c %s 2>/dev/null | awk '{s += $1} END {print s + 0}')
 whl=$(du -sb .whl 2>/dev/null | cut -f1); whl=${whl:-0}
 slim=$(stat -c %s .wB/warp_slim.tar.xz)
