@@ -467,6 +467,11 @@ class Trainer:
                 if on_progress is not None:
                     on_progress(row)
                 if cur.update(steps, evaluated):
+                    if out is not None and self.export:
+                        # the weights that ended the stage: a later, harder stage may undo what they learned
+                        path = out / f"policy_stage{cur.stage}.npz"
+                        self._export(_params_of(host_ts), steps, run_wall(), path, evaluated)
+                        self._log(f"curriculum: the policy that ended stage {cur.stage}: {path}")
                     task = cur.task()
                     env_state = self._set_task(env_state, task)
                     why = f" (evaluation success {evaluated:.2f})" if evaluated is not None else ""
@@ -529,11 +534,18 @@ class Trainer:
         }
         (out / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=False))
         if self.export:
-            from mjx_biped.export import checkpoint_stage_config, export_policy, provenance_of
+            ev = result.metrics.get("eval/success_rate")
+            result.policy_path = self._export(result.params, result.env_steps, run_wall, out / "policy.npz", ev)
 
-            meta = self._provenance(result.env_steps, run_wall)
-            cfg = checkpoint_stage_config(self.cfg, meta)
-            result.policy_path = export_policy(result.params, cfg, out / "policy.npz", provenance_of(meta))
+    def _export(self, params: tuple, steps: int, wall: float, path: Path, eval_success: float | None) -> Path:
+        """``path`` (policy.npz) from ``params``, with the env of the stage they trained in and their provenance."""
+        from mjx_biped.export import checkpoint_stage_config, export_policy, provenance_of
+
+        meta = self._provenance(steps, wall)
+        extra = provenance_of(meta)
+        if eval_success is not None and math.isfinite(eval_success):
+            extra["eval_success"] = eval_success  # the trainer's MJX evaluation of these weights
+        return export_policy(params, checkpoint_stage_config(self.cfg, meta), path, extra)
 
     def _warn_physics(self, row: dict, warned: set) -> None:
         """Warp's overflows, once each, with how often they happen (never silently)."""

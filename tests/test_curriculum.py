@@ -140,8 +140,14 @@ def test_curriculum_run_logs_stages_evaluates_and_resumes_in_its_stage(tmp_path)
 
     pol = NumpyPolicy(out / "policy.npz")
     assert pol.config().env.scenario.obstacle_count == (2, 4) and pol.meta["curriculum_stage"]["stage"] == 1
-    for key in ("versions", "commit", "device", "env_steps", "wall_time_s", "init_from"):
+    for key in ("versions", "commit", "device", "env_steps", "wall_time_s", "init_from", "eval_success"):
         assert key in pol.meta
+    assert pol.meta["eval_success"] == pytest.approx(rates[0])
+    # the weights that ended stage 1 are kept as they were, with stage 1's task
+    first = NumpyPolicy(out / "policy_stage1.npz")
+    assert first.meta["env_steps"] == 1280 and first.meta["curriculum_stage"]["trained_stage"] == 0
+    assert first.config().env.scenario.obstacle_count == (0, 1) and first.config().env.reward.goal_k == 0.3
+    assert "curriculum: the policy that ended stage 1: " in r.stdout and not (out / "policy_stage2.npz").exists()
     r = run_train(["--resume", str(out), "--num-timesteps", "2560"], cwd=tmp_path)
     assert r.returncode == 0, r.stderr[-3000:]
     assert "curriculum: stage 2/3 far (from 1,280 env steps)" in r.stdout
