@@ -386,8 +386,18 @@ class CurriculumConfig:
     """Stages that move task values during one run (mjx_biped.curriculum); none = the env config as is."""
 
     stages: tuple[StageConfig, ...] = ()
+    # the stage a fresh run begins in, numbered as the progress line numbers them (1: the first); for
+    # a warm start (--init-from) whose weights passed the early stages already. A resume continues
+    # in the stage its checkpoint records.
+    start_stage: int = 1
 
     def validate(self) -> None:
+        n = len(self.stages)
+        _require(
+            1 <= self.start_stage <= max(n, 1),
+            "start_stage",
+            f"must be in 1..{n} (the stages), got {self.start_stage}" if n else "needs stages (there are none)",
+        )
         for i, st in enumerate(self.stages[:-1]):
             _require(
                 st.max_steps > 0 or st.success > 0,

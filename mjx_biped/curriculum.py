@@ -22,9 +22,13 @@ from mjx_biped.task import Task, task_values
 @dataclasses.dataclass
 class Curriculum:
     cfg: Config
-    stage: int = 0
-    stage_start: int = 0  # env steps when the current stage began
+    stage: int = dataclasses.field(init=False, default=0)
+    stage_start: int = dataclasses.field(init=False, default=0)  # env steps when the current stage began
     _envs: dict = dataclasses.field(default_factory=dict, repr=False)  # stage -> its env config, built once
+
+    def __post_init__(self) -> None:
+        if self.active:
+            self.stage = self.cfg.curriculum.start_stage - 1
 
     @property
     def stages(self):
@@ -92,7 +96,7 @@ class Curriculum:
         return {"stage": self.stage, "stage_start": self.stage_start, "name": self.name}
 
     def restore(self, meta: dict[str, Any] | None) -> None:
-        """Continue where a checkpoint's curriculum was (a checkpoint without one starts at stage 0)."""
+        """Continue where a checkpoint's curriculum was (without one: where the config starts)."""
         if not meta or not self.active:
             return
         self.stage = min(int(meta["stage"]), len(self.stages) - 1)

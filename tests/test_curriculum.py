@@ -46,6 +46,24 @@ def test_stages_end_by_steps_or_by_evaluation_after_min_steps():
     assert (again.stage, again.stage_start) == (2, 2560)
 
 
+def test_a_run_may_start_at_a_later_stage_and_a_resume_keeps_its_own():
+    from mjx_biped.config import ConfigError
+
+    late = config_from_dict({"train": {"eval_every_steps": 640}, "curriculum": {"stages": STAGES, "start_stage": 2}})
+    cur = Curriculum(late)
+    assert cur.describe() == "stage 2/3 far" and cur.stage_start == 0
+    np.testing.assert_allclose(cur.task()["scenario"]["obstacle_count"], [2, 4])
+    assert float(cur.task()["reward"]["goal_k"]) == pytest.approx(0.3)  # from stage 1
+    cur.restore({"stage": 0, "stage_start": 0})  # a resume: its checkpoint's stage wins
+    assert cur.stage == 0
+    for bad, message in ((0, "must be in 1..3"), (4, "must be in 1..3")):
+        with pytest.raises(ConfigError, match=message) as e:
+            config_from_dict({"curriculum": {"stages": STAGES, "start_stage": bad}})
+        assert e.value.field == "curriculum.start_stage"
+    with pytest.raises(ConfigError, match="needs stages"):
+        config_from_dict({"curriculum": {"start_stage": 2}})
+
+
 def test_a_checkpoint_written_as_its_stage_begins_exports_the_stage_it_trained_in():
     """The stage change is saved with the call's checkpoint, before any training in the new stage."""
     from mjx_biped.curriculum import trained_stage
