@@ -26,6 +26,7 @@ import functools
 import json
 import math
 import os
+import shutil
 import signal
 import time
 from pathlib import Path
@@ -472,6 +473,8 @@ class Trainer:
                         path = out / f"policy_stage{cur.stage}.npz"
                         self._export(_params_of(host_ts), steps, run_wall(), path, evaluated)
                         self._log(f"curriculum: the policy that ended stage {cur.stage}: {path}")
+                    if mngr is not None:  # and the whole state, for --init-from: later stages can be tried again
+                        self._save_stage_end(out, host_ts, steps, run_wall(), marks, cur.stage)
                     task = cur.task()
                     env_state = self._set_task(env_state, task)
                     why = f" (evaluation success {evaluated:.2f})" if evaluated is not None else ""
@@ -612,6 +615,17 @@ class Trainer:
         }
         ckpt.save(mngr, steps, state, meta)
         self._log(f"checkpoint {steps:,}")
+
+    def _save_stage_end(self, out: Path, host_ts: TrainState, steps: int, wall: float, marks: dict, n: int) -> None:
+        """``out/stages/stageN``: the state that ended stage N, out of reach of ``keep_checkpoints``."""
+        d = out / "stages" / f"stage{n}"
+        shutil.rmtree(d, ignore_errors=True)  # a resume from before this stage ended passes it again
+        mngr = ckpt.manager(d, keep=1)
+        try:
+            self._save(mngr, host_ts, steps, wall, marks)
+        finally:
+            mngr.close()
+        self._log(f"curriculum: the state that ended stage {n}: {d} (for --init-from)")
 
     def _log(self, msg: str) -> None:
         if self.verbose and jax.process_index() == 0:

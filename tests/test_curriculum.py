@@ -166,6 +166,13 @@ def test_curriculum_run_logs_stages_evaluates_and_resumes_in_its_stage(tmp_path)
     assert first.meta["env_steps"] == 1280 and first.meta["curriculum_stage"]["trained_stage"] == 0
     assert first.config().env.scenario.obstacle_count == (0, 1) and first.config().env.reward.goal_k == 0.3
     assert "curriculum: the policy that ended stage 1: " in r.stdout and not (out / "policy_stage2.npz").exists()
+    # ... and the whole state that ended it, for --init-from, whatever keep_checkpoints prunes
+    from mjx_biped import checkpoint as ckpt
+    from mjx_biped.curriculum import trained_stage
+
+    step, meta = ckpt.read_meta(out / "stages" / "stage1")
+    assert step == 1280 and trained_stage(meta) == 0 and meta["curriculum"]["stage"] == 1
+    assert not (out / "stages" / "stage2").exists()
     r = run_train(["--resume", str(out), "--num-timesteps", "2560"], cwd=tmp_path)
     assert r.returncode == 0, r.stderr[-3000:]
     assert "curriculum: stage 2/3 far (from 1,280 env steps)" in r.stdout
