@@ -78,7 +78,7 @@ def export_policy(params: tuple, cfg: Config, out: str | Path, extra_meta: dict 
 
 
 PROVENANCE_KEYS = ("env_steps", "wall_time_s", "versions", "commit", "device", "host", "init_from", "init_env_steps",
-                   "curriculum", "impl")  # fmt: skip
+                   "curriculum", "impl", "sessions")  # fmt: skip
 # what a policy.npz records of its training: the above, with the stage under its own name
 POLICY_PROVENANCE_KEYS = tuple("curriculum_stage" if k == "curriculum" else k for k in PROVENANCE_KEYS)
 

@@ -185,6 +185,7 @@ class Trainer:
         # warm start (fine-tuning): networks, normaliser and optimizer of another run, a new run
         self.init_from = _init_from_dir(Path(init_from)) if init_from is not None else None
         self._origin: dict = {"init_from": None, "init_env_steps": None}  # warm-start source, kept across resumes
+        self._sessions: list[dict] = []  # each train.py session of this run (resumes): its commit, device, start
         if resume:
             if self.output is None:
                 raise ConfigError("", "--resume needs the run directory")
@@ -357,6 +358,7 @@ class Trainer:
         start_step = 0
         wall_before = 0.0  # wall-clock of earlier sessions of this run (resume)
         marks: dict[str, dict] = {}  # first time evaluation success reached each of SUCCESS_MARKS
+        earlier_sessions: list[dict] = []
         main = jax.process_index() == 0  # multi-host: every process restores, one logs and checkpoints
         # before the run's directory is made: a source that cannot be read leaves nothing behind
         if self.init_from is not None and not self.resume:
@@ -369,6 +371,7 @@ class Trainer:
                 start_step, wall_before = int(meta["env_steps"]), float(meta.get("wall_time_s", 0.0))
                 # a resumed warm start still names the run it started from
                 self._origin = {k: meta.get(k) for k in ("init_from", "init_env_steps")}
+                earlier_sessions = list(meta.get("sessions") or [])
                 cur.restore(meta.get("curriculum"))
                 marks = dict(meta.get("success_marks") or {})
                 self._log(f"resumed {ckdir} at {start_step:,} env steps ({wall_before:.0f} s of training before)")
@@ -379,6 +382,11 @@ class Trainer:
             else:
                 out = None
         run_wall = lambda: wall_before + clock()  # what metrics and checkpoints record
+        # a run resumed on other machines or commits says so (the top-level commit and device are this session's)
+        started = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
+        now = {"from_env_steps": start_step, "started": started, "impl": self.env.impl,
+               "commit": provenance.commit(), "device": provenance.device()}  # fmt: skip
+        self._sessions = [*earlier_sessions, now]
         log = MetricsLog(out, t.num_timesteps, resume_step=start_step if self.resume else None) if out else None
 
         total_iters = lay.iterations(t.num_timesteps, start_step)
@@ -533,6 +541,7 @@ class Trainer:
             "eval_success_first_reached": marks,
             **provenance.record(),
             **self._origin,
+            "sessions": self._sessions,
             "final": {k: v for k, v in result.metrics.items() if isinstance(v, float) and math.isfinite(v)},
         }
         (out / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=False))
@@ -602,6 +611,7 @@ class Trainer:
             "curriculum": self.curriculum.to_meta() if self.curriculum.active else None,
             **provenance.record(),
             **self._origin,
+            "sessions": self._sessions,
         }
 
     def _save(self, mngr, host_ts: TrainState, steps: int, wall: float, marks: dict) -> None:

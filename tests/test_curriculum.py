@@ -158,7 +158,7 @@ def test_curriculum_run_logs_stages_evaluates_and_resumes_in_its_stage(tmp_path)
 
     pol = NumpyPolicy(out / "policy.npz")
     assert pol.config().env.scenario.obstacle_count == (2, 4) and pol.meta["curriculum_stage"]["stage"] == 1
-    for key in ("versions", "commit", "device", "env_steps", "wall_time_s", "init_from", "eval_success"):
+    for key in ("versions", "commit", "device", "env_steps", "wall_time_s", "init_from", "eval_success", "sessions"):
         assert key in pol.meta
     assert pol.meta["eval_success"] == pytest.approx(rates[0])
     # the weights that ended stage 1 are kept as they were, with stage 1's task

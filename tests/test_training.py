@@ -149,6 +149,9 @@ def test_sigkill_then_resume_continues(smoke_run, tmp_path):
     assert walls[total] > walls[killed_at], "wall-clock restarted at the resume"
     summary = json.loads((out / "summary.json").read_text())
     assert summary["init_from"] == str(origin / "checkpoints") and summary["init_env_steps"] == 2560
+    # each session of the run is on record, with where it began
+    assert [x["from_env_steps"] for x in summary["sessions"]] == [0, killed_at]
+    assert all(x["commit"] and x["device"] and x["started"] for x in summary["sessions"])
 
 
 def test_resume_rejects_changed_env(smoke_run, tmp_path):
