@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import os
 import platform
 import subprocess
@@ -26,9 +27,18 @@ def versions() -> dict[str, str | None]:
 
 
 def commit() -> str:
-    """The source commit: $MJX_BIPED_COMMIT (set where the tree has no .git), else git, else 'unknown'."""
+    """The source commit: $MJX_BIPED_COMMIT (set where the tree has no .git), else git, else 'unknown'.
+
+    Git is asked once per process (a trainer asks as it starts): a long run whose tree moves on under it
+    (an edit, a new commit) must not record a commit newer than the code it runs.
+    """
     if os.environ.get("MJX_BIPED_COMMIT"):
         return os.environ["MJX_BIPED_COMMIT"]
+    return _git_commit()
+
+
+@functools.cache
+def _git_commit() -> str:
     here = Path(__file__).resolve().parent
     try:
         head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True,

@@ -383,3 +383,29 @@ def test_policy_std_scale_scales_the_exploration_not_the_mean(scale):
     softplus = np.log1p(np.exp(raw))
     np.testing.assert_allclose(np.asarray(dist.scale), scale * (softplus + 0.001), rtol=1e-5)
     np.testing.assert_allclose(np.asarray(dist.loc), loc)
+
+
+@pytest.mark.timeout(60)
+def test_the_commit_is_read_once_so_a_tree_that_moves_under_a_run_does_not_change_it(monkeypatch):
+    import subprocess as sp
+
+    from mjx_biped import provenance
+
+    monkeypatch.delenv("MJX_BIPED_COMMIT", raising=False)
+    provenance._git_commit.cache_clear()
+    calls = []
+
+    def fake_git(args, **kw):
+        calls.append(args)
+        out = {"rev-parse": "abc1234\n", "status": ""}[args[1]]
+        return sp.CompletedProcess(args, 0, stdout=out, stderr="")
+
+    monkeypatch.setattr(provenance.subprocess, "run", fake_git)
+    try:
+        assert provenance.commit() == "abc1234"
+        calls_after_first = len(calls)
+        assert provenance.commit() == "abc1234" and len(calls) == calls_after_first == 2
+        monkeypatch.setenv("MJX_BIPED_COMMIT", "from-env")  # a tree without .git names its commit
+        assert provenance.commit() == "from-env"
+    finally:
+        provenance._git_commit.cache_clear()
