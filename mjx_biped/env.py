@@ -137,12 +137,12 @@ class BipedEnv:
             return scenario_lib.sample_random(rng, cfg)
         k_o, k_g, k_h = jax.random.split(rng, 3)
         sc = jax.tree.map(jnp.asarray, self._paper)
-        sc = scenario_lib.jitter_paper(
-            sc, jax.random.uniform(k_o, sc.obstacles_xy.shape), jax.random.uniform(k_g, (2,)), cfg.paper_jitter
+        u_o, u_g, u_h = (
+            jax.random.uniform(k_o, sc.obstacles_xy.shape),
+            jax.random.uniform(k_g, (2,)),
+            jax.random.uniform(k_h),
         )
-        to_goal = sc.goal_xy - sc.start_xy
-        turn = scenario_lib.DEG * cfg.start_heading_deg * jax.random.uniform(k_h, (), minval=-1.0, maxval=1.0)
-        return sc._replace(start_yaw=jnp.arctan2(to_goal[1], to_goal[0]) + turn)
+        return scenario_lib.paper_episode(sc, u_o, u_g, u_h, cfg, jnp)
 
     def _model_for(self, sc: scenario_lib.Scenario) -> mjx.Model:
         """The MJX model with this scenario's obstacle radii (as C MuJoCo's ``MujocoRunner.place``)."""

@@ -8,7 +8,8 @@ Writes to DIR (tables as .md and .csv; summary.json holds every number):
   robustness          obstacles or destination displaced along x (sagittal) or y (frontal) by
                       0 .. 1.5 m (SPEC section 8; robustness.png)
   random_layouts      unseen random layouts (fixed seeds from 10 000, never the training stream):
-                      by default drawn from the policy's own training distribution; with
+                      by default drawn from the policy's own training distribution (for a policy
+                      of the paper layout: that layout jittered as it trained); with
                       ``--random-obstacles N`` exactly N obstacles each; ``--layouts-set KEY=VALUE``
                       draws them unlike the training ones. With the side and size of each path's
                       largest detour; random_layouts.png shows failures first.
@@ -81,10 +82,14 @@ def turned(base, heading_deg: float):
 def evaluation_layouts(scenario_cfg, count: int, num_obstacles: int | None = None) -> list[scenario_lib.Scenario]:
     """``count`` random layouts from fixed seeds (RANDOM_SEED_BASE on): every evaluation sees the same.
 
-    ``num_obstacles=None`` draws them as the config does (its obstacle_count range); a number asks for
-    exactly that many (capped at the slot count), and draws where the sampler could not place every
+    ``num_obstacles=None`` draws them as training does: the paper layout jittered and turned as the config
+    says (``kind: paper``), or random ones in its obstacle_count range; a number asks for random layouts
+    of exactly that many (capped at the slot count), and draws where the sampler could not place every
     obstacle (``min_gap``) are skipped rather than counted as easier layouts.
     """
+    if num_obstacles is None and scenario_cfg.kind == "paper":
+        return [scenario_lib.sample_paper_numpy(np.random.default_rng(RANDOM_SEED_BASE + i), scenario_cfg)
+                for i in range(count)]  # fmt: skip
     rcfg, want = scenario_cfg, None
     if num_obstacles is not None:
         want = min(num_obstacles, scenario_cfg.max_obstacles)
@@ -254,6 +259,8 @@ def evaluate(policy_path: Path, output: Path, episodes: int = 100, sweep_episode
                  title=f"{name}: {len(cases)} of {len(layouts)} unseen layouts, failures first "
                        f"({rrates['success_rate']:.0%} success)")  # fmt: skip
     what = "the training distribution" if random_obstacles is None else f"{random_obstacles} obstacles each"
+    if random_obstacles is None and layout_cfg.kind == "paper":
+        what += f": the paper layout, each point moved by up to +-{layout_cfg.paper_jitter:.2f} m"
     if layout_overrides:  # not the training distribution any more: say how
         what += ", with " + " ".join(layout_overrides)
     log(f"random layouts ({len(layouts)}, {what}): {episode.outcome_line(rrates)}; largest detour on the left in "

@@ -157,6 +157,21 @@ def jitter_paper(scenario: Scenario, u_obstacles, u_goal, amount: float) -> Scen
     return displaced(scenario, (2.0 * u_obstacles - 1.0) * amount, (2.0 * u_goal - 1.0) * amount)
 
 
+def paper_episode(paper: Scenario, u_obstacles, u_goal, u_heading, cfg, xp=np) -> Scenario:
+    """An episode of the paper layout: jittered by up to +-``cfg.paper_jitter``, the start turned from the
+    destination's bearing by up to +-``cfg.start_heading_deg`` (uniform draws in [0, 1); MJX and NumPy)."""
+    sc = jitter_paper(paper, u_obstacles, u_goal, cfg.paper_jitter)
+    to_goal = sc.goal_xy - sc.start_xy
+    turn = DEG * cfg.start_heading_deg * (2.0 * u_heading - 1.0)
+    return sc._replace(start_yaw=(xp.arctan2(to_goal[1], to_goal[0]) + turn).astype(xp.float32))
+
+
+def sample_paper_numpy(rng: np.random.Generator, cfg) -> Scenario:
+    """A training episode's paper layout from a NumPy generator (as the env draws it)."""
+    paper = paper_scenario(cfg)
+    return paper_episode(paper, rng.random(paper.obstacles_xy.shape), rng.random(2), rng.random(), cfg, np)
+
+
 def to_json(scenario: Scenario) -> dict:
     return {k: np.asarray(v).tolist() for k, v in scenario._asdict().items()}
 

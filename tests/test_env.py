@@ -254,6 +254,41 @@ def test_random_layouts(sampler):
     assert np.mean(n_active) > 3.0  # min 4 requested; rejection rarely drops one
 
 
+@pytest.mark.timeout(120)
+def test_jittered_paper_layouts_are_drawn_alike_in_the_env_and_in_numpy():
+    """The evaluation's NumPy draws of a paper policy's training layouts follow the env's rule."""
+    from mjx_biped import load_config
+    from mjx_biped.evaluate import evaluation_layouts
+
+    cfg = load_config("paper", ["env.scenario.paper_jitter=0.1", "env.scenario.start_heading_deg=30"]).env.scenario
+    paper = scenario_lib.paper_scenario(cfg)
+    rng = np.random.default_rng(3)
+    u_o, u_g, u_h = rng.random(paper.obstacles_xy.shape), rng.random(2), rng.random()
+    a = scenario_lib.paper_episode(paper, u_o, u_g, u_h, cfg, np)
+    b = jax.jit(lambda *u: scenario_lib.paper_episode(jax.tree.map(jnp.asarray, paper), *u, cfg, jnp))(u_o, u_g, u_h)
+    for x, y in zip(a, b):
+        np.testing.assert_allclose(np.asarray(x), np.asarray(y), atol=1e-6)
+    # independent of the formula: each point within the jitter, the start within 30 deg of the bearing
+    lays = evaluation_layouts(cfg, 40)
+    assert len({tuple(np.round(sc.goal_xy, 5)) for sc in lays}) == 40  # unseen, distinct layouts
+    for sc in lays:
+        assert np.abs(sc.obstacles_xy - paper.obstacles_xy).max() <= 0.1 + 1e-6
+        assert np.abs(sc.goal_xy - paper.goal_xy).max() <= 0.1 + 1e-6
+        bearing = np.arctan2(sc.goal_xy[1], sc.goal_xy[0])
+        assert abs(np.angle(np.exp(1j * (sc.start_yaw - bearing)))) <= np.deg2rad(30) + 1e-5
+    again = evaluation_layouts(cfg, 40)
+    assert all(np.array_equal(x.obstacles_xy, y.obstacles_xy) for x, y in zip(lays, again))  # fixed seeds
+    fixed = evaluation_layouts(load_config("paper").env.scenario, 3)  # no jitter: the paper layout itself
+    assert all(np.allclose(sc.obstacles_xy, paper.obstacles_xy) for sc in fixed)
+    # and the env draws within the same bounds
+    from mjx_biped.env import BipedEnv
+
+    env_cfg = load_config("paper", ["env.scenario.paper_jitter=0.1"]).env
+    env = BipedEnv(env_cfg)
+    drawn = jax.jit(jax.vmap(env.sample_scenario))(jax.random.split(jax.random.PRNGKey(1), 16))
+    assert 0 < float(jnp.abs(drawn.obstacles_xy - paper.obstacles_xy).max()) <= 0.1 + 1e-6
+
+
 def test_random_scenario_env_varies_layout_per_reset():
     from mjx_biped import load_config, make_env
 
