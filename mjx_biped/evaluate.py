@@ -174,6 +174,7 @@ def evaluate(policy_path: Path, output: Path, episodes: int = 100, sweep_episode
     trained = policy.config()
     # both checked before any output or episode
     layout_cfg = _override(trained, "scenario", layout_overrides)
+    check_paper_layout_overrides(layout_cfg, layout_overrides, random_obstacles)
     sim_cfg = _override(trained, "sim", sim_overrides)
     check_output_dir(output)
     output.mkdir(parents=True, exist_ok=True)
@@ -347,6 +348,22 @@ def _override(trained: Config, section: str, overrides: Sequence[str]):
         return getattr(trained.env, section)
     dotted = [f"env.{section}.{o}" for o in overrides]
     return getattr(config_from_dict(config_to_dict(trained), dotted).env, section)
+
+
+# what a paper-layout draw reads (scenario.paper_episode); the other settings shape random layouts only
+PAPER_DRAW_KEYS = frozenset({"kind", "max_obstacles", "paper_obstacles", "paper_destination", "obstacle_radius",
+                             "paper_jitter", "start_heading_deg", "success_radius"})  # fmt: skip
+
+
+def check_paper_layout_overrides(layout_cfg, overrides: Sequence[str], random_obstacles: int | None) -> None:
+    """A random-layout setting on a paper-layout draw would change nothing: say so instead of ignoring it."""
+    if random_obstacles is not None or layout_cfg.kind != "paper":
+        return
+    ignored = [o.split("=", 1)[0].strip() for o in overrides if o.split("=", 1)[0].strip() not in PAPER_DRAW_KEYS]
+    if ignored:
+        raise ConfigError("--layouts-set", f"{', '.join(ignored)} shape(s) random layouts, and this policy's "
+                          "layouts are the paper layout jittered (kind paper): add kind=random, or "
+                          "--random-obstacles N")  # fmt: skip
 
 
 def check_output_dir(output: Path) -> None:

@@ -172,7 +172,8 @@ def test_evaluate_writes_tables_and_plots(smoke_run, tmp_path):
     r = subprocess.run([sys.executable, "-m", "mjx_biped.evaluate", "--policy", str(run / "policy.npz"),
                         "--output", str(out), "--episodes", "2", "--sweep-episodes", "1", "--magnitudes", "0,1.5",
                         "--random-layouts", "2", "--mjx", "--noise-seeds", "7", "--sim-set", "ls_iterations=3",
-                        "--heading-episodes", "1", "--layouts-set", "lateral_range=1.0"],
+                        "--heading-episodes", "1", "--layouts-set", "kind=random",
+                        "--layouts-set", "lateral_range=1.0"],
                        capture_output=True, text=True, timeout=1100)  # fmt: skip
     assert r.returncode == 0, r.stderr[-3000:]
     for name in ("trajectory.png", "paper_layout.md", "paper_layout.csv", "start_headings.md", "start_headings.png",
@@ -193,7 +194,7 @@ def test_evaluate_writes_tables_and_plots(smoke_run, tmp_path):
     for row in summary["mjx_vs_mujoco"]["rows"]:
         assert row["verdict"] == "agree within noise", row
     for line in ("paper layout (2 episodes): success", "start headings (8 x 1 episode)", "MJX vs C MuJoCo, paper:",
-                 "random layouts (2, the training distribution, with lateral_range=1.0)"):  # fmt: skip
+                 "random layouts (2, the training distribution, with kind=random lateral_range=1.0)"):  # fmt: skip
         assert line in r.stdout, r.stdout[-3000:]
     assert len(summary["robustness"]) == 2 * 2 * 2
     assert {row["axis"] for row in summary["robustness"]} == {"frontal", "sagittal"}
@@ -357,6 +358,18 @@ def test_layout_overrides_widen_the_random_layouts_and_reject_bad_keys(tmp_path)
     assert lateral.max() > 0.8 + 0.1 and all(np.linalg.norm(sc.goal_xy) >= 3.0 - 1e-5 for sc in lays)
     with pytest.raises(ConfigError, match="lateral_rang"):
         _override(trained, "scenario", ["lateral_rang=1.4"])
+    # a paper-layout policy draws jittered paper layouts, which a random-layout setting would not change
+    from mjx_biped.evaluate import check_paper_layout_overrides
+
+    paper = NumpyPolicy(ROOT / "assets/policies/paper_scratch_83M.npz").config()
+    with pytest.raises(ConfigError, match="lateral_range shape.*kind=random"):
+        check_paper_layout_overrides(_override(paper, "scenario", ["lateral_range=1.4"]), ["lateral_range=1.4"], None)
+    for ok, n in (
+        (["paper_jitter=0.1"], None),
+        (["kind=random", "lateral_range=1.4"], None),
+        (["lateral_range=1.4"], 4),
+    ):
+        check_paper_layout_overrides(_override(paper, "scenario", ok), ok, n)
     sim = _override(trained, "sim", ["ls_iterations=2", "solver_iterations=3"])
     assert (sim.ls_iterations, sim.solver_iterations) == (2, 3) and sim.kp == trained.env.sim.kp
     from mjx_biped.rollout import MujocoRunner
