@@ -174,7 +174,7 @@ def evaluate(policy_path: Path, output: Path, episodes: int = 100, sweep_episode
     trained = policy.config()
     # both checked before any output or episode
     layout_cfg = _override(trained, "scenario", layout_overrides)
-    check_paper_layout_overrides(layout_cfg, layout_overrides, random_obstacles)
+    check_paper_layout_overrides(trained.env.scenario, layout_cfg, random_obstacles)
     sim_cfg = _override(trained, "sim", sim_overrides)
     check_output_dir(output)
     output.mkdir(parents=True, exist_ok=True)
@@ -355,11 +355,15 @@ PAPER_DRAW_KEYS = frozenset({"kind", "max_obstacles", "paper_obstacles", "paper_
                              "paper_jitter", "start_heading_deg", "success_radius"})  # fmt: skip
 
 
-def check_paper_layout_overrides(layout_cfg, overrides: Sequence[str], random_obstacles: int | None) -> None:
-    """A random-layout setting on a paper-layout draw would change nothing: say so instead of ignoring it."""
+def check_paper_layout_overrides(trained, layout_cfg, random_obstacles: int | None) -> None:
+    """A random-layout setting on a paper-layout draw would change nothing: say so instead of ignoring it.
+
+    ``trained`` and ``layout_cfg``: the policy's scenario config and the one its layouts are drawn from.
+    """
     if random_obstacles is not None or layout_cfg.kind != "paper":
         return
-    ignored = [o.split("=", 1)[0].strip() for o in overrides if o.split("=", 1)[0].strip() not in PAPER_DRAW_KEYS]
+    names = [f.name for f in dataclasses.fields(layout_cfg) if f.name not in PAPER_DRAW_KEYS]
+    ignored = [n for n in names if getattr(layout_cfg, n) != getattr(trained, n)]
     if ignored:
         raise ConfigError("--layouts-set", f"{', '.join(ignored)} shape(s) random layouts, and this policy's "
                           "layouts are the paper layout jittered (kind paper): add kind=random, or "

@@ -363,13 +363,13 @@ def test_layout_overrides_widen_the_random_layouts_and_reject_bad_keys(tmp_path)
 
     paper = NumpyPolicy(ROOT / "assets/policies/paper_scratch_83M.npz").config()
     with pytest.raises(ConfigError, match="lateral_range shape.*kind=random"):
-        check_paper_layout_overrides(_override(paper, "scenario", ["lateral_range=1.4"]), ["lateral_range=1.4"], None)
+        check_paper_layout_overrides(paper.env.scenario, _override(paper, "scenario", ["lateral_range=1.4"]), None)
     for ok, n in (
         (["paper_jitter=0.1"], None),
         (["kind=random", "lateral_range=1.4"], None),
         (["lateral_range=1.4"], 4),
     ):
-        check_paper_layout_overrides(_override(paper, "scenario", ok), ok, n)
+        check_paper_layout_overrides(paper.env.scenario, _override(paper, "scenario", ok), n)
     sim = _override(trained, "sim", ["ls_iterations=2", "solver_iterations=3"])
     assert (sim.ls_iterations, sim.solver_iterations) == (2, 3) and sim.kp == trained.env.sim.kp
     from mjx_biped.rollout import MujocoRunner
