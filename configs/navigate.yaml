@@ -19,6 +19,8 @@ env:
                                # early paid; with it the same episode lengths came 2.5x sooner (RESULTS.md)
     progress_weight: 0.5     # chosen as in paper.yaml: there, beside the penalty, the robot ended 1.77 m short at
                              # 13.8 M env steps against 2.62 m with the penalty alone (RESULTS.md); unmeasured here
+    sideways: 0.2            # chosen: pays for walking where the base faces, exp(-(v_side / 0.25 m/s)^2); without it
+                             # the navigator sidestepped to its right at 0.78 m/s (RESULTS.md, the navigator's recipe)
   scenario:
     kind: random
     max_obstacles: 4
@@ -42,6 +44,8 @@ ppo:
   policy_hidden: [256, 256]
   value_hidden: [256, 256]
   activation: relu
+  symmetry: augment          # chosen: every transition also trained in the mirrored world (mjx_biped.symmetry); without
+                             # it the navigator went round obstacles on the left in 0 % of layouts (RESULTS.md)
 train:
   num_envs: 8192
   num_timesteps: 400000000

@@ -293,6 +293,11 @@ class PPOConfig:
     # multiplies the std of the policy's Gaussian (before tanh), softplus(net output) + 0.001, all through
     # training (Brax's var_scale); 1 is Brax's default, an initial std of about 0.69
     policy_std_scale: float = 1.0
+    # left-right mirror symmetry (mjx_biped.symmetry): "loss" adds symmetry_coef * the mean squared
+    # difference between the policy's mean on mirrored observations and its mirrored mean (Yu et al. 2018);
+    # "augment" trains on every transition and its mirror; "none" as Brax
+    symmetry: Literal["none", "loss", "augment"] = "none"
+    symmetry_coef: float = 1.0
 
     def validate(self) -> None:
         _require(len(self.policy_hidden) >= 1, "policy_hidden", "needs at least one layer")
@@ -310,6 +315,7 @@ class PPOConfig:
         _require(self.max_grad_norm > 0, "max_grad_norm", "must be > 0")
         _require(self.obs_std_eps >= 0, "obs_std_eps", "must be >= 0")
         _require(self.policy_std_scale > 0, "policy_std_scale", f"must be > 0, got {self.policy_std_scale}")
+        _require(self.symmetry_coef > 0, "symmetry_coef", f"must be > 0, got {self.symmetry_coef}")
 
 
 @dataclasses.dataclass(frozen=True)

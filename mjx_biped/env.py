@@ -183,7 +183,7 @@ class BipedEnv:
             ctrl=self._default_pose,
             mocap_pos=mocap,
         )
-        obs = self._observe(data, phase, sc)
+        obs = self.observe(data, phase, sc)
         zero = jnp.zeros(())
         metrics = {k: zero for k in METRIC_KEYS}
         metrics["distance_to_goal"] = jnp.linalg.norm(qpos[0:2] - sc.goal_xy)
@@ -259,7 +259,7 @@ class BipedEnv:
         res = episode.step_rules(state.flags, step_count, base_z, finite, self_hit, obstacle_hit, distance, cfg, jnp)
 
         phase = (state.phase + 1) % self.clock.period
-        obs = self._observe(data, phase, sc)
+        obs = self.observe(data, phase, sc)
         obs = jnp.where(finite & jnp.all(jnp.isfinite(obs)), obs, 0.0)
         # a diverged step ends the episode like a fall: its own terms are unknown (0), but it pays the penalty
         # (not 0, which could pay) and gives back the progress, both known from the state before it
@@ -311,7 +311,8 @@ class BipedEnv:
         return contacts.touches(data.geom_xpos, data.geom_xmat, radius, self._geom_half, info.self_pairs,
                                 info.obstacle_pairs, jnp)  # fmt: skip
 
-    def _observe(self, data: mjx.Data, phase: jax.Array, sc: scenario_lib.Scenario) -> jax.Array:
+    def observe(self, data: mjx.Data, phase: jax.Array, sc: scenario_lib.Scenario) -> jax.Array:
+        """The policy observation of physics state ``data`` at clock ``phase`` in scenario ``sc``."""
         info = self.model_info
         clock_obs = clock_observation(phase, self.clock.period, jnp)
         obs = observation.build_observation(

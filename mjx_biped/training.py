@@ -50,7 +50,7 @@ from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
 
 from mjx_biped import checkpoint as ckpt
-from mjx_biped import episode, provenance
+from mjx_biped import episode, provenance, symmetry
 from mjx_biped.brax_adapter import EPISODE_KEYS, OUTCOME_KEYS, TrainingWrapper
 from mjx_biped.config import Config, ConfigError, config_from_dict, config_to_dict, dump_config
 from mjx_biped.curriculum import Curriculum
@@ -224,6 +224,10 @@ class Trainer:
             clipping_epsilon=p.clipping_epsilon,
             normalize_advantage=p.normalize_advantage,
         )
+        maps = symmetry.Maps(self.cfg.env.obs_mode, self.env.model_info.num_obstacles, self.act_size)
+        policy_apply = self.networks.policy_network.apply
+        if p.symmetry == "loss":
+            loss_fn = symmetry.with_symmetry_loss(loss_fn, policy_apply, maps, p.symmetry_coef)
         grad_fn = gradients.loss_and_pgrad(loss_fn, pmap_axis_name=AXIS, has_aux=True)
         optimizer = self.optimizer
         make_policy = self.make_policy
@@ -271,15 +275,22 @@ class Trainer:
             # (unrolls, T, envs, ...) -> (unrolls * envs, T, ...)
             data = jax.tree.map(lambda x: jnp.swapaxes(x, 1, 2), data)
             data = jax.tree.map(lambda x: x.reshape((-1,) + x.shape[2:]), data)
+            learn = data
+            if p.symmetry == "augment":  # each transition once more in the mirrored world
+                behaviour = functools.partial(policy_apply, ts.normalizer, ts.params.policy)
+                learn = symmetry.augment(data, maps, behaviour, self.networks.parametric_action_distribution)
             normalizer = ts.normalizer
             if p.normalize_observations:
-                normalizer = running_statistics.update(normalizer, data.observation, pmap_axis_name=AXIS)
+                normalizer = running_statistics.update(normalizer, learn.observation, pmap_axis_name=AXIS)
             (opt_state, params, _), loss_metrics = jax.lax.scan(
-                functools.partial(sgd_step, data=data, normalizer=normalizer),
+                functools.partial(sgd_step, data=learn, normalizer=normalizer),
                 (ts.optimizer, ts.params, k_sgd),
                 None,
                 length=p.num_updates_per_batch,
             )
+            loss_metrics = jax.tree.map(jnp.mean, loss_metrics)
+            mode = make_policy((normalizer, params.policy, params.value), deterministic=True)
+            loss_metrics["asymmetry"] = symmetry.asymmetry(lambda o: mode(o, k_sgd)[0], data.observation[:, 0], maps)
             st = data.extras["state_extras"]
             ep_done, ep = st["episode_done"], st["episode_metrics"]
             sums = {k: jnp.sum(ep[k] * ep_done) for k in EPISODE_KEYS}
@@ -287,7 +298,7 @@ class Trainer:
             sums["steps"] = jnp.asarray(ep_done.size, jnp.float32)
             phys = jnp.sum(st["physics"].reshape(-1, len(PHYSICS_KEYS)), axis=0)
             sums.update({f"physics/{k}": phys[i] for i, k in enumerate(PHYSICS_KEYS)})
-            return TrainState(params, normalizer, opt_state, rng), env_state, jax.tree.map(jnp.mean, loss_metrics), sums
+            return TrainState(params, normalizer, opt_state, rng), env_state, loss_metrics, sums
 
         def chunk(ts, env_state, n_iters):
             """``n_iters`` PPO iterations (traced: the last call of a run may be shorter)."""
