@@ -27,7 +27,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from mjx_biped import contacts, episode, observation
+from mjx_biped import contacts, episode, mirror, observation
 from mjx_biped import scenario as scenario_lib
 from mjx_biped.cli import OneLineParser, closed_stdout_ends_quietly
 from mjx_biped.clock import clock_observation, clock_period
@@ -54,6 +54,8 @@ class EpisodeResult:
     # mean velocity of the base along its own left axis until first arrival (m/s, + left; about 0 for a robot that
     # walks where it faces; :func:`mjx_biped.observation.sideways_velocity`, as the ``sideways`` reward term)
     sideways_speed: float | None = None
+    # mean over the steps of mean |pi(mirror(o)) - mirror(pi(o))| (:func:`mjx_biped.mirror.asymmetry`; 0: symmetric)
+    asymmetry: float | None = None
     path_xy: np.ndarray = dataclasses.field(repr=False, default=None)
     sim_warnings: dict[str, int] = dataclasses.field(default_factory=dict)  # C MuJoCo's: message -> count
 
@@ -107,6 +109,7 @@ class MujocoRunner:
         self.model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_AUTORESET
         self.data = mujoco.MjData(self.model)
         self.substeps = env_cfg.sim.substeps
+        self.obs_map = mirror.observation_map(env_cfg.obs_mode, self.info.num_obstacles)
         clk = env_cfg.clock
         self.period = clock_period(clk.swing_s, clk.stance_s, env_cfg.sim.control_dt)
 
@@ -163,10 +166,12 @@ class MujocoRunner:
         path = [d.qpos[0:2].copy()]
         flags = episode.initial_flags()
         stats = episode.new_stats(np.linalg.norm(d.qpos[0:2] - sc.goal_xy), scenario_lib.clearance(d.qpos[0:2], sc))
-        sideways = []
+        sideways, asym = [], []
         with collected_mujoco_warnings() as warned:  # a diverging simulation warns in each solver call
             for step in range(1, cfg.episode_length + 1):
-                action = np.clip(self.policy(self.observe(phase, sc)), -1.0, 1.0)
+                obs = self.observe(phase, sc)
+                action = np.clip(self.policy(obs), -1.0, 1.0)
+                asym.append(float(mirror.asymmetry(self.policy, obs, self.obs_map)))
                 self.apply(action, prev)
                 prev = action
                 phase = (phase + 1) % self.period
@@ -205,6 +210,7 @@ class MujocoRunner:
             fall_lean_deg=lean[0],
             fall_lean_to_goal_deg=lean[1],
             sideways_speed=float(np.mean(sideways)) if sideways else None,
+            asymmetry=float(np.mean(asym)) if asym else None,
             path_xy=path[ok],
             sim_warnings=dict(warned),
         )
@@ -256,7 +262,12 @@ def gait_lines(rates: dict) -> list[str]:
     lines = []
     if rates.get("mean_sideways_speed") is not None:
         side = rates["mean_sideways_speed"]
-        lines.append(f"sideways speed {side:+.2f} m/s on average (+: to the left of its heading)")
+        lines.append(
+            f"sideways speed {side:+.2f} m/s on average (+: to the left of its heading), "
+            f"{rates['mean_abs_sideways_speed']:.2f} m/s either way"
+        )
+    if rates.get("mean_asymmetry") is not None:
+        lines.append(f"asymmetry {rates['mean_asymmetry']:.3f} (mean |pi(mirror(o)) - mirror(pi(o)))|, action units)")
     if rates.get("fall_lean"):
         lines.append(lean_line(rates["fall_lean"]))
     return lines
@@ -288,6 +299,10 @@ def rates(results: list[EpisodeResult]) -> dict:
     out = episode.summarize({k: np.array([s[k] for s in stats]) for k in stats[0]})
     side = [r.sideways_speed for r in results if r.sideways_speed is not None]
     out["mean_sideways_speed"] = float(np.mean(side)) if side else None
+    # crabbing either way: a symmetric policy's left and right sidesteps cancel in the signed mean
+    out["mean_abs_sideways_speed"] = float(np.mean(np.abs(side))) if side else None
+    asym = [r.asymmetry for r in results if r.asymmetry is not None]
+    out["mean_asymmetry"] = float(np.mean(asym)) if asym else None
     out["fall_lean"] = lean_shares(results)
     return out
 

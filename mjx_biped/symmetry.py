@@ -5,9 +5,9 @@
   pre-tanh mean. tanh is odd and ``M_a`` a signed permutation, so this also makes the squashed mean
   action symmetric. Both branches carry gradients, as in the paper.
 - ``augment`` (mirrored samples, as in Mittal et al. 2024): every transition of the batch is added once
-  more in the mirrored world (observations, actions, same rewards and ends). The behaviour log-probability
-  of a mirrored action is the behaviour policy's on the mirrored observation, so PPO's importance ratio
-  stays exact; the observation normaliser sees both halves and so becomes symmetric too.
+  more in the mirrored world (observations, actions, same rewards and ends). The reference log-probability
+  of a mirrored action (the ratio's denominator) is the one the update starts from: the parameters that
+  collected the batch, with the normaliser updated on both halves, which therefore becomes symmetric.
 
 The asymmetry of a policy is ``mean |pi(M_o o) - M_a pi(o)|`` of its deterministic action (each entry in
 [-1, 1]), reported every training call as ``loss/asymmetry`` whatever the setting.
@@ -59,8 +59,8 @@ def with_symmetry_loss(loss_fn: Callable, policy_apply: Callable, maps: Maps, co
 def mirrored_transitions(data, maps: Maps, behaviour_logits: Callable, distribution) -> object:
     """The batch's transitions in the mirrored world (a Brax ``Transition``, same shapes).
 
-    ``behaviour_logits(obs)``: the policy that collected ``data`` (its parameters and normaliser before
-    this iteration's update); it gives the mirrored actions' log-probabilities and distribution parameters.
+    ``behaviour_logits(obs)``: the policy the update starts from; it gives the mirrored actions'
+    reference log-probabilities and distribution parameters.
     """
     obs_m = maps.obs(data.observation, jnp)
     pe = data.extras["policy_extras"]
@@ -71,6 +71,11 @@ def mirrored_transitions(data, maps: Maps, behaviour_logits: Callable, distribut
                                "distribution_params": logits}  # fmt: skip
     return data._replace(observation=obs_m, next_observation=maps.obs(data.next_observation, jnp),
                          action=maps.act(data.action, jnp), extras=extras)  # fmt: skip
+
+
+def with_mirror(obs: jax.Array, maps: Maps) -> jax.Array:
+    """Observations (leading axis: sequences) followed by their mirrors."""
+    return jnp.concatenate([obs, maps.obs(obs, jnp)], axis=0)
 
 
 def augment(data, maps: Maps, behaviour_logits: Callable, distribution) -> object:

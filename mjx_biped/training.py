@@ -275,13 +275,18 @@ class Trainer:
             # (unrolls, T, envs, ...) -> (unrolls * envs, T, ...)
             data = jax.tree.map(lambda x: jnp.swapaxes(x, 1, 2), data)
             data = jax.tree.map(lambda x: x.reshape((-1,) + x.shape[2:]), data)
-            learn = data
-            if p.symmetry == "augment":  # each transition once more in the mirrored world
-                behaviour = functools.partial(policy_apply, ts.normalizer, ts.params.policy)
-                learn = symmetry.augment(data, maps, behaviour, self.networks.parametric_action_distribution)
+            augment = p.symmetry == "augment"  # each transition once more in the mirrored world
             normalizer = ts.normalizer
             if p.normalize_observations:
-                normalizer = running_statistics.update(normalizer, learn.observation, pmap_axis_name=AXIS)
+                seen = symmetry.with_mirror(data.observation, maps) if augment else data.observation
+                normalizer = running_statistics.update(normalizer, seen, pmap_axis_name=AXIS)
+            learn = data
+            if augment:
+                # the mirrored half's ratio is taken against the policy the update starts from, with the normaliser
+                # the update uses: its first update moves the mean by what the mirror adds, and the old one's
+                # log-probabilities of mirrored states made the ratio explode
+                behaviour = functools.partial(policy_apply, normalizer, ts.params.policy)
+                learn = symmetry.augment(data, maps, behaviour, self.networks.parametric_action_distribution)
             (opt_state, params, _), loss_metrics = jax.lax.scan(
                 functools.partial(sgd_step, data=learn, normalizer=normalizer),
                 (ts.optimizer, ts.params, k_sgd),

@@ -314,9 +314,51 @@ def test_a_robot_pushed_sideways_moves_to_the_side_of_its_heading_it_is_pushed_t
     assert res[0].sideways_speed > 0.05 and res[1].sideways_speed < -0.05
     summary = rates(res)
     assert summary["mean_sideways_speed"] == pytest.approx((res[0].sideways_speed + res[1].sideways_speed) / 2)
-    side = f"{summary['mean_sideways_speed']:+.2f}"
-    assert gait_lines(summary)[0] == f"sideways speed {side} m/s on average (+: to the left of its heading)"
+    assert summary["mean_abs_sideways_speed"] == pytest.approx((res[0].sideways_speed - res[1].sideways_speed) / 2)
+    side, either = f"{summary['mean_sideways_speed']:+.2f}", f"{summary['mean_abs_sideways_speed']:.2f}"
+    assert gait_lines(summary)[0] == (f"sideways speed {side} m/s on average (+: to the left of its heading), "
+                                      f"{either} m/s either way")  # fmt: skip
     assert gait_lines({"episodes": 0}) == []
+
+
+def test_rollout_asymmetry_is_zero_for_a_mirror_symmetric_policy_only():
+    """The C-MuJoCo episode's asymmetry statistic: 0 for a policy that commutes with the mirror, the
+    independently computed mean |pi(M o) - M pi(o)| for one that does not."""
+    from mjx_biped import load_config, mirror
+    from mjx_biped import scenario as scenario_lib
+    from mjx_biped.rollout import MujocoRunner, gait_lines, rates
+
+    cfg = load_config("paper")
+    om, am = mirror.observation_map("paper", 4), mirror.action_map()
+    w = np.random.default_rng(0).normal(scale=0.02, size=(45, 12))
+    w_sym = (w + om.matrix() @ w @ am.matrix().T) / 2
+
+    class Linear:
+        observation_size = 45
+
+        def __init__(self, weights):
+            self.w, self.seen = weights, []
+
+        def __call__(self, obs):
+            self.seen.append(obs)
+            return np.tanh(obs @ self.w)
+
+    sc = scenario_lib.paper_scenario(cfg.env.scenario)
+    for weights, symmetric in ((w_sym, True), (w, False)):
+        pol = Linear(weights)
+        res = MujocoRunner(_short(cfg.env), pol).episode(sc, np.random.default_rng(1))
+        own = np.array(pol.seen[0::3])  # every step: the observation, then the mirror check's two calls
+        expect = np.mean([np.mean(np.abs(np.tanh(om(o) @ weights) - am(np.tanh(o @ weights)))) for o in own])
+        assert res.asymmetry == pytest.approx(expect, rel=1e-9, abs=1e-12)
+        assert (res.asymmetry < 1e-12) if symmetric else (res.asymmetry > 1e-3)
+    assert rates([res])["mean_asymmetry"] == res.asymmetry
+    assert gait_lines(rates([res]))[-1].startswith(f"asymmetry {res.asymmetry:.3f} ")
+
+
+def _short(env_cfg, steps=20):
+    import dataclasses
+
+    return dataclasses.replace(env_cfg, episode_length=steps)
 
 
 def test_the_sideways_speed_counts_the_walk_to_the_destination_only():
