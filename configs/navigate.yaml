@@ -44,8 +44,8 @@ ppo:
   policy_hidden: [256, 256]
   value_hidden: [256, 256]
   activation: relu
-  symmetry: augment          # chosen: every transition also trained in the mirrored world (mjx_biped.symmetry); without
-                             # it the navigator went round obstacles on the left in 0 % of layouts (RESULTS.md)
+  symmetry: loss             # chosen: a symmetry loss on the policy's mean (mjx_biped.symmetry); without it the navigator
+                             # went round obstacles on the left in 0 % of layouts (RESULTS.md)
 train:
   num_envs: 8192
   num_timesteps: 400000000
