@@ -5,9 +5,9 @@
   pre-tanh mean. tanh is odd and ``M_a`` a signed permutation, so this also makes the squashed mean
   action symmetric. Both branches carry gradients, as in the paper.
 - ``augment`` (mirrored samples, as in Mittal et al. 2024): every transition of the batch is added once
-  more in the mirrored world (observations, actions, same rewards and ends). The reference log-probability
-  of a mirrored action (the ratio's denominator) is the one the update starts from: the parameters that
-  collected the batch, with the normaliser updated on both halves, which therefore becomes symmetric.
+  more in the mirrored world (observations, actions, same rewards and ends), its behaviour probability
+  taken as its original's (exact for a symmetric behaviour policy, and what keeps PPO's ratio bounded);
+  the observation normaliser sees both halves and so becomes symmetric too.
 
 The asymmetry of a policy is ``mean |pi(M_o o) - M_a pi(o)|`` of its deterministic action (each entry in
 [-1, 1]), reported every training call as ``loss/asymmetry`` whatever the setting.
@@ -31,6 +31,7 @@ class Maps:
     def __init__(self, obs_mode: str, num_obstacles: int, action_size: int):
         self.obs = mirror.observation_map(obs_mode, num_obstacles)
         self.act = mirror.action_map()
+        self.out = mirror.policy_output_map(action_size)
         self.action_size = action_size
 
     def loc(self, logits: jax.Array) -> jax.Array:
@@ -56,21 +57,21 @@ def with_symmetry_loss(loss_fn: Callable, policy_apply: Callable, maps: Maps, co
     return loss
 
 
-def mirrored_transitions(data, maps: Maps, behaviour_logits: Callable, distribution) -> object:
+def mirrored_transitions(data, maps: Maps) -> object:
     """The batch's transitions in the mirrored world (a Brax ``Transition``, same shapes).
 
-    ``behaviour_logits(obs)``: the policy the update starts from; it gives the mirrored actions'
-    reference log-probabilities and distribution parameters.
+    The reference log-probability (PPO's ratio denominator) of a mirrored action is its original's under
+    the behaviour policy, and its distribution parameters are the mirrored ones: exact for a symmetric
+    behaviour policy. The mirrored action's own probability under the behaviour policy is not used: for
+    an asymmetric policy it can lie far in the tail, and the ratio against it exploded within a few
+    iterations on a CPU trial (policy loss 1e13, then NaN).
     """
-    obs_m = maps.obs(data.observation, jnp)
     pe = data.extras["policy_extras"]
-    raw_m = maps.act(pe["raw_action"], jnp)
-    logits = jax.lax.stop_gradient(behaviour_logits(obs_m))
     extras = dict(data.extras)
-    extras["policy_extras"] = {**pe, "raw_action": raw_m, "log_prob": distribution.log_prob(logits, raw_m),
-                               "distribution_params": logits}  # fmt: skip
-    return data._replace(observation=obs_m, next_observation=maps.obs(data.next_observation, jnp),
-                         action=maps.act(data.action, jnp), extras=extras)  # fmt: skip
+    extras["policy_extras"] = {**pe, "raw_action": maps.act(pe["raw_action"], jnp),
+                               "distribution_params": maps.out(pe["distribution_params"], jnp)}  # fmt: skip
+    obs, nxt = maps.obs(data.observation, jnp), maps.obs(data.next_observation, jnp)
+    return data._replace(observation=obs, next_observation=nxt, action=maps.act(data.action, jnp), extras=extras)
 
 
 def with_mirror(obs: jax.Array, maps: Maps) -> jax.Array:
@@ -78,9 +79,9 @@ def with_mirror(obs: jax.Array, maps: Maps) -> jax.Array:
     return jnp.concatenate([obs, maps.obs(obs, jnp)], axis=0)
 
 
-def augment(data, maps: Maps, behaviour_logits: Callable, distribution) -> object:
+def augment(data, maps: Maps) -> object:
     """``data`` (leading axis: sequences) followed by its mirror: twice the sequences."""
-    mirrored = mirrored_transitions(data, maps, behaviour_logits, distribution)
+    mirrored = mirrored_transitions(data, maps)
     return jax.tree.map(lambda a, b: jnp.concatenate([a, b], axis=0), data, mirrored)
 
 

@@ -280,13 +280,7 @@ class Trainer:
             if p.normalize_observations:
                 seen = symmetry.with_mirror(data.observation, maps) if augment else data.observation
                 normalizer = running_statistics.update(normalizer, seen, pmap_axis_name=AXIS)
-            learn = data
-            if augment:
-                # the mirrored half's ratio is taken against the policy the update starts from, with the normaliser
-                # the update uses: its first update moves the mean by what the mirror adds, and the old one's
-                # log-probabilities of mirrored states made the ratio explode
-                behaviour = functools.partial(policy_apply, normalizer, ts.params.policy)
-                learn = symmetry.augment(data, maps, behaviour, self.networks.parametric_action_distribution)
+            learn = symmetry.augment(data, maps) if augment else data
             (opt_state, params, _), loss_metrics = jax.lax.scan(
                 functools.partial(sgd_step, data=learn, normalizer=normalizer),
                 (ts.optimizer, ts.params, k_sgd),

@@ -138,3 +138,36 @@ def test_symmetry_loss_and_asymmetry_vanish_for_a_symmetric_policy_only():
         o, p = np.asarray(obs, np.float64), np.asarray(weights, np.float64)
         expect = np.mean(np.abs(np.tanh(o @ mo.T @ p)[:, :12] - np.tanh(o @ p)[:, :12] @ maps.act.matrix().T))
         np.testing.assert_allclose(asym, expect, rtol=1e-4, atol=1e-6)
+
+
+def test_mirrored_samples_are_exact_for_a_symmetric_policy_and_mirror_back():
+    """augment: twice the sequences; the mirrored half's reference log-probabilities are what a symmetric
+    behaviour policy gives its mirrored actions (ratio 1), and mirroring twice gives the batch back."""
+    from brax.training import distribution
+    from brax.training.types import Transition
+
+    maps = symmetry.Maps("relative", 4, 12)
+    rng = np.random.default_rng(3)
+    n_obs = len(maps.obs.perm)
+    mo, mp = maps.obs.matrix(), maps.out.matrix()
+    w = rng.normal(scale=0.3, size=(n_obs, 24))
+    w_sym = jnp.asarray((w + mo @ w @ mp.T) / 2, jnp.float32)
+    dist = distribution.NormalTanhDistribution(12)
+    obs = jnp.asarray(rng.normal(size=(6, 5, n_obs)), jnp.float32)  # (sequences, time, obs)
+    logits = obs @ w_sym
+    raw = dist.sample_no_postprocessing(logits, jax.random.PRNGKey(0))
+    pe = {"raw_action": raw, "log_prob": dist.log_prob(logits, raw), "distribution_params": logits}
+    extras = {"policy_extras": pe, "state_extras": {"truncation": jnp.zeros((6, 5))}}
+    data = Transition(observation=obs, action=jnp.tanh(raw), reward=jnp.ones((6, 5)), discount=jnp.ones((6, 5)),
+                      next_observation=obs + 1.0, extras=extras)  # fmt: skip
+    both = symmetry.augment(data, maps)
+    assert both.observation.shape == (12, 5, n_obs) and both.reward.shape == (12, 5)
+    m = jax.tree.map(lambda x: x[6:], both)
+    np.testing.assert_allclose(m.observation, maps.obs(obs, jnp))
+    np.testing.assert_allclose(m.next_observation, maps.obs(obs + 1.0, jnp))
+    target = dist.log_prob(m.observation @ w_sym, m.extras["policy_extras"]["raw_action"])
+    np.testing.assert_allclose(target, m.extras["policy_extras"]["log_prob"], rtol=1e-4, atol=1e-4)
+    np.testing.assert_allclose(m.observation @ w_sym, m.extras["policy_extras"]["distribution_params"], atol=1e-5)
+    back = symmetry.mirrored_transitions(m, maps)
+    for a, b in zip(jax.tree.leaves(back), jax.tree.leaves(data)):
+        np.testing.assert_allclose(a, b, atol=1e-6)
