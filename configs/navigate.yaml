@@ -20,7 +20,8 @@ env:
     progress_weight: 0.5     # chosen as in paper.yaml: there, beside the penalty, the robot ended 1.77 m short at
                              # 13.8 M env steps against 2.62 m with the penalty alone (RESULTS.md); unmeasured here
     sideways: 0.2            # chosen: pays for walking where the base faces, exp(-(v_side / 0.25 m/s)^2); without it
-                             # the navigator sidestepped to its right at 0.78 m/s (RESULTS.md, the navigator's recipe)
+                             # the navigator sidestepped to its right at 0.83 m/s, with it (and the symmetry loss)
+                             # 0.14 m/s either way (RESULTS.md, the navigator's recipe)
   scenario:
     kind: random
     max_obstacles: 4
@@ -45,7 +46,7 @@ ppo:
   value_hidden: [256, 256]
   activation: relu
   symmetry: loss             # chosen: a symmetry loss on the policy's mean (mjx_biped.symmetry); without it the navigator
-                             # went round obstacles on the left in 0 % of layouts (RESULTS.md)
+                             # went round obstacles on the left in 4 % of 200 layouts, with it in 54 % (RESULTS.md)
 train:
   num_envs: 8192
   num_timesteps: 400000000

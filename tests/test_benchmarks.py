@@ -1,6 +1,7 @@
 """Benchmark helpers: RESULTS.md blocks read back and plotted per block; config variants; the step breakdown."""
 
 import argparse
+import json
 import sys
 
 import numpy as np
@@ -8,6 +9,7 @@ import pytest
 from conftest import ROOT
 
 sys.path.insert(0, str(ROOT / "benchmarks"))
+import ablation  # noqa: E402
 import compare_runs  # noqa: E402
 import env_step  # noqa: E402
 import plot_results  # noqa: E402
@@ -248,3 +250,39 @@ def test_compare_runs_keeps_a_runs_colour_in_every_panel(tmp_path, monkeypatch):
     compare_runs.figure(runs, ["episode/length", "episode/term/progress"], tmp_path / "c.png")
     colour = [{line.get_label(): line.get_color() for line in ax.get_lines()} for ax in figs[0].axes]
     assert colour[0]["B"] == colour[1]["B"] != colour[0]["A"] and "A" not in colour[1]
+
+
+def _fake_run(path, success, marks):
+    path.mkdir()
+    rows = ["env_steps,wall_time_s,episode/success,episode/collision,episode/fall,eval/success_rate,loss/asymmetry"]
+    rows += [f"{s * 1e6},{s * 2.0},{v},0.1,0.05,{v if s % 2 == 0 else ''},0.25" for s, v in success]
+    (path / "metrics.csv").write_text("\n".join(rows) + "\n")
+    sessions = [{"device": "GPU A"}, {"device": "GPU B"}]
+    (path / "summary.json").write_text(json.dumps({"eval_success_first_reached": marks, "sessions": sessions}))
+    return path
+
+
+def test_ablation_rows_from_run_files(tmp_path, capsys):
+    """One row per run: last values, the cards, first success marks; evaluate's numbers beside them."""
+    a = _fake_run(tmp_path / "a", [(2, 0.2), (4, 0.6), (5, 0.7)], {"0.5": {"env_steps": 4e6, "wall_time_s": 8.0}})
+    b = _fake_run(tmp_path / "b", [(2, 0.0), (4, 0.1)], {})
+    ev = tmp_path / "ev"
+    ev.mkdir()
+    (ev / "summary.json").write_text(json.dumps({
+        "paper_layout": {"success_rate": 0.5}, "start_headings_success": 0.25,
+        "random_layouts": {"success_rate": 0.75, "collision_rate": 0.2, "fall_rate": 0.05,
+                           "mean_abs_sideways_speed": 0.14, "detour_left_fraction": 0.54, "mean_asymmetry": 0.042},
+    }))  # fmt: skip
+    row = ablation.run_row(a)
+    assert row["env steps (M)"] == "5.0" and row["wall (s)"] == "10" and row["card"] == "GPU A, GPU B"
+    assert row["eval success"] == "0.60" and row["success"] == "0.70" and row["asymmetry"] == "0.250"
+    assert row["to 50% (M / s)"] == "4 / 8" and row["to 90% (M / s)"] == "not reached"
+    out = tmp_path / "fig.png"
+    assert ablation.main(["--run", f"a={a}", "--run", f"b={b}", "--eval", f"a={ev}", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "| a | 5.0 | 10 |" in text and "| b | 4.0 | 8 |" in text and out.is_file()
+    assert "0.54" in text.splitlines()[2] and "0.042" in text.splitlines()[2]
+    with pytest.raises(SystemExit):
+        ablation.main(["--run", f"a={a}", "--eval", f"zzz={ev}"])
+    with pytest.raises(SystemExit):
+        ablation.main(["--run", f"a={tmp_path / 'missing'}"])
