@@ -15,6 +15,7 @@ renames it), so a run killed at any moment leaves only complete checkpoints.
 from __future__ import annotations
 
 import logging
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -35,8 +36,23 @@ class _ReadOnlyNote(logging.Filter):
         return "Given directory is read only" not in record.getMessage()
 
 
+def _quiet_failed_reads(unraisable) -> None:
+    """sys.unraisablehook: orbax's per-array read coroutines of a checkpoint that failed to restore are left
+    unawaited and print their own error when collected, often after the run's one error line; that failure is
+    the CheckpointError already raised, so these copies are dropped (every other unraisable goes on)."""
+    if getattr(unraisable.object, "__name__", "") == "_read_array_index_and_device_put":
+        return
+    _previous_hook(unraisable)
+
+
+_previous_hook = sys.unraisablehook
+
+
 def _ocp():
     import orbax.checkpoint as ocp
+
+    if sys.unraisablehook is not _quiet_failed_reads:
+        sys.unraisablehook = _quiet_failed_reads
 
     absl = logging.getLogger("absl")
     if not any(isinstance(f, _ReadOnlyNote) for f in absl.filters):
@@ -88,6 +104,8 @@ def read_meta(directory: str | Path, step: int | None = None) -> tuple[int, dict
         restored = mngr.restore(step, args=ocp.args.Composite(meta=ocp.args.JsonRestore()))
     except Exception as e:  # orbax raises many types; the user needs one message
         raise CheckpointError(f"cannot read checkpoint {directory / str(step)}: {type(e).__name__}: {e}") from None
+    finally:
+        mngr.close()  # its threads end here, not at exit, where they printed tracebacks after an error line
     meta = restored["meta"]
     if not isinstance(meta, dict) or meta.get("format_version") != FORMAT_VERSION:
         raise CheckpointError(
@@ -115,6 +133,8 @@ def restore(directory: str | Path, target: Any, step: int | None = None) -> tupl
             f"checkpoint {Path(directory) / str(step)} does not match this run's networks or is corrupted "
             f"({type(e).__name__}: {str(e).splitlines()[0][:300]})"
         ) from None
+    finally:
+        mngr.close()
     # host arrays: the restored layout must not leak into the trainer's device placement
     state = jax.tree.map(np.asarray, restored["state"])
     want = jax.tree.map(np.shape, target)

@@ -44,7 +44,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mjx_biped import episode
+from mjx_biped import atomic, episode
 from mjx_biped import scenario as scenario_lib
 from mjx_biped.cli import OneLineParser, closed_stdout_ends_quietly
 from mjx_biped.config import Config, ConfigError, config_from_dict, config_to_dict
@@ -148,7 +148,7 @@ def _run_layouts(runner: MujocoRunner, layouts, noise_seed: int) -> tuple[list, 
 
 
 def write_table(rows: list[dict], stem: Path, columns: list[str]) -> None:
-    with stem.with_suffix(".csv").open("w", newline="") as f:
+    with atomic.open_for_replace(stem.with_suffix(".csv"), "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=columns, extrasaction="ignore")
         w.writeheader()
         w.writerows(rows)
@@ -160,7 +160,7 @@ def write_table(rows: list[dict], stem: Path, columns: list[str]) -> None:
 
     lines = ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
     lines += ["| " + " | ".join(fmt(r.get(c)) for c in columns) + " |" for r in rows]
-    stem.with_suffix(".md").write_text("\n".join(lines) + "\n")
+    atomic.write_text(stem.with_suffix(".md"), "\n".join(lines) + "\n")
 
 
 def evaluate(policy_path: Path, output: Path, episodes: int = 100, sweep_episodes: int = 20,
@@ -297,7 +297,7 @@ def evaluate(policy_path: Path, output: Path, episodes: int = 100, sweep_episode
     if runner.warnings:
         log(f"C MuJoCo warned: {warnings_text(runner.warnings)}")
     summary["wall_time_s"] = time.monotonic() - t0
-    (output / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=False))
+    atomic.write_text(output / "summary.json", json.dumps(summary, indent=2, allow_nan=False))
     return summary
 
 

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mjx_biped import atomic
 from mjx_biped.cli import OneLineParser, closed_stdout_ends_quietly
 from mjx_biped.config import Config, dump_config
 from mjx_biped.curriculum import trained_stage
@@ -73,7 +74,7 @@ def export_policy(params: tuple, cfg: Config, out: str | Path, extra_meta: dict 
         arrays[f"b{i}"] = b.astype(np.float32)
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    np.savez_compressed(out, **arrays)
+    atomic.write_with(out, lambda f: np.savez_compressed(f, **arrays))
     return out
 
 
@@ -112,7 +113,7 @@ def annotate_policy(path: str | Path, extra_meta: dict) -> Path:
     meta = json.loads(str(arrays["meta_json"]))
     meta.update(extra_meta)
     arrays["meta_json"] = np.array(json.dumps(meta))
-    np.savez_compressed(path, **arrays)
+    atomic.write_with(path, lambda f: np.savez_compressed(f, **arrays))
     return path
 
 

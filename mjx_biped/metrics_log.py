@@ -14,6 +14,7 @@ import sys
 import time
 from pathlib import Path
 
+from mjx_biped import atomic
 from mjx_biped.episode import FALL_CAUSE_KEYS, FALL_CAUSES, OUTCOMES, outcome_line
 
 # columns in a stable order; any other metric is appended after these
@@ -67,7 +68,7 @@ class MetricsLog:
                 print("tensorboardX not installed: no TensorBoard logs", file=sys.stderr)
 
     def _rewrite(self) -> None:
-        with self.csv_path.open("w", newline="") as f:
+        with atomic.open_for_replace(self.csv_path, "w", newline="") as f:  # the history survives a kill here
             if self.columns:
                 w = csv.DictWriter(f, fieldnames=self.columns, extrasaction="ignore")
                 w.writeheader()

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mjx_biped import atomic
 from mjx_biped.episode import FALL_CAUSE_KEYS, FALL_CAUSES
 
 OUTCOME_STYLE = {  # colour, marker for the end of a path
@@ -34,10 +35,12 @@ def _plt():
     return plt
 
 
-def _save(fig, out_png: str | Path, dpi: int) -> Path:
+def _save(fig, out_png: str | Path, dpi: int, layout: bool = True) -> Path:
+    """Write the figure whole or not at all (a run killed while plotting keeps the last figure), then close it."""
     out_png = Path(out_png)
-    fig.tight_layout()
-    fig.savefig(out_png, dpi=dpi)
+    if layout:
+        fig.tight_layout()
+    atomic.write_with(out_png, lambda f: fig.savefig(f, dpi=dpi, format=out_png.suffix.lstrip(".") or "png"))
     _plt().close(fig)
     return out_png
 
@@ -201,9 +204,7 @@ def layouts_grid(cases: Sequence[tuple], out_png: str | Path, success_radius: fl
     if title:
         fig.suptitle(title)
     fig.tight_layout(rect=(0, 0.04, 1, 0.97))
-    fig.savefig(out_png, dpi=100)
-    plt.close(fig)
-    return Path(out_png)
+    return _save(fig, out_png, 100, layout=False)
 
 
 def robustness_plot(rows: Sequence[dict], out_png: str | Path, title: str = "") -> Path:

@@ -49,8 +49,8 @@ from flax import linen
 from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
 
+from mjx_biped import atomic, episode, provenance, symmetry
 from mjx_biped import checkpoint as ckpt
-from mjx_biped import episode, provenance, symmetry
 from mjx_biped.brax_adapter import EPISODE_KEYS, OUTCOME_KEYS, TrainingWrapper
 from mjx_biped.config import Config, ConfigError, config_from_dict, config_to_dict, dump_config
 from mjx_biped.curriculum import Curriculum
@@ -377,7 +377,7 @@ class Trainer:
         if out is not None:
             ckdir = out / "checkpoints"
             if self.resume:
-                ts, meta = restore_train_state(ckdir, ts)
+                ts, meta = restore_newest_intact(ckdir, ts, out / "damaged_checkpoints", self._log)
                 start_step, wall_before = int(meta["env_steps"]), float(meta.get("wall_time_s", 0.0))
                 # a resumed warm start still names the run it started from
                 self._origin = {k: meta.get(k) for k in ("init_from", "init_env_steps")}
@@ -387,7 +387,7 @@ class Trainer:
                 self._log(f"resumed {ckdir} at {start_step:,} env steps ({wall_before:.0f} s of training before)")
             if main:
                 out.mkdir(parents=True, exist_ok=True)
-                (out / "config.yaml").write_text(dump_config(cfg))
+                atomic.write_text(out / "config.yaml", dump_config(cfg))
                 mngr = ckpt.manager(ckdir, keep=t.keep_checkpoints)
             else:
                 out = None
@@ -554,7 +554,7 @@ class Trainer:
             "sessions": self._sessions,
             "final": {k: v for k, v in result.metrics.items() if isinstance(v, float) and math.isfinite(v)},
         }
-        (out / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=False))
+        atomic.write_text(out / "summary.json", json.dumps(summary, indent=2, allow_nan=False))
         if self.export:
             ev = result.metrics.get("eval/success_rate")
             result.policy_path = self._export(result.params, result.env_steps, run_wall, out / "policy.npz", ev)
@@ -725,6 +725,44 @@ def restore_train_state(ckdir: Path, target: TrainState, step: int | None = None
     return TrainState(**state), meta
 
 
+def restore_newest_intact(ckdir: Path, target: TrainState, aside: Path, log) -> tuple[TrainState, dict]:
+    """The newest checkpoint of ``ckdir`` that restores whole, as :func:`restore_train_state`.
+
+    Each newer one that does not is said in one line (``log``) and, once an intact one is found, moved
+    to ``aside``: left in place, the resumed run would reach its step again and find the name taken.
+    None intact: CheckpointError, and nothing moved.
+    """
+    steps = ckpt.checkpoint_dirs(ckdir)
+    if not steps:
+        raise ckpt.CheckpointError(f"no checkpoint found in {ckdir}")
+    skipped = []
+    for step in reversed(steps):
+        try:
+            restored = restore_train_state(ckdir, target, step)
+        except ckpt.CheckpointError as e:
+            log(f"warning: skipping checkpoint {step:,}: {e}")
+            skipped.append(step)
+            continue
+        for bad in skipped:
+            aside.mkdir(parents=True, exist_ok=True)
+            shutil.move(str(ckdir / str(bad)), str(aside / str(bad)))
+            log(f"moved the damaged checkpoint {bad:,} to {aside / str(bad)}; resuming from {step:,}")
+        return restored
+    raise ckpt.CheckpointError(f"no intact checkpoint in {ckdir}: none of {plural(len(steps), 'checkpoint')} restores")
+
+
+def _newest_meta(ckdir: Path) -> dict:
+    """The metadata of the newest checkpoint whose metadata reads (a damaged newer one is skipped here and
+    reported by :func:`restore_newest_intact`)."""
+    steps = ckpt.checkpoint_dirs(ckdir)
+    for step in reversed(steps[1:]):
+        try:
+            return ckpt.read_meta(ckdir, step)[1]
+        except ckpt.CheckpointError:
+            continue
+    return ckpt.read_meta(ckdir, steps[0] if steps else None)[1]  # the oldest, or the one error to show
+
+
 def _checkpoint_dir(path: Path) -> Path:
     """A run directory's ``checkpoints/`` or the checkpoint directory itself."""
     return path / "checkpoints" if (path / "checkpoints").is_dir() else path
@@ -757,7 +795,7 @@ def check_new_run_dir(output: Path) -> None:
 
 def _resume_config(output: Path, cfg: Config | None) -> Config:
     """The run's own config; a resume may change ``train.*`` only."""
-    _, meta = ckpt.read_meta(output / "checkpoints")
+    meta = _newest_meta(output / "checkpoints")
     saved = config_from_dict(meta["config"])
     if cfg is None:
         return saved

@@ -171,14 +171,15 @@ def test_corrupted_checkpoint_is_a_clear_error(smoke_run, tmp_path):
     src, _ = smoke_run
     run = tmp_path / "broken"
     shutil.copytree(src, run)
-    last = sorted((run / "checkpoints").iterdir(), key=lambda p: int(p.name) if p.name.isdigit() else -1)[-1]
-    for f in (last / "state").rglob("*"):
+    # every checkpoint's arrays overwritten (an older intact one would be resumed from: test_atomic.py)
+    for f in (run / "checkpoints").glob("*/state/**/*"):
         if f.is_file():
             f.write_bytes(b"garbage")
     r = _train(["--resume", str(run), "--num-timesteps", "5120"], cwd=tmp_path, timeout=300)
     assert r.returncode == 2, r.stderr[-2000:]
     err = [line for line in r.stderr.splitlines() if line.startswith("error:")]
-    assert err and "checkpoint" in err[0]
+    assert err == [f"error: no intact checkpoint in {run / 'checkpoints'}: none of 2 checkpoints restores"], err
+    assert "Traceback" not in r.stderr
 
 
 def test_existing_output_needs_resume(smoke_run, tmp_path):
