@@ -10,10 +10,15 @@ checkpoint here is one orbax step directory holding:
 
 Saves are synchronous and atomic (orbax writes a temporary directory and
 renames it), so a run killed at any moment leaves only complete checkpoints.
+Each finished checkpoint also lists its files' sizes and SHA-256 digests
+(``files.sha256.json``), checked before a restore: a file damaged later (a full
+disk, a torn copy) is reported in one line without orbax reading it.
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
 import logging
 import sys
 from pathlib import Path
@@ -80,6 +85,44 @@ def save(mngr, step: int, state: Any, meta: dict) -> None:
     state = jax.tree.map(np.asarray, state)
     mngr.save(step, args=ocp.args.Composite(state=ocp.args.StandardSave(state), meta=ocp.args.JsonSave(meta)))
     mngr.wait_until_finished()
+    write_manifest(Path(mngr.directory) / str(step))
+
+
+MANIFEST = "files.sha256.json"
+
+
+def _digests(step_dir: Path) -> dict[str, list]:
+    out = {}
+    for f in sorted(p for p in step_dir.rglob("*") if p.is_file() and p.name != MANIFEST):
+        data = f.read_bytes()
+        out[str(f.relative_to(step_dir))] = [len(data), hashlib.sha256(data).hexdigest()]
+    return out
+
+
+def write_manifest(step_dir: Path) -> None:
+    """Size and SHA-256 of every file of a finished checkpoint, so that damage is found before orbax reads it
+    (orbax's failed reads print tracebacks from its threads after the error, which a check beforehand avoids)."""
+    from mjx_biped import atomic
+
+    atomic.write_text(step_dir / MANIFEST, json.dumps(_digests(step_dir)))
+
+
+def verify(step_dir: Path) -> None:
+    """CheckpointError naming the first file that differs from the checkpoint's manifest (none: not checked)."""
+    path = step_dir / MANIFEST
+    if not path.is_file():
+        return  # written before manifests (or not by this library): orbax's own reading is the check
+    try:
+        want = json.loads(path.read_text())
+    except ValueError:
+        raise CheckpointError(f"{path}: the checkpoint's file list is unreadable") from None
+    have = _digests(step_dir)
+    for name, (size, digest) in want.items():
+        if name not in have:
+            raise CheckpointError(f"checkpoint {step_dir} is damaged: {name} is missing")
+        if have[name] != [size, digest]:
+            what = f"{have[name][0]} bytes, not the {size} written" if have[name][0] != size else "other contents"
+            raise CheckpointError(f"checkpoint {step_dir} is damaged: {name} has {what}")
 
 
 def checkpoint_dirs(directory: str | Path) -> list[int]:
@@ -99,6 +142,7 @@ def read_meta(directory: str | Path, step: int | None = None) -> tuple[int, dict
     step = steps[-1] if step is None else step
     if step not in steps:
         raise CheckpointError(f"no checkpoint for step {step} in {directory} (have {steps})")
+    verify(directory / str(step))
     mngr = manager(directory, read_only=True)
     try:
         restored = mngr.restore(step, args=ocp.args.Composite(meta=ocp.args.JsonRestore()))

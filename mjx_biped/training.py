@@ -399,6 +399,9 @@ class Trainer:
         self._sessions = [*earlier_sessions, now]
         log = MetricsLog(out, t.num_timesteps, resume_step=start_step if self.resume else None) if out else None
 
+        # after a resume every env starts over: until each has finished an episode begun after it (2 episode
+        # lengths), the episodes that end are the short ones alone, a false dip in the curve; left blank
+        settled = start_step + 2 * cfg.env.episode_length * t.num_envs if self.resume else start_step
         total_iters = lay.iterations(t.num_timesteps, start_step)
         target = start_step + total_iters * lay.steps_per_iteration
         num_calls = math.ceil(total_iters / lay.iterations_per_call)
@@ -461,6 +464,8 @@ class Trainer:
                     self._log(f"first call done after {first_step_s:.1f} s (compile included)")
                     stop.arm()
                 row = self._row(steps, run_wall(), n_iters * lay.steps_per_iteration / dt, sums, loss_m)
+                if steps <= settled:
+                    row = _without_episodes(row)
                 evaluated = None
                 if evaluate is not None and (steps - last_eval >= t.eval_every_steps or call == num_calls - 1):
                     ev = jax.device_get(evaluate(_params_of(rep), eval_key, task))
@@ -482,7 +487,9 @@ class Trainer:
                         steps - start_step - lay.steps_per_iteration * min(lay.iterations_per_call, total_iters)
                     )
                     rate = after_first / sum(call_times[1:]) if len(call_times) > 1 else None
-                    self._log(log.progress(row, rate, cur.describe()))
+                    line = log.progress(row, rate, cur.describe())
+                    self._log(line + (f" | episode statistics from {settled:,} env steps on (the resume cut every "
+                                      "episode short)" if steps <= settled else ""))  # fmt: skip
                 if on_progress is not None:
                     on_progress(row)
                 if cur.update(steps, evaluated):
@@ -652,6 +659,12 @@ class Trainer:
             print(msg, flush=True)
 
 
+def _without_episodes(row: dict[str, float]) -> dict[str, float]:
+    """``row`` with its episode statistics blank (NaN) and no episodes counted."""
+    blank = {k: float("nan") for k in row if k.startswith("episode/")}
+    return {**row, **blank, "episodes": 0.0}
+
+
 def _replica_spread(tree) -> float:
     """Largest difference between the devices' copies of a replicated pytree (0 on one device)."""
     spread = 0.0
@@ -735,32 +748,41 @@ def restore_newest_intact(ckdir: Path, target: TrainState, aside: Path, log) -> 
     steps = ckpt.checkpoint_dirs(ckdir)
     if not steps:
         raise ckpt.CheckpointError(f"no checkpoint found in {ckdir}")
-    skipped = []
+    skipped, newest_error = [], None
     for step in reversed(steps):
         try:
             restored = restore_train_state(ckdir, target, step)
         except ckpt.CheckpointError as e:
             log(f"warning: skipping checkpoint {step:,}: {e}")
             skipped.append(step)
+            newest_error = newest_error or e
             continue
         for bad in skipped:
             aside.mkdir(parents=True, exist_ok=True)
             shutil.move(str(ckdir / str(bad)), str(aside / str(bad)))
             log(f"moved the damaged checkpoint {bad:,} to {aside / str(bad)}; resuming from {step:,}")
         return restored
-    raise ckpt.CheckpointError(f"no intact checkpoint in {ckdir}: none of {plural(len(steps), 'checkpoint')} restores")
+    raise _none_intact(ckdir, steps, newest_error)
 
 
 def _newest_meta(ckdir: Path) -> dict:
-    """The metadata of the newest checkpoint whose metadata reads (a damaged newer one is skipped here and
-    reported by :func:`restore_newest_intact`)."""
+    """The metadata of the newest checkpoint that reads whole (a damaged newer one is skipped here, and said
+    by :func:`restore_newest_intact`); none: the same error as there."""
     steps = ckpt.checkpoint_dirs(ckdir)
-    for step in reversed(steps[1:]):
+    if not steps:
+        raise ckpt.CheckpointError(f"no checkpoint found in {ckdir}")
+    newest_error = None
+    for step in reversed(steps):
         try:
             return ckpt.read_meta(ckdir, step)[1]
-        except ckpt.CheckpointError:
-            continue
-    return ckpt.read_meta(ckdir, steps[0] if steps else None)[1]  # the oldest, or the one error to show
+        except ckpt.CheckpointError as e:
+            newest_error = newest_error or e
+    raise _none_intact(ckdir, steps, newest_error)
+
+
+def _none_intact(ckdir: Path, steps: list[int], newest_error: Exception) -> ckpt.CheckpointError:
+    return ckpt.CheckpointError(f"no intact checkpoint in {ckdir}: none of {plural(len(steps), 'checkpoint')} "
+                                f"restores (the newest: {newest_error})")  # fmt: skip
 
 
 def _checkpoint_dir(path: Path) -> Path:

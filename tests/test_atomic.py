@@ -1,5 +1,7 @@
-"""Files written whole or not at all, and a resume that survives a damaged newest checkpoint."""
+"""Files written whole or not at all, and a resume that survives a damaged newest checkpoint (and logs honestly)."""
 
+import csv
+import math
 import shutil
 import signal
 import subprocess
@@ -76,8 +78,16 @@ def test_resume_skips_a_damaged_newest_checkpoint_and_continues(smoke_run, tmp_p
     assert (run / "damaged_checkpoints" / str(steps[-1])).is_dir()  # kept for a look, out of the way
     final = sorted(int(p.name) for p in ckdir.iterdir() if p.name.isdigit())
     assert final[-1] == total and "Traceback" not in r.stderr
-    rows = [float(line.split(",")[0]) for line in (run / "metrics.csv").read_text().splitlines()[1:]]
-    assert rows == sorted(set(rows)) and rows[-1] == total  # the curve goes on from the intact one
+    rows = list(csv.DictReader((run / "metrics.csv").open()))
+    steps_logged = [float(row["env_steps"]) for row in rows]
+    assert steps_logged == sorted(set(steps_logged)) and steps_logged[-1] == total  # on from the intact one
+    # and honestly: until every env has finished an episode begun after the resume (2 x 40 steps x 16 envs),
+    # the episode columns are blank, not the false dip of the short episodes alone
+    settled = steps[-2] + 2 * 40 * 16
+    after = [row for row in rows if float(row["env_steps"]) > steps[-2]]
+    blank = [math.isnan(float(row["episode/return"])) for row in after]
+    assert after and blank == [float(row["env_steps"]) <= settled for row in after] and not blank[-1]
+    assert f"episode statistics from {settled:,} env steps on" in r.stdout
 
     # nothing intact: one line and exit 2, nothing moved
     for s in final:
@@ -85,5 +95,26 @@ def test_resume_skips_a_damaged_newest_checkpoint_and_continues(smoke_run, tmp_p
     r = _train(["--resume", str(run), "--no-export", "--num-timesteps", str(total + 640)], cwd=tmp_path)
     assert r.returncode == 2, r.stdout[-2000:] + r.stderr[-3000:]
     errors = [line for line in (r.stdout + r.stderr).splitlines() if line.startswith("error:")]
-    assert errors == [f"error: no intact checkpoint in {ckdir}: none of {len(final)} checkpoints restores"]
+    assert len(errors) == 1 and errors[0].startswith(
+        f"error: no intact checkpoint in {ckdir}: none of {len(final)} checkpoints restores (the newest: checkpoint "
+    )
     assert "Traceback" not in r.stderr and sorted(int(p.name) for p in ckdir.iterdir()) == final
+
+
+def test_checkpoint_manifest_names_the_damaged_file(smoke_run, tmp_path):
+    from mjx_biped import checkpoint as ckpt
+
+    origin, _ = smoke_run
+    step_dir = max((p for p in (origin / "checkpoints").iterdir() if p.name.isdigit()), key=lambda p: int(p.name))
+    copy = tmp_path / step_dir.name
+    shutil.copytree(step_dir, copy)
+    ckpt.verify(copy)  # intact
+    data = max((p for p in (copy / "state").rglob("*") if p.is_file()), key=lambda p: p.stat().st_size)
+    data.write_bytes(data.read_bytes()[:-1] + b"x")  # same size, other contents
+    with pytest.raises(ckpt.CheckpointError, match=f"{data.relative_to(copy)} has other contents"):
+        ckpt.verify(copy)
+    data.unlink()
+    with pytest.raises(ckpt.CheckpointError, match="is missing"):
+        ckpt.verify(copy)
+    (copy / ckpt.MANIFEST).unlink()
+    ckpt.verify(copy)  # a checkpoint from before manifests: orbax's reading is the check

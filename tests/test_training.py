@@ -178,7 +178,7 @@ def test_corrupted_checkpoint_is_a_clear_error(smoke_run, tmp_path):
     r = _train(["--resume", str(run), "--num-timesteps", "5120"], cwd=tmp_path, timeout=300)
     assert r.returncode == 2, r.stderr[-2000:]
     err = [line for line in r.stderr.splitlines() if line.startswith("error:")]
-    assert err == [f"error: no intact checkpoint in {run / 'checkpoints'}: none of 2 checkpoints restores"], err
+    assert len(err) == 1 and "no intact checkpoint" in err[0] and "is damaged: state/" in err[0], err
     assert "Traceback" not in r.stderr
 
 
