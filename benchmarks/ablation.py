@@ -24,16 +24,10 @@ import numpy as np
 
 from mjx_biped.plotting import read_csv
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from common import named_path  # noqa: E402
+
 MARKS = ("0.5", "0.9", "0.95")
-
-
-def _named(text: str, what: str) -> tuple[str, Path]:
-    name, sep, path = text.partition("=")
-    if not sep or not name or not path:
-        raise argparse.ArgumentTypeError(f"{what} takes NAME=DIR, got {text!r}")
-    if not Path(path).is_dir():
-        raise argparse.ArgumentTypeError(f"{what} {name}: no directory {path}")
-    return name, Path(path)
 
 
 def _last(d: dict, key: str) -> float:
@@ -124,9 +118,9 @@ def figure(runs: dict[str, Path], out: Path) -> Path:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--run", action="append", required=True, type=lambda t: _named(t, "--run"),
+    ap.add_argument("--run", action="append", required=True, type=lambda t: named_path(t, "--run", "dir"),
                     help="NAME=RUN_DIR (train.py --output)")  # fmt: skip
-    ap.add_argument("--eval", action="append", default=[], type=lambda t: _named(t, "--eval"),
+    ap.add_argument("--eval", action="append", default=[], type=lambda t: named_path(t, "--eval", "dir"),
                     help="NAME=EVAL_DIR (python -m mjx_biped.evaluate --output) for the run NAME")  # fmt: skip
     ap.add_argument("--out", type=Path, help="time-to-success figure (PNG)")
     args = ap.parse_args(argv)

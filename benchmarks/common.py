@@ -1,7 +1,8 @@
-"""Shared helpers for the benchmarks: device name, commit, RESULTS.md appends."""
+"""Shared helpers for the benchmarks: device name, commit, RESULTS.md appends, NAME=PATH arguments."""
 
 from __future__ import annotations
 
+import argparse
 import datetime
 import os
 import shlex
@@ -51,3 +52,14 @@ def append_results(title: str, table: str, notes: str = "", results: Path | None
     block += ["", table, ""]
     with path.open("a") as f:
         f.write("\n".join(block))
+
+
+def named_path(text: str, flag: str, kind: str = "file") -> tuple[str, Path]:
+    """``NAME=PATH`` of a command-line flag, PATH an existing file (``kind`` "file") or directory ("dir")."""
+    name, sep, path = text.partition("=")
+    if not sep or not name or not path:
+        raise argparse.ArgumentTypeError(f"{flag} takes NAME=PATH, got {text!r}")
+    ok = Path(path).is_file() if kind == "file" else Path(path).is_dir()
+    if not ok:
+        raise argparse.ArgumentTypeError(f"{flag} {name}: no {'file' if kind == 'file' else 'directory'} {path}")
+    return name, Path(path)

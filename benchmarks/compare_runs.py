@@ -18,16 +18,14 @@ import numpy as np
 
 from mjx_biped.plotting import read_csv
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from common import named_path  # noqa: E402
+
 DEFAULT_METRICS = ("episode/length", "episode/final_distance", "episode/fall", "episode/reached", "episode/success")
 
 
 def parse_run(text: str) -> tuple[str, Path]:
-    name, sep, path = text.partition("=")
-    if not sep or not name or not path:
-        raise argparse.ArgumentTypeError(f"--run takes NAME=PATH/metrics.csv, got {text!r}")
-    if not Path(path).is_file():
-        raise argparse.ArgumentTypeError(f"--run {name}: no file {path}")
-    return name, Path(path)
+    return named_path(text, "--run")
 
 
 def table(runs: dict[str, dict[str, np.ndarray]], metrics: list[str]) -> str:
