@@ -401,7 +401,8 @@ class Trainer:
 
         # after a resume every env starts over: until each has finished an episode begun after it (2 episode
         # lengths), the episodes that end are the short ones alone, a false dip in the curve; left blank
-        settled = start_step + 2 * cfg.env.episode_length * t.num_envs if self.resume else start_step
+        envs = t.num_envs * jax.process_count()  # env steps count every process's envs
+        settled = start_step + 2 * cfg.env.episode_length * envs if self.resume else start_step
         total_iters = lay.iterations(t.num_timesteps, start_step)
         target = start_step + total_iters * lay.steps_per_iteration
         num_calls = math.ceil(total_iters / lay.iterations_per_call)
