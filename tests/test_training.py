@@ -358,10 +358,12 @@ def test_checkpoints_record_versions_and_warn_when_they_differ(smoke_run, tmp_pa
     assert meta["versions"] == versions() and meta["commit"] and meta["device"]
     meta["versions"]["brax"] = "0.1.0"
     meta_file.write_text(json.dumps(meta))
+    ckpt.write_manifest(last)  # as that version would have written it (an edit alone is damage)
     with pytest.warns(UserWarning, match=r"other library versions \(brax 0.1.0 -> "):
         ckpt.read_meta(run / "checkpoints")
     meta["format_version"] = 99
     meta_file.write_text(json.dumps(meta))
+    ckpt.write_manifest(last)
     with pytest.raises(ckpt.CheckpointError, match="has format 99, this version reads format 1"):
         ckpt.read_meta(run / "checkpoints")
 
