@@ -547,3 +547,20 @@ def test_mjx_replays_a_c_mujoco_episode_at_the_configs_gains():
     touch_m = int(np.argmax(col > 0)) + 1 if col.any() else None
     assert touch_m is not None and abs(touch_m - touch_c) <= 2, (touch_m, touch_c)
     assert int(outcome[touch_m - 1]) == episode.COLLISION
+
+
+def test_agreement_says_differ_only_beyond_three_standard_errors():
+    """Two-proportion z against a hand computation; with 2 episodes a side even 100 % vs 0 % agrees
+    (z = 2), which is why an MJX-vs-C comparison needs more episodes than that to mean anything."""
+    import math
+
+    from mjx_biped.evaluate import agreement
+
+    z, verdict = agreement(1.0, 2, 0.0, 2)
+    assert z == pytest.approx(2.0) and verdict == "agree within noise"
+    z, verdict = agreement(0.9, 100, 0.7, 100)
+    pooled = 0.8
+    assert z == pytest.approx(0.2 / math.sqrt(pooled * (1 - pooled) * (2 / 100))) and z > 3
+    assert verdict == "DIFFER beyond noise"
+    assert agreement(0.80, 100, 0.75, 100)[1] == "agree within noise"
+    assert agreement(1.0, 48, 1.0, 48) == (0.0, "agree within noise")  # identical, no division by zero
