@@ -143,11 +143,17 @@ def test_distance_terms():
 
 
 def test_total_reward_weights():
-    cfg = RewardConfig(w_locomotion=2.0, w_distance=0.5, action_rate=0.1)
-    terms = {k: RNG.uniform(-1, 1, N) for k in rewards.LOCOMOTION_TERMS + rewards.DISTANCE_TERMS}
-    loco = sum(getattr(cfg, k) * terms[k] for k in rewards.LOCOMOTION_TERMS)
-    dist = sum(terms[k] for k in rewards.DISTANCE_TERMS)
-    close(rewards.total_reward(terms, cfg), 2.0 * loco + 0.5 * dist)
+    """Every term by name with its own distinct weight, written out here (not from the module's term list):
+    a dropped, renamed or mis-weighted term changes the sum."""
+    weights = {"foot_force": 0.11, "foot_velocity": 0.13, "orientation": 0.17, "height": 0.19, "upper_body": 0.23,
+               "action_rate": 0.29, "torque": 0.31, "base_acceleration": 0.37, "sideways": 0.41}  # fmt: skip
+    cfg = RewardConfig(w_locomotion=2.0, w_distance=0.5, **weights)
+    names = [*weights, "goal", "arrival", "obstacles", "start", "progress"]
+    assert sorted(names) == sorted(rewards.LOCOMOTION_TERMS + rewards.DISTANCE_TERMS)
+    terms = {k: RNG.uniform(-1, 1, N) for k in names}
+    expect = 2.0 * sum(w * terms[k] for k, w in weights.items())
+    expect += 0.5 * (terms["goal"] + terms["arrival"] + terms["obstacles"] + terms["start"] + terms["progress"])
+    close(rewards.total_reward(terms, cfg), expect)
 
 
 def test_env_step_reward_terms_recomputed_from_the_mjx_state(env, jit_reset, jit_step):
