@@ -21,7 +21,10 @@ Writes to DIR (tables as .md and .csv; summary.json holds every number):
   fall_lean           (in summary.json and the log) which way the falls to the ground leaned: from the
                       base's heading (forward, left, backward, right) and towards the destination
   mean_sideways_speed (in summary.json and the log) the base's mean velocity along its own left axis
-                      until first arrival (m/s, + left): about 0 for a robot that walks where it faces
+                      until first arrival (m/s, + left): about 0 for a robot that walks where it faces;
+                      mean_abs_sideways_speed the same either way (left and right sidesteps do not cancel)
+  mean_asymmetry      (in summary.json and the log) mean |pi(mirror(o)) - mirror(pi(o))| of the policy's
+                      action on the episodes' observations (mjx_biped.mirror): 0 for a mirror-symmetric policy
 
 Every episode ends as one of success / collision / fall / timeout (mjx_biped.episode): success is
 being inside ``success_radius`` of the destination from first arrival to the end of the episode;
