@@ -106,15 +106,11 @@ def mirror_phase(phase, period: int):
     return (phase + period // 2) % period
 
 
-def mirror_quat(quat, xp=np):
-    """A (w, x, y, z) orientation reflected in the x-z plane: (w, -x, y, -z)."""
-    return quat * xp.asarray([1.0, -1.0, 1.0, -1.0], dtype=quat.dtype)
-
-
-def asymmetry(policy, obs, obs_map: SignedPermutation, xp=np):
-    """mean |pi(mirror(o)) - mirror(pi(o))| over a batch of observations (action units, [-1, 1] each)."""
-    act = action_map()
-    return xp.mean(xp.abs(policy(obs_map(obs, xp)) - act(policy(obs), xp)))
+def asymmetry(policy, obs, obs_map: SignedPermutation, xp=np, action=None):
+    """mean |pi(mirror(o)) - mirror(pi(o))| over a batch of observations (action units, [-1, 1] each);
+    ``action``: pi(o) where the caller has it already."""
+    action = policy(obs) if action is None else action
+    return xp.mean(xp.abs(policy(obs_map(obs, xp)) - action_map()(action, xp)))
 
 
 def mirror_scenario(sc, xp=np):

@@ -170,8 +170,9 @@ class MujocoRunner:
         with collected_mujoco_warnings() as warned:  # a diverging simulation warns in each solver call
             for step in range(1, cfg.episode_length + 1):
                 obs = self.observe(phase, sc)
-                action = np.clip(self.policy(obs), -1.0, 1.0)
-                asym.append(float(mirror.asymmetry(self.policy, obs, self.obs_map)))
+                raw = self.policy(obs)
+                action = np.clip(raw, -1.0, 1.0)
+                asym.append(float(mirror.asymmetry(self.policy, obs, self.obs_map, action=raw)))
                 self.apply(action, prev)
                 prev = action
                 phase = (phase + 1) % self.period

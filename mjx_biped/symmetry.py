@@ -22,8 +22,6 @@ import jax.numpy as jnp
 
 from mjx_biped import mirror
 
-MODES = ("none", "loss", "augment")
-
 
 class Maps:
     """The signed permutations of one policy's observation and action (static NumPy arrays)."""

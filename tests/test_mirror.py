@@ -34,8 +34,6 @@ def test_every_map_is_an_involution_and_not_the_identity(env):
         np.testing.assert_array_equal(m.matrix() @ m.matrix(), np.eye(len(m.perm)), err_msg=name)
         assert not np.allclose(m(x), x), name
     assert [mirror.mirror_phase(mirror.mirror_phase(p, 88), 88) for p in range(88)] == list(range(88))
-    q = rng.normal(size=4)
-    np.testing.assert_array_equal(mirror.mirror_quat(mirror.mirror_quat(q)), q)
 
 
 def test_action_map_by_joint_name():

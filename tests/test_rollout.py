@@ -347,7 +347,7 @@ def test_rollout_asymmetry_is_zero_for_a_mirror_symmetric_policy_only():
     for weights, symmetric in ((w_sym, True), (w, False)):
         pol = Linear(weights)
         res = MujocoRunner(_short(cfg.env), pol).episode(sc, np.random.default_rng(1))
-        own = np.array(pol.seen[0::3])  # every step: the observation, then the mirror check's two calls
+        own = np.array(pol.seen[0::2])  # every step: the observation, then the mirrored one
         expect = np.mean([np.mean(np.abs(np.tanh(om(o) @ weights) - am(np.tanh(o @ weights)))) for o in own])
         assert res.asymmetry == pytest.approx(expect, rel=1e-9, abs=1e-12)
         assert (res.asymmetry < 1e-12) if symmetric else (res.asymmetry > 1e-3)
