@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mjx_biped.plotting import read_csv
+from mjx_biped.plotting import read_csv, success_curves
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import named_path  # noqa: E402
@@ -88,34 +88,6 @@ def table(rows: dict[str, dict]) -> str:
     return "\n".join(lines)
 
 
-def figure(runs: dict[str, Path], out: Path) -> Path:
-    """Trainer evaluation success against env steps and against wall-clock, one line per run."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
-    for i, (name, run) in enumerate(runs.items()):
-        d = read_csv(run / "metrics.csv")
-        if "eval/success_rate" not in d:
-            continue
-        ok = np.isfinite(d["eval/success_rate"])
-        for ax, x, scale in ((axes[0], "env_steps", 1e6), (axes[1], "wall_time_s", 1.0)):
-            ax.plot(d[x][ok] / scale, d["eval/success_rate"][ok], marker=".", color=f"C{i}", label=name)
-    for ax, label in zip(axes, ("env steps (M)", "wall-clock (s, compile included)")):
-        ax.set_xlabel(label)
-        ax.set_ylabel("evaluation success (MJX, trainer)")
-        ax.set_ylim(-0.02, 1.02)
-        ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=8)
-    fig.tight_layout()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
-
-
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--run", action="append", required=True, type=lambda t: named_path(t, "--run", "dir"),
@@ -132,7 +104,7 @@ def main(argv: list[str] | None = None) -> int:
         rows[name].update(eval_row(ev))
     print(table(rows))
     if args.out:
-        print(f"figure: {figure(runs, args.out)}")
+        print(f"figure: {success_curves({n: r / 'metrics.csv' for n, r in runs.items()}, args.out)}")
     return 0
 
 

@@ -61,3 +61,16 @@ def run_episodes(
         start = state.pipeline_state.qpos[None, :, 0:2]
         stats["path_xy"] = jnp.concatenate([start, path], axis=0)
     return stats
+
+
+def evaluation_rates(stats: dict[str, jax.Array], num_groups: int = 1) -> dict[str, jax.Array]:
+    """Outcome rates (success, collision, fall, ...), reached rate, mean return and length.
+
+    With ``num_groups`` > 1 the episodes interleave groups (episode ``i`` is group ``i % num_groups``, as
+    the seed-batched trainer lays them out) and every value has one entry per group.
+    """
+    mean = lambda x: jnp.mean(jnp.reshape(x, (-1, num_groups)), axis=0).squeeze()  # noqa: E731
+    ends = episode.outcome_flags(stats["outcome"], stats["fall_cause"], jnp)
+    out = {k: mean(v) for k, v in ends.items()}
+    out.update(reached=mean(stats["reached"]), **{k: mean(stats[k]) for k in ("return", "length")})
+    return out

@@ -1,4 +1,4 @@
-"""Figures: learning curves (paper Fig. 3), top-view trajectories (Fig. 2), robustness, layout grids.
+"""Figures: learning curves (paper Fig. 3), time to success, top-view trajectories (Fig. 2), robustness, layouts.
 
 Matplotlib with the non-interactive Agg backend; NumPy inputs only. Axes name
 the paper's directions: x is sagittal (forward from the paper's start), y
@@ -124,6 +124,34 @@ def learning_curves(metrics_csv: str | Path, out_png: str | Path, title: str = "
     curriculum stage changes are vertical lines.
     """
     return _save(learning_figure(read_csv(metrics_csv), title), out_png, 110)
+
+
+def success_curves(runs: dict[str, str | Path], out_png: str | Path, title: str = "",
+                   marks: Sequence[float] = (0.5, 0.9, 0.95)) -> Path:  # fmt: skip
+    """The trainer's evaluation success against env steps and against wall-clock, one line per run.
+
+    ``runs``: name -> metrics.csv; runs without evaluations are left out. Dotted lines at ``marks``.
+    """
+    plt = _plt()
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    for i, (name, path) in enumerate(runs.items()):
+        d = read_csv(path)
+        if "eval/success_rate" not in d:
+            continue
+        ok = np.isfinite(d["eval/success_rate"])
+        for ax, x, scale in ((axes[0], "env_steps", 1e6), (axes[1], "wall_time_s", 1.0)):
+            ax.plot(d[x][ok] / scale, d["eval/success_rate"][ok], marker=".", color=f"C{i % 10}", label=name)
+    for ax, label in zip(axes, ("env steps (M)", "wall-clock (s, compile included)")):
+        for m in marks:
+            ax.axhline(m, color="0.6", lw=0.8, ls=":")
+        ax.set_xlabel(label)
+        ax.set_ylabel("evaluation success (MJX, trainer)")
+        ax.set_ylim(-0.02, 1.02)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    if title:
+        fig.suptitle(title)
+    return _save(fig, out_png, 110)
 
 
 def draw_layout(ax, scenario, paths: Sequence[np.ndarray] = (), outcomes: Sequence[str] | None = None,

@@ -22,54 +22,31 @@ last finished call and stops.
 from __future__ import annotations
 
 import dataclasses
-import functools
 import json
 import math
 import os
 import shutil
-import signal
 import time
 from pathlib import Path
-from typing import NamedTuple
 
 import jax
-import jax.numpy as jnp
 import numpy as np
-import optax
-
-# before brax, which imports MJX too: physics imports it without its "Failed to import warp" prints
-from mjx_biped import physics  # noqa: F401
-
-# isort: split
-from brax.training import acting, distribution, gradients
-from brax.training.acme import running_statistics, specs
-from brax.training.agents.ppo import losses as ppo_losses
 from brax.training.agents.ppo import networks as ppo_networks
-from flax import linen
 from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
 
-from mjx_biped import atomic, episode, provenance, symmetry
+from mjx_biped import atomic, ppo_iteration, provenance, symmetry
 from mjx_biped import checkpoint as ckpt
-from mjx_biped.brax_adapter import EPISODE_KEYS, OUTCOME_KEYS, TrainingWrapper
+from mjx_biped.brax_adapter import OUTCOME_KEYS, TrainingWrapper
 from mjx_biped.config import Config, ConfigError, config_from_dict, config_to_dict, dump_config
 from mjx_biped.curriculum import Curriculum
-from mjx_biped.env import PHYSICS_KEYS, BipedEnv
+from mjx_biped.env import BipedEnv
 from mjx_biped.metrics_log import MetricsLog, Stopwatch, fmt_steps, plural
+from mjx_biped.ppo_iteration import AXIS, TrainState, init_train_state, make_networks, make_optimizer, params_of
+from mjx_biped.signals import StopFlag, wait_ready
 
-AXIS = "devices"
-ACTIVATIONS = {"relu": linen.relu, "swish": linen.swish, "tanh": linen.tanh, "elu": linen.elu}
 SUCCESS_MARKS = (0.5, 0.9, 0.95)  # evaluation success levels whose first wall-clock time summary.json records
 CPU_SPS = 1_600  # env steps/s of the paper config at 2048 envs on a 2-core CPU (RESULTS.md): for the size warning
-
-
-class TrainState(NamedTuple):
-    """Everything a resume needs (replicated over devices while training)."""
-
-    params: ppo_losses.PPONetworkParams
-    normalizer: running_statistics.RunningStatisticsState
-    optimizer: optax.OptState
-    rng: jax.Array
 
 
 @dataclasses.dataclass
@@ -121,38 +98,6 @@ class Layout:
         steps = p.batch_size * p.num_minibatches * p.unroll_length
         k = t.iterations_per_call or max(1, t.log_every_steps // steps)
         return Layout(num_devices, t.num_envs // num_devices, p.batch_size // num_devices, unrolls, steps, k)
-
-
-def make_networks(cfg: Config, obs_size: int, action_size: int) -> ppo_networks.PPONetworks:
-    p = cfg.ppo
-    normalize = running_statistics.normalize if p.normalize_observations else (lambda x, y: x)
-    nets = ppo_networks.make_ppo_networks(
-        obs_size,
-        action_size,
-        preprocess_observations_fn=normalize,
-        policy_hidden_layer_sizes=tuple(p.policy_hidden),
-        value_hidden_layer_sizes=tuple(p.value_hidden),
-        activation=ACTIVATIONS[p.activation],
-    )
-    # Brax's own tanh-Gaussian, with its std scaled (var_scale 1: the same distribution)
-    return nets.replace(
-        parametric_action_distribution=distribution.NormalTanhDistribution(action_size, var_scale=p.policy_std_scale)
-    )
-
-
-def make_optimizer(cfg: Config) -> optax.GradientTransformation:
-    return optax.chain(optax.clip_by_global_norm(cfg.ppo.max_grad_norm), optax.adam(cfg.ppo.learning_rate))
-
-
-def init_train_state(cfg: Config, networks: ppo_networks.PPONetworks, obs_size: int, optimizer, key) -> TrainState:
-    k_policy, k_value, k_rng = jax.random.split(key, 3)
-    params = ppo_losses.PPONetworkParams(
-        policy=networks.policy_network.init(k_policy), value=networks.value_network.init(k_value)
-    )
-    normalizer = running_statistics.init_state(
-        specs.Array((obs_size,), jnp.dtype("float32")), std_eps=cfg.ppo.obs_std_eps
-    )
-    return TrainState(params, normalizer, optimizer.init(params), k_rng)
 
 
 def _strong(tree):
@@ -212,120 +157,13 @@ class Trainer:
 
     # ---------------------------------------------------------- compiled parts
     def _build(self) -> None:
-        lay, p = self.layout, self.cfg.ppo
-        env = self.train_env
-        loss_fn = functools.partial(
-            ppo_losses.compute_ppo_loss,
-            ppo_network=self.networks,
-            entropy_cost=p.entropy_cost,
-            discounting=p.discounting,
-            reward_scaling=p.reward_scaling,
-            gae_lambda=p.gae_lambda,
-            clipping_epsilon=p.clipping_epsilon,
-            normalize_advantage=p.normalize_advantage,
-        )
+        lay = self.layout
         maps = symmetry.Maps(self.cfg.env.obs_mode, self.env.model_info.num_obstacles, self.act_size)
-        policy_apply = self.networks.policy_network.apply
-        if p.symmetry == "loss":
-            loss_fn = symmetry.with_symmetry_loss(loss_fn, policy_apply, maps, p.symmetry_coef)
-        grad_fn = gradients.loss_and_pgrad(loss_fn, pmap_axis_name=AXIS, has_aux=True)
-        optimizer = self.optimizer
-        make_policy = self.make_policy
-        extras = ("truncation", "episode_metrics", "episode_done", "physics")
-
-        def minibatch_step(carry, data, normalizer):
-            opt_state, params, key = carry
-            key, k_loss = jax.random.split(key)
-            (_, metrics), grads = grad_fn(params, normalizer, data, k_loss)
-            updates, opt_state = optimizer.update(grads, opt_state, params)
-            return (opt_state, optax.apply_updates(params, updates), key), metrics
-
-        def sgd_step(carry, _, data, normalizer):
-            opt_state, params, key = carry
-            key, k_perm, k_grad = jax.random.split(key, 3)
-
-            def shuffle(x):
-                x = jax.random.permutation(k_perm, x)
-                return x.reshape((p.num_minibatches, -1) + x.shape[1:])
-
-            (opt_state, params, _), metrics = jax.lax.scan(
-                functools.partial(minibatch_step, normalizer=normalizer),
-                (opt_state, params, k_grad),
-                jax.tree.map(shuffle, data),
-            )
-            return (opt_state, params, key), metrics
-
-        def iteration(ts: TrainState, env_state):
-            # keys are replicated; each env draws its own exploration noise from its global index, so a
-            # run does not depend on how its envs are split over devices
-            rng, k_unroll, k_sgd = jax.random.split(ts.rng, 3)
-            env_ids = jax.lax.axis_index(AXIS) * lay.envs_per_device + jnp.arange(lay.envs_per_device)
-            sample = make_policy((ts.normalizer, ts.params.policy, ts.params.value))
-
-            def policy(obs, key):
-                return jax.vmap(sample)(obs, jax.vmap(lambda i: jax.random.fold_in(key, i))(env_ids))
-
-            def unroll(c, _):
-                s, k = c
-                k, k_next = jax.random.split(k)
-                s, data = acting.generate_unroll(env, s, policy, k, p.unroll_length, extra_fields=extras)
-                return (s, k_next), data
-
-            (env_state, _), data = jax.lax.scan(unroll, (env_state, k_unroll), None, length=lay.unrolls)
-            # (unrolls, T, envs, ...) -> (unrolls * envs, T, ...)
-            data = jax.tree.map(lambda x: jnp.swapaxes(x, 1, 2), data)
-            data = jax.tree.map(lambda x: x.reshape((-1,) + x.shape[2:]), data)
-            augment = p.symmetry == "augment"  # each transition once more in the mirrored world
-            normalizer = ts.normalizer
-            if p.normalize_observations:
-                seen = symmetry.with_mirror(data.observation, maps) if augment else data.observation
-                normalizer = running_statistics.update(normalizer, seen, pmap_axis_name=AXIS)
-            learn = symmetry.augment(data, maps) if augment else data
-            (opt_state, params, _), loss_metrics = jax.lax.scan(
-                functools.partial(sgd_step, data=learn, normalizer=normalizer),
-                (ts.optimizer, ts.params, k_sgd),
-                None,
-                length=p.num_updates_per_batch,
-            )
-            loss_metrics = jax.tree.map(jnp.mean, loss_metrics)
-            mode = make_policy((normalizer, params.policy, params.value), deterministic=True)
-            loss_metrics["asymmetry"] = symmetry.asymmetry(lambda o: mode(o, k_sgd)[0], data.observation[:, 0], maps)
-            st = data.extras["state_extras"]
-            ep_done, ep = st["episode_done"], st["episode_metrics"]
-            sums = {k: jnp.sum(ep[k] * ep_done) for k in EPISODE_KEYS}
-            sums["episodes"] = jnp.sum(ep_done)
-            sums["steps"] = jnp.asarray(ep_done.size, jnp.float32)
-            phys = jnp.sum(st["physics"].reshape(-1, len(PHYSICS_KEYS)), axis=0)
-            sums.update({f"physics/{k}": phys[i] for i, k in enumerate(PHYSICS_KEYS)})
-            return TrainState(params, normalizer, opt_state, rng), env_state, loss_metrics, sums
-
-        def chunk(ts, env_state, n_iters):
-            """``n_iters`` PPO iterations (traced: the last call of a run may be shorter)."""
-            _, _, loss0, sums0 = jax.eval_shape(iteration, ts, env_state)
-            zeros = lambda tree: jax.tree.map(lambda s: jnp.zeros(s.shape, s.dtype), tree)  # noqa: E731
-
-            def body(_, carry):
-                ts, env_state, loss_acc, sums_acc = carry
-                ts, env_state, loss_m, sums = iteration(ts, env_state)
-                add = lambda a, b: a + b  # noqa: E731
-                return ts, env_state, jax.tree.map(add, loss_acc, loss_m), jax.tree.map(add, sums_acc, sums)
-
-            ts, env_state, loss_m, sums = jax.lax.fori_loop(0, n_iters, body, (ts, env_state, zeros(loss0),
-                                                                                  zeros(sums0)))  # fmt: skip
-            sums = jax.tree.map(lambda x: jax.lax.psum(x, AXIS), sums)
-            loss_m = jax.tree.map(lambda x: jax.lax.pmean(x / jnp.maximum(n_iters, 1), AXIS), loss_m)
-            return ts, env_state, loss_m, sums
-
-        rep, shard = P(), P(AXIS)
-        self._chunk = jax.jit(
-            # replicated outputs are replicated by construction (pmean-ed gradients, psum-ed statistics)
-            jax.shard_map(
-                chunk, mesh=self.mesh, in_specs=(rep, shard, rep), out_specs=(rep, shard, rep, rep), check_vma=False
-            ),
-            donate_argnums=(0, 1),
-        )
-        self._reset = jax.jit(jax.shard_map(env.reset, mesh=self.mesh, in_specs=(shard, shard), out_specs=shard,
-                                            check_vma=False))  # fmt: skip
+        iteration = ppo_iteration.make_iteration(self.cfg, self.networks, self.optimizer, self.train_env, maps,
+                                                 lay.envs_per_device, lay.unrolls)  # fmt: skip
+        chunk = ppo_iteration.make_chunk(iteration)
+        env = self.train_env
+        self._chunk, self._reset = ppo_iteration.compile_on(self.mesh, chunk, env.reset)
 
     def _env_reset(self, key: jax.Array, task) -> object:
         n = self.cfg.train.num_envs * jax.process_count()
@@ -343,17 +181,14 @@ class Trainer:
 
     # ---------------------------------------------------------- evaluation
     def _build_eval(self):
-        from mjx_biped.mjx_rollout import run_episodes
+        from mjx_biped.mjx_rollout import evaluation_rates, run_episodes
 
         env, make_policy, n = self.env, self.make_policy, self.cfg.train.eval_episodes
 
         def evaluate(params, key, task):
             policy = make_policy(params, deterministic=True)
             stats = run_episodes(env, lambda obs: policy(obs, key)[0], jax.random.split(key, n), task=task)
-            ends = episode.outcome_flags(stats["outcome"], stats["fall_cause"], jnp)
-            out = {k: jnp.mean(v) for k, v in ends.items()}
-            out.update(reached=jnp.mean(stats["reached"]), **{k: jnp.mean(stats[k]) for k in ("return", "length")})
-            return out
+            return evaluation_rates(stats)
 
         return jax.jit(evaluate)
 
@@ -441,7 +276,7 @@ class Trainer:
         last_ckpt_s = clock()
         metrics: dict[str, float] = {}
         warned: set[str] = set()
-        stop = _StopFlag(enabled=out is not None)
+        stop = StopFlag(enabled=out is not None)
         done_iters, dropped = 0, False
         try:
             for call in range(num_calls):
@@ -450,7 +285,7 @@ class Trainer:
                     self._log("compiling the training step and running its first call ...")
                 t_call = time.monotonic()
                 rep, env_state, loss_m, sums = self._chunk(rep, env_state, np.int32(n_iters))
-                if not _wait(sums["episodes"], stop):
+                if not wait_ready(sums["episodes"], stop):
                     self._log(f"{stop.why}: stopping; the call in progress is dropped")
                     dropped = True
                     break
@@ -464,12 +299,12 @@ class Trainer:
                     first_step_s = clock()
                     self._log(f"first call done after {first_step_s:.1f} s (compile included)")
                     stop.arm()
-                row = self._row(steps, run_wall(), n_iters * lay.steps_per_iteration / dt, sums, loss_m)
+                row = ppo_iteration.metrics_row(steps, run_wall(), n_iters * lay.steps_per_iteration / dt, sums, loss_m)
                 if steps <= settled:
                     row = _without_episodes(row)
                 evaluated = None
                 if evaluate is not None and (steps - last_eval >= t.eval_every_steps or call == num_calls - 1):
-                    ev = jax.device_get(evaluate(_params_of(rep), eval_key, task))
+                    ev = jax.device_get(evaluate(params_of(rep), eval_key, task))
                     row.update({f"eval/{k}_rate" if k in (*OUTCOME_KEYS, "reached") else f"eval/{k}": float(v)
                                 for k, v in ev.items()})  # fmt: skip
                     evaluated = float(ev["success"])
@@ -497,7 +332,7 @@ class Trainer:
                     if out is not None and self.export:
                         # the weights that ended the stage: a later, harder stage may undo what they learned
                         path = out / f"policy_stage{cur.stage}.npz"
-                        self._export(_params_of(host_ts), steps, run_wall(), path, evaluated)
+                        self._export(params_of(host_ts), steps, run_wall(), path, evaluated)
                         self._log(f"curriculum: the policy that ended stage {cur.stage}: {path}")
                     if mngr is not None:  # and the whole state, for --init-from: later stages can be tried again
                         self._save_stage_end(out, host_ts, steps, run_wall(), marks, cur.stage)
@@ -532,7 +367,7 @@ class Trainer:
         # host arrays: a device op here would queue behind a dropped call and hold the stop for its whole length
         result = TrainResult(
             config=cfg, output=out, env_steps=steps, wall_time_s=clock(), time_to_first_step_s=first_step_s,
-            params=_params_of(host_ts), metrics=metrics, checkpoint_dir=(out / "checkpoints") if out else None,
+            params=params_of(host_ts), metrics=metrics, checkpoint_dir=(out / "checkpoints") if out else None,
             history=history, stopped=stop.why,
         )  # fmt: skip
         if out is not None:
@@ -607,19 +442,6 @@ class Trainer:
         self._log(f"initialised from {self.init_from} ({int(meta['env_steps']):,} env steps there); counting from 0")
         return restored._replace(rng=ts.rng), int(meta["env_steps"])
 
-    def _row(self, steps: int, wall: float, sps: float, sums: dict, loss_m: dict) -> dict[str, float]:
-        n_ep = float(sums["episodes"])
-        row = {"env_steps": float(steps), "wall_time_s": wall, "sps": sps, "episodes": n_ep}
-        for k in EPISODE_KEYS:
-            row[f"episode/{k}"] = float(sums[k]) / n_ep if n_ep else float("nan")
-        reached = float(sums["reached"])
-        # time to arrival averages over the episodes that arrived
-        row["episode/time_to_reach_s"] = float(sums["time_to_reach_s"]) / reached if reached else float("nan")
-        for k in PHYSICS_KEYS:
-            row[f"physics/{k}"] = float(sums[f"physics/{k}"]) / max(float(sums["steps"]), 1.0)
-        row.update({f"loss/{k}": float(v) for k, v in loss_m.items()})
-        return row
-
     def _provenance(self, steps: int, wall: float) -> dict:
         """What a checkpoint, and a policy exported from it, record of this training (export.PROVENANCE_KEYS)."""
         return {
@@ -677,56 +499,6 @@ def _replica_spread(tree) -> float:
 
 def _finite(x):
     return float(x) if x is not None and math.isfinite(x) else None
-
-
-def _wait(x: jax.Array, stop: _StopFlag) -> bool:
-    """Wait for ``x`` to be computed, watching for a stop; False when the stop came first (after a grace)."""
-    grace = None
-    while not x.is_ready():
-        if stop.flag and grace is None:
-            grace = time.monotonic() + 5.0  # a GPU call ends in seconds: keep it if it does
-        if grace is not None and time.monotonic() > grace:
-            return False
-        time.sleep(0.05)
-    return True
-
-
-class _StopFlag:
-    """SIGTERM and Ctrl-C, turned into a clean stop (checkpoint, export) once there is something to save.
-
-    Until the first call has finished (the compile: a blocking call no handler can interrupt) nothing new
-    has been trained, so both signals keep their default, immediate effect; :meth:`arm` then installs
-    the handlers, which the training loop polls. Outside the main thread signals are left alone.
-    """
-
-    SIGNALS = (signal.SIGTERM, signal.SIGINT)
-
-    def __init__(self, enabled: bool):
-        self.flag = False
-        self.why = ""
-        self._old = {}
-        if enabled:
-            try:
-                self._old = {s: signal.signal(s, signal.SIG_DFL) for s in self.SIGNALS}
-            except ValueError:  # not the main thread
-                self._old = {}
-
-    def arm(self) -> None:
-        if self._old:
-            signal.signal(signal.SIGTERM, self._handle)
-            signal.signal(signal.SIGINT, self._handle)
-
-    def _handle(self, signum, frame) -> None:
-        self.flag = True
-        self.why = "SIGTERM" if signum == signal.SIGTERM else "interrupted"
-
-    def restore(self) -> None:
-        for s, old in self._old.items():
-            signal.signal(s, old)
-
-
-def _params_of(ts: TrainState) -> tuple:
-    return (ts.normalizer, ts.params.policy, ts.params.value)
 
 
 def restore_train_state(ckdir: Path, target: TrainState, step: int | None = None) -> tuple[TrainState, dict]:
@@ -864,4 +636,4 @@ def params_from_checkpoint(directory: str | Path, step: int | None = None) -> tu
     networks = make_networks(cfg, meta["obs_size"], meta["action_size"])
     target = init_train_state(cfg, networks, meta["obs_size"], make_optimizer(cfg), jax.random.PRNGKey(0))
     ts, _ = restore_train_state(ckdir, target, step)
-    return cfg, _params_of(ts), meta
+    return cfg, params_of(ts), meta

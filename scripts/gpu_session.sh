@@ -11,6 +11,8 @@
 #   MODE solver ARGS...   solver budgets against convergence, and their cost (benchmarks/solver_budget.py ARGS)
 #   MODE train NAME SECS ARGS...   train.py --output runs/NAME ARGS for at most SECS s (SIGTERM: it
 #                         checkpoints and exports), then runs/NAME.tgz under $OUT
+#   MODE seeds NAME SECS ARGS...   benchmarks/seeds.py --output runs/NAME --time-limit SECS ARGS (seeds trained
+#                         together in one process), then runs/NAME.tgz under $OUT
 #   MODE trainbg NAME SECS ARGS... the same in the background (runs share the GPU); MODE wait waits for them
 #   MODE collect SECS     (a later call) wait up to SECS s for a detached session, then bring its files to $OUT
 #   MODE caches           Warp's compiled kernels and JAX's compiled programs to $OUT/caches.tgz; carried
@@ -101,6 +103,12 @@ run_mode() {
     variants) python3 benchmarks/variants.py "$@" 2>&1 | tee -a "$OUT/variants.log" ;;
     solver) python3 benchmarks/solver_budget.py "$@" 2>&1 | tee -a "$OUT/solver.log" ;;
     train) train "$@" ;;
+    seeds)
+      local name=$1 secs=$2; shift 2
+      # its own limit stops it with everything written; the hard one only if that fails
+      timeout -s TERM -k 60 $((secs + 60)) python3 benchmarks/seeds.py --output "runs/$name" --time-limit "$secs" "$@" \
+        2>&1 | tee "$OUT/train_$name.log"
+      tar czf "$OUT/$name.tgz" "runs/$name" ;;
     trainbg)
       # several runs on one GPU: no preallocation, or the second one finds no memory
       XLA_PYTHON_CLIENT_PREALLOCATE=false train "$@" &

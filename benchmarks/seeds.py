@@ -1,0 +1,79 @@
+"""Seeds of one config trained together in one process: time to 50 / 90 / 95 % evaluation success per seed.
+
+    python benchmarks/seeds.py --config paper --seeds 0 1 2 3 --num-envs 2048 --output runs/seeds_paper
+    python benchmarks/seeds.py --config paper --seeds 0 1 2 --set ppo.policy_std_scale=0.4 --time-limit 560
+
+Trains with :func:`mjx_biped.seeds.train_seeds` (the config's first curriculum stage, every seed on one
+flat env batch), then appends a table to benchmarks/RESULTS.md: per seed, the env steps and wall-clock to
+each evaluation mark, the last evaluation and training window, and the aggregate env steps/s. Each
+``OUTPUT/seed_S`` directory is also a run that benchmarks/ablation.py reads.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from common import append_results, markdown_table  # noqa: E402
+
+MARKS = ("0.5", "0.9", "0.95")
+
+
+def parse(argv: list[str] | None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--config", default="paper")
+    ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    ap.add_argument("--num-envs", type=int, help="envs per seed (default: the config's)")
+    ap.add_argument("--num-timesteps", type=float, help="env steps per seed (default: the config's)")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="a config field")
+    ap.add_argument("--output", type=Path, required=True)
+    ap.add_argument("--time-limit", type=float, help="stop (and write everything) before this many seconds")
+    ap.add_argument("--name", default="", help="what the RESULTS.md block calls this recipe")
+    return ap.parse_args(argv)
+
+
+def rows(study) -> list[list]:
+    out = []
+    for s, marks, last in zip(study.seeds, study.marks, study.final):
+        to = [f"{marks[m]['env_steps'] / 1e6:.1f} M / {marks[m]['wall_time_s']:.0f} s" if m in marks else "not reached"
+              for m in MARKS]  # fmt: skip
+        out.append([s, f"{study.env_steps / 1e6:.1f} M", *to, last.get("eval/success_rate"),
+                    last.get("episode/success"), last.get("episode/collision"), last.get("episode/fall")])  # fmt: skip
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse(argv)
+    from mjx_biped.config import ConfigError, load_config
+    from mjx_biped.seeds import train_seeds
+
+    ov = list(args.set)
+    if args.num_envs is not None:
+        ov.append(("train.num_envs", args.num_envs))
+    if args.num_timesteps is not None:
+        ov.append(("train.num_timesteps", int(args.num_timesteps)))
+    try:
+        cfg = load_config(args.config, ov)
+        study = train_seeds(cfg, args.seeds, args.output, args.time_limit)
+    except ConfigError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    head = ["seed", "env steps", "to 50 %", "to 90 %", "to 95 %", "last eval success", "training success",
+            "collision", "fall"]  # fmt: skip
+    recipe = args.name or ", ".join(args.set) or "as configured"
+    notes = (f"{cfg.name} ({recipe}); {cfg.train.num_envs:,} envs per seed, {len(args.seeds)} seeds in one process "
+             f"(impl={study.impl}): {study.steady_sps:,.0f} env steps/s together, first call "
+             f"{study.time_to_first_call_s:.0f} s, {study.wall_time_s:.0f} s in all; evaluation: the trainer's, "
+             f"{cfg.train.eval_episodes} MJX episodes of the first stage every {cfg.train.eval_every_steps:,} env steps"
+             + (f"; stopped: {study.stopped}" if study.stopped else ""))  # fmt: skip
+    append_results(f"Seeds trained together (benchmarks/seeds.py): {cfg.name}, {recipe}",
+                   markdown_table(head, rows(study)), notes)  # fmt: skip
+    print(markdown_table(head, rows(study)))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

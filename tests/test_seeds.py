@@ -1,0 +1,122 @@
+"""Seeds trained together (mjx_biped.seeds): each learns from its own envs only, and the study's files."""
+
+import json
+import sys
+
+import numpy as np
+import pytest
+from conftest import ROOT
+
+SET = [("train.num_envs", 8), ("train.num_timesteps", 2560), ("train.log_every_steps", 1280),
+       ("env.episode_length", 40), ("train.eval_every_steps", 1280), ("train.eval_episodes", 4)]  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def cfg():
+    from mjx_biped import load_config
+
+    return load_config("smoke", SET)
+
+
+@pytest.fixture(scope="module")
+def batched(cfg):
+    from mjx_biped.seeds import _Batched
+
+    return _Batched(cfg, [0, 5])
+
+
+@pytest.mark.timeout(600)
+def test_each_seed_learns_from_its_own_envs_only(cfg, batched):
+    """Changing seed 5's envs (odd flat indices) changes its update and leaves seed 0's bit-identical."""
+    import jax
+
+    from mjx_biped.curriculum import Curriculum
+    from mjx_biped.ppo_iteration import init_train_state
+
+    task = Curriculum(cfg).task()
+
+    def one_call(touch_odd: bool):
+        rep, env_state = batched.start([0, 5], task)
+        if touch_odd:
+            env_state = env_state.replace(obs=env_state.obs.at[1::2].add(0.5))
+        ts, _, loss_m, sums = batched.chunk(rep, env_state, np.int32(1))
+        return jax.device_get((ts.params.policy, sums["steps"]))
+
+    (plain, steps), (touched, _) = one_call(False), one_call(True)
+    np.testing.assert_array_equal(steps, [8 * 8 * 10] * 2)  # 8 unrolls of 10 steps of 8 envs, per seed
+    leaves = lambda tree, s: [np.asarray(x[s]) for x in jax.tree.leaves(tree)]  # noqa: E731
+    for a, b in zip(leaves(plain, 0), leaves(touched, 0)):
+        np.testing.assert_array_equal(a, b)
+    assert any(not np.array_equal(a, b) for a, b in zip(leaves(plain, 1), leaves(touched, 1)))
+    # each seed starts from the weights train.py --seed s starts from
+    rep, _ = batched.start([0, 5], task)
+    single = init_train_state(cfg, batched.networks, batched.env.observation_size, batched.optimizer,
+                              jax.random.PRNGKey(5))  # fmt: skip
+    for a, b in zip(leaves(rep.params.policy, 1), jax.tree.leaves(single.params.policy)):
+        np.testing.assert_array_equal(a, np.asarray(b))
+
+
+@pytest.mark.timeout(900)
+def test_seed_study_writes_each_seeds_run(cfg, tmp_path):
+    from mjx_biped.numpy_policy import NumpyPolicy
+    from mjx_biped.seeds import train_seeds
+
+    study = train_seeds(cfg, [0, 5], tmp_path / "study", verbose=False)
+    assert study.env_steps == 2560 and study.seeds == [0, 5] and not study.stopped
+    summary = json.loads((tmp_path / "study" / "seeds.json").read_text())
+    assert summary["seeds"] == [0, 5] and len(summary["final"]) == 2 and "commit" in summary
+    assert (tmp_path / "study" / "seeds.png").stat().st_size > 0
+    for s in (0, 5):
+        d = tmp_path / "study" / f"seed_{s}"
+        rows = (d / "metrics.csv").read_text().splitlines()
+        assert len(rows) == 3 and "eval/success_rate" in rows[0]  # header + 2 calls, each evaluated
+        pol = NumpyPolicy(d / "policy.npz")
+        assert pol.meta["seed"] == s and pol.meta["env_steps"] == 2560
+        assert json.loads((d / "summary.json").read_text())["seed"] == s
+    # the two seeds' weights differ: they are two runs, not one copied
+    a, b = (NumpyPolicy(tmp_path / "study" / f"seed_{s}" / "policy.npz") for s in (0, 5))
+    assert not np.allclose(a.weights[0], b.weights[0])
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    import ablation
+
+    row = ablation.run_row(tmp_path / "study" / "seed_0")
+    assert row["env steps (M)"] == "0.0" and row["to 90% (M / s)"] == "not reached"
+
+
+def test_seed_study_refuses_bad_inputs(cfg, tmp_path):
+    from mjx_biped.config import ConfigError
+    from mjx_biped.seeds import train_seeds
+
+    for seeds, word in (([], "at least one"), ([1, 1], "each seed once"), ([-1], ">= 0")):
+        with pytest.raises(ConfigError, match=word):
+            train_seeds(cfg, seeds, tmp_path / "x")
+    (tmp_path / "full").mkdir()
+    (tmp_path / "full" / "f").write_text("x")
+    with pytest.raises(ConfigError, match="not empty"):
+        train_seeds(cfg, [0], tmp_path / "full")
+    from mjx_biped import load_config
+
+    with pytest.raises(ConfigError, match="eval_every_steps"):
+        train_seeds(load_config("smoke"), [0], tmp_path / "y")
+
+
+def test_evaluation_rates_per_group_against_numpy():
+    import jax.numpy as jnp
+
+    from mjx_biped.episode import OUTCOMES
+    from mjx_biped.mjx_rollout import evaluation_rates
+
+    rng = np.random.default_rng(0)
+    n, S = 12, 3
+    stats = {"outcome": rng.integers(0, 4, n * S), "fall_cause": rng.integers(0, 4, n * S),
+             "reached": rng.random(n * S) < 0.5, "return": rng.normal(size=n * S),
+             "length": rng.integers(1, 400, n * S)}  # fmt: skip
+    got = evaluation_rates({k: jnp.asarray(v) for k, v in stats.items()}, S)
+    for s in range(S):
+        mine = lambda k, s=s: stats[k][s::S]  # noqa: E731  (episode i is group i % S)
+        for code, name in enumerate(OUTCOMES):
+            assert float(got[name][s]) == pytest.approx(np.mean(mine("outcome") == code))
+        assert float(got["return"][s]) == pytest.approx(np.mean(mine("return")), rel=1e-6)
+        assert float(got["reached"][s]) == pytest.approx(np.mean(mine("reached")))
+    one = evaluation_rates({k: jnp.asarray(v) for k, v in stats.items()})
+    assert np.shape(one["success"]) == () and float(one["success"]) == pytest.approx(np.mean(stats["outcome"] == 0))
