@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 import argparse
-import functools
 import os
 import sys
-from collections.abc import Callable
 from pathlib import Path
 
+from mjx_biped.cli_common import OneLineParser, closed_stdout_ends_quietly
 from mjx_biped.config import ConfigError, load_config
 
 EPILOG = """inputs:
@@ -32,30 +31,6 @@ examples:
 
 Any config field can be overridden with --set SECTION.FIELD=VALUE (YAML syntax
 for the value, e.g. env.sim.kp=[200,200,200,250,80,80])."""
-
-
-class OneLineParser(argparse.ArgumentParser):
-    """argparse whose errors are one line on stderr (``error: ...``, exit 2), like every other input error."""
-
-    def error(self, message: str):
-        self.exit(2, f"error: {message} (see {self.prog} --help)\n")
-
-
-def closed_stdout_ends_quietly(main: Callable[..., int]) -> Callable[..., int]:
-    """A reader that stops early (``| head``) ends the command with 141, as it would a Unix tool, not a traceback."""
-
-    @functools.wraps(main)
-    def run(*args, **kwargs) -> int:
-        try:
-            rc = main(*args, **kwargs)
-            sys.stdout.flush()
-            return rc
-        except BrokenPipeError:
-            # Python would hit the closed pipe again when it flushes stdout at exit
-            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-            return 141  # 128 + SIGPIPE: what the shell reports for a tool the pipe stopped
-
-    return run
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -107,7 +82,7 @@ def main(argv: list[str] | None = None) -> int:
         else:
             cfg = load_config(args.config, _cli_overrides(args))
             output, resume = args.output or Path("runs") / cfg.name, False
-            from mjx_biped.training import check_new_run_dir
+            from mjx_biped.run_dir import check_new_run_dir
 
             check_new_run_dir(output)
     except ConfigError as e:

@@ -49,7 +49,7 @@ import numpy as np
 
 from mjx_biped import atomic, episode
 from mjx_biped import scenario as scenario_lib
-from mjx_biped.cli import OneLineParser, closed_stdout_ends_quietly
+from mjx_biped.cli_common import OneLineParser, closed_stdout_ends_quietly
 from mjx_biped.config import Config, ConfigError, config_from_dict, config_to_dict
 from mjx_biped.export import POLICY_PROVENANCE_KEYS
 from mjx_biped.metrics_log import plural

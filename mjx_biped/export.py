@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from mjx_biped import atomic
-from mjx_biped.cli import OneLineParser, closed_stdout_ends_quietly
+from mjx_biped.cli_common import OneLineParser, closed_stdout_ends_quietly
 from mjx_biped.config import Config, dump_config
 from mjx_biped.curriculum import trained_stage
 from mjx_biped.numpy_policy import FORMAT_VERSION
@@ -145,7 +145,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: --output {args.output}: {bad}", file=sys.stderr)
         return 2
     from mjx_biped.checkpoint import CheckpointError
-    from mjx_biped.training import params_from_checkpoint
+    from mjx_biped.run_dir import params_from_checkpoint
 
     try:
         cfg, params, meta = params_from_checkpoint(args.checkpoint, args.step)

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import copy
 import dataclasses
 import json
 import math
@@ -29,7 +30,7 @@ import numpy as np
 
 from mjx_biped import contacts, episode, mirror, observation
 from mjx_biped import scenario as scenario_lib
-from mjx_biped.cli import OneLineParser, closed_stdout_ends_quietly
+from mjx_biped.cli_common import OneLineParser, closed_stdout_ends_quietly
 from mjx_biped.clock import clock_observation, clock_period
 from mjx_biped.metrics_log import plural
 from mjx_biped.numpy_policy import NumpyPolicy, PolicyFileError
@@ -371,14 +372,14 @@ def main(argv: list[str] | None = None) -> int:
     if args.viewer:
         return _viewer(runner, args.scenario, rng)
     results = []
-    video = None  # (qpos per control step, scenario) of the first episode
+    video = None  # (model, qpos per control step, markers) of the first episode
     for ep in range(args.episodes):
         sc = fixed if fixed is not None else make_scenario(args.scenario, cfg, rng)
         frames = [] if ep == 0 and args.video is not None else None
         frame_fn = (lambda m, d, frames=frames: frames.append(d.qpos.copy())) if frames is not None else None
         r = runner.episode(sc, rng, frame_fn)
         if frames is not None:
-            video = (np.array(frames), scenario_lib.to_json(sc))
+            video = (copy.copy(runner.model), np.array(frames), runner.data.mocap_pos.copy())
         results.append(r)
         if not args.json:
             ttr = f"{r.time_to_reach_s:.2f} s" if r.time_to_reach_s is not None else "-"
@@ -392,7 +393,7 @@ def main(argv: list[str] | None = None) -> int:
         from mjx_biped.video import render_episode
 
         try:
-            out = render_episode(args.policy, video[0], video[1], args.video, fps=1.0 / cfg.sim.control_dt)
+            out = render_episode(*video, args.video, fps=1.0 / cfg.sim.control_dt)
         except RuntimeError as e:
             print(f"error: {e}", file=sys.stderr)
             return 2

@@ -24,7 +24,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import os
 import shutil
 import time
 from pathlib import Path
@@ -35,10 +34,10 @@ from brax.training.agents.ppo import networks as ppo_networks
 from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
 
-from mjx_biped import atomic, ppo_iteration, provenance, symmetry
+from mjx_biped import atomic, ppo_iteration, provenance, run_dir, symmetry
 from mjx_biped import checkpoint as ckpt
 from mjx_biped.brax_adapter import OUTCOME_KEYS, TrainingWrapper
-from mjx_biped.config import Config, ConfigError, config_from_dict, config_to_dict, dump_config
+from mjx_biped.config import Config, ConfigError, config_to_dict, dump_config
 from mjx_biped.curriculum import Curriculum
 from mjx_biped.env import BipedEnv
 from mjx_biped.metrics_log import MetricsLog, Stopwatch, fmt_steps, plural
@@ -128,15 +127,15 @@ class Trainer:
         if resume and init_from is not None:
             raise ConfigError("--init-from", "a resume continues its own checkpoint; pass one of --resume, --init-from")
         # warm start (fine-tuning): networks, normaliser and optimizer of another run, a new run
-        self.init_from = _init_from_dir(Path(init_from)) if init_from is not None else None
+        self.init_from = run_dir.init_from_dir(Path(init_from)) if init_from is not None else None
         self._origin: dict = {"init_from": None, "init_env_steps": None}  # warm-start source, kept across resumes
         self._sessions: list[dict] = []  # each train.py session of this run (resumes): its commit, device, start
         if resume:
             if self.output is None:
                 raise ConfigError("", "--resume needs the run directory")
-            cfg = _resume_config(self.output, cfg)
+            cfg = run_dir.resume_config(self.output, cfg)
         elif self.output is not None:
-            check_new_run_dir(self.output)
+            run_dir.check_new_run_dir(self.output)
         self.cfg = cfg
         devices = jax.devices()
         self.devices = devices
@@ -210,9 +209,9 @@ class Trainer:
             ts, init_steps = self._warm_start(ts)
             self._origin = {"init_from": str(self.init_from), "init_env_steps": init_steps}
         if out is not None:
-            ckdir = out / "checkpoints"
+            ckdir = out / run_dir.CHECKPOINTS
             if self.resume:
-                ts, meta = restore_newest_intact(ckdir, ts, out / "damaged_checkpoints", self._log)
+                ts, meta = run_dir.restore_newest_intact(ckdir, ts, out / run_dir.DAMAGED, self._log)
                 start_step, wall_before = int(meta["env_steps"]), float(meta.get("wall_time_s", 0.0))
                 # a resumed warm start still names the run it started from
                 self._origin = {k: meta.get(k) for k in ("init_from", "init_env_steps")}
@@ -331,7 +330,7 @@ class Trainer:
                 if cur.update(steps, evaluated):
                     if out is not None and self.export:
                         # the weights that ended the stage: a later, harder stage may undo what they learned
-                        path = out / f"policy_stage{cur.stage}.npz"
+                        path = run_dir.stage_policy(out, cur.stage)
                         self._export(params_of(host_ts), steps, run_wall(), path, evaluated)
                         self._log(f"curriculum: the policy that ended stage {cur.stage}: {path}")
                     if mngr is not None:  # and the whole state, for --init-from: later stages can be tried again
@@ -367,7 +366,7 @@ class Trainer:
         # host arrays: a device op here would queue behind a dropped call and hold the stop for its whole length
         result = TrainResult(
             config=cfg, output=out, env_steps=steps, wall_time_s=clock(), time_to_first_step_s=first_step_s,
-            params=params_of(host_ts), metrics=metrics, checkpoint_dir=(out / "checkpoints") if out else None,
+            params=params_of(host_ts), metrics=metrics, checkpoint_dir=(out / run_dir.CHECKPOINTS) if out else None,
             history=history, stopped=stop.why,
         )  # fmt: skip
         if out is not None:
@@ -438,7 +437,7 @@ class Trainer:
                 "--init-from",
                 f"{self.init_from} has observation/action sizes {sizes}, this config {(self.obs_size, self.act_size)}",
             )
-        restored, meta = restore_train_state(self.init_from, ts)
+        restored, meta = run_dir.restore_train_state(self.init_from, ts)
         self._log(f"initialised from {self.init_from} ({int(meta['env_steps']):,} env steps there); counting from 0")
         return restored._replace(rng=ts.rng), int(meta["env_steps"])
 
@@ -468,7 +467,7 @@ class Trainer:
 
     def _save_stage_end(self, out: Path, host_ts: TrainState, steps: int, wall: float, marks: dict, n: int) -> None:
         """``out/stages/stageN``: the state that ended stage N, out of reach of ``keep_checkpoints``."""
-        d = out / "stages" / f"stage{n}"
+        d = run_dir.stage_state(out, n)
         shutil.rmtree(d, ignore_errors=True)  # a resume from before this stage ended passes it again
         mngr = ckpt.manager(d, keep=1)
         try:
@@ -501,117 +500,6 @@ def _finite(x):
     return float(x) if x is not None and math.isfinite(x) else None
 
 
-def restore_train_state(ckdir: Path, target: TrainState, step: int | None = None) -> tuple[TrainState, dict]:
-    """(train state, checkpoint metadata); ``meta["env_steps"]`` is checked against the saved counter."""
-    tree = dict(target._asdict(), env_steps=np.asarray(0, np.int64))
-    state, meta = ckpt.restore(ckdir, tree, step)
-    steps = int(np.asarray(state.pop("env_steps")))
-    if steps != int(meta["env_steps"]):
-        raise ckpt.CheckpointError(f"{ckdir}: step counter {steps} disagrees with its metadata {meta['env_steps']}")
-    return TrainState(**state), meta
-
-
-def restore_newest_intact(ckdir: Path, target: TrainState, aside: Path, log) -> tuple[TrainState, dict]:
-    """The newest checkpoint of ``ckdir`` that restores whole, as :func:`restore_train_state`.
-
-    Each newer one that does not is said in one line (``log``) and, once an intact one is found, moved
-    to ``aside``: left in place, the resumed run would reach its step again and find the name taken.
-    None intact: CheckpointError, and nothing moved.
-    """
-    steps = ckpt.checkpoint_dirs(ckdir)
-    if not steps:
-        raise ckpt.CheckpointError(f"no checkpoint found in {ckdir}")
-    skipped, newest_error = [], None
-    for step in reversed(steps):
-        try:
-            restored = restore_train_state(ckdir, target, step)
-        except ckpt.CheckpointError as e:
-            log(f"warning: skipping checkpoint {step:,}: {e}")
-            skipped.append(step)
-            newest_error = newest_error or e
-            continue
-        for bad in skipped:
-            aside.mkdir(parents=True, exist_ok=True)
-            shutil.move(str(ckdir / str(bad)), str(aside / str(bad)))
-            log(f"moved the damaged checkpoint {bad:,} to {aside / str(bad)}; resuming from {step:,}")
-        return restored
-    raise _none_intact(ckdir, steps, newest_error)
-
-
-def _newest_meta(ckdir: Path) -> dict:
-    """The metadata of the newest checkpoint that reads whole (a damaged newer one is skipped here, and said
-    by :func:`restore_newest_intact`); none: the same error as there."""
-    steps = ckpt.checkpoint_dirs(ckdir)
-    if not steps:
-        raise ckpt.CheckpointError(f"no checkpoint found in {ckdir}")
-    newest_error = None
-    for step in reversed(steps):
-        try:
-            return ckpt.read_meta(ckdir, step)[1]
-        except ckpt.CheckpointError as e:
-            newest_error = newest_error or e
-    raise _none_intact(ckdir, steps, newest_error)
-
-
-def _none_intact(ckdir: Path, steps: list[int], newest_error: Exception) -> ckpt.CheckpointError:
-    return ckpt.CheckpointError(f"no intact checkpoint in {ckdir}: none of {plural(len(steps), 'checkpoint')} "
-                                f"restores (the newest: {newest_error})")  # fmt: skip
-
-
-def _checkpoint_dir(path: Path) -> Path:
-    """A run directory's ``checkpoints/`` or the checkpoint directory itself."""
-    return path / "checkpoints" if (path / "checkpoints").is_dir() else path
-
-
-def _init_from_dir(path: Path) -> Path:
-    """``--init-from``'s checkpoint directory; a file or a missing path is refused before anything is built."""
-    if path.is_file():  # most often an exported policy.npz, which holds neither critic nor optimizer state
-        raise ConfigError(
-            "--init-from", f"{path} is a file; it takes a run directory (or its checkpoints/), not an exported policy"
-        )
-    if not path.is_dir():
-        raise ConfigError("--init-from", f"{path} does not exist")
-    return _checkpoint_dir(path)
-
-
-def check_new_run_dir(output: Path) -> None:
-    """A new run's directory must not hold another run (checkpoints, logs or a policy)."""
-    if output.exists() and not output.is_dir():
-        raise ConfigError("--output", f"{output} is a file, not a directory")
-    if output.is_dir():
-        taken = [n for n in ("checkpoints", "metrics.csv", "policy.npz", "config.yaml") if (output / n).exists()]
-        if taken:
-            raise ConfigError("--output", f"{output} already holds a run ({', '.join(taken)}): "
-                                          f"use --resume {output} or another --output")  # fmt: skip
-    parent = next((p for p in (output, *output.parents) if p.exists()), Path("."))
-    if not parent.is_dir() or not os.access(parent, os.W_OK):
-        raise ConfigError("--output", f"{output} cannot be created: {parent} is not a writable directory")
-
-
-def _resume_config(output: Path, cfg: Config | None) -> Config:
-    """The run's own config; a resume may change ``train.*`` only."""
-    meta = _newest_meta(output / "checkpoints")
-    saved = config_from_dict(meta["config"])
-    if cfg is None:
-        return saved
-    for section in ("env", "ppo", "curriculum"):
-        a, b = config_to_dict(getattr(saved, section)), config_to_dict(getattr(cfg, section))
-        if a != b:
-            raise ConfigError(
-                f"{section}.{_first_difference(a, b)}",
-                "differs from the checkpoint's config; a resume may change train.* only",
-            )
-    return dataclasses.replace(saved, train=cfg.train)
-
-
-def _first_difference(a, b, prefix: str = "") -> str:
-    if isinstance(a, dict) and isinstance(b, dict):
-        for k in a:
-            if a[k] != b.get(k):
-                return _first_difference(a[k], b.get(k), f"{prefix}{k}.")
-    return prefix.rstrip(".") or "?"
-
-
 def train(
     config: Config,
     output: str | Path | None = None,
@@ -626,14 +514,3 @@ def train(
     checkpoints, logs, plots, summary.json and (``export``) policy.npz there.
     """
     return Trainer(config, output, resume=resume, verbose=verbose, init_from=init_from, export=export).run()
-
-
-def params_from_checkpoint(directory: str | Path, step: int | None = None) -> tuple[Config, tuple, dict]:
-    """(config, (normalizer, policy, value), meta) of a checkpoint, without building the env."""
-    ckdir = _checkpoint_dir(Path(directory))
-    step, meta = ckpt.read_meta(ckdir, step)
-    cfg = config_from_dict(meta["config"])
-    networks = make_networks(cfg, meta["obs_size"], meta["action_size"])
-    target = init_train_state(cfg, networks, meta["obs_size"], make_optimizer(cfg), jax.random.PRNGKey(0))
-    ts, _ = restore_train_state(ckdir, target, step)
-    return cfg, params_of(ts), meta

@@ -57,3 +57,49 @@ def test_console_scripts_are_declared():
         module, func = target.split(":")
         mod = __import__(module, fromlist=[func])
         assert callable(getattr(mod, func))
+
+
+def _package_imports() -> dict[str, set[str]]:
+    """Module -> the package modules it imports anywhere in its body (lazy imports in functions included)."""
+    import ast
+
+    pkg = ROOT / "mjx_biped"
+    names = {p.stem for p in pkg.glob("*.py")}
+    graph = {}
+    for path in pkg.glob("*.py"):
+        deps = set()
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("mjx_biped"):
+                tail = node.module.split(".")[1:]
+                deps |= {tail[0]} if tail else {a.name for a in node.names if a.name in names}
+            elif isinstance(node, ast.Import):
+                deps |= {a.name.split(".")[1] for a in node.names if a.name.startswith("mjx_biped.")}
+        graph[path.stem] = deps - {path.stem, "__init__"}
+    return graph
+
+
+def _cycle(graph: dict[str, set[str]]) -> list[str] | None:
+    state: dict[str, int] = {}  # 1 on the path, 2 done
+
+    def visit(n, path):
+        state[n] = 1
+        for m in sorted(graph.get(n, ())):
+            if state.get(m) == 1:
+                return path[path.index(m) :] + [m] if m in path else [n, m]
+            if m not in state and (found := visit(m, path + [m])):
+                return found
+        state[n] = 2
+        return None
+
+    for n in sorted(graph):
+        if n not in state and (found := visit(n, [n])):
+            return found
+    return None
+
+
+def test_no_import_circles_in_the_package():
+    graph = _package_imports()
+    assert {"training", "export", "cli", "rollout", "video"} <= set(graph)
+    assert _cycle(graph) is None, " -> ".join(_cycle(graph))
+    # the check itself finds a circle when there is one
+    assert _cycle({**graph, "video": graph["video"] | {"rollout"}}) is not None

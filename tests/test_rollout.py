@@ -91,12 +91,15 @@ def _video(run, out, env=None):
 
 
 def test_video_without_a_renderer_explains_what_it_needs(smoke_run, tmp_path):
+    from mjx_biped.numpy_policy import NumpyPolicy
+    from mjx_biped.rollout import MujocoRunner
     from mjx_biped.video import render_episode
 
-    run = smoke_run[0]
-    qpos = np.zeros((3, 25))
+    policy = NumpyPolicy(smoke_run[0] / "policy.npz")
+    runner = MujocoRunner(policy.config().env, policy)
+    qpos = np.tile(runner.data.qpos, (3, 1))
     with pytest.raises(RuntimeError) as e:
-        render_episode(run / "policy.npz", qpos, {"goal_xy": [3.0, 0.0]}, tmp_path / "ep.mp4", 40.0,
+        render_episode(runner.model, qpos, runner.data.mocap_pos, tmp_path / "ep.mp4", 40.0,
                        backends=["no-such-backend"])  # fmt: skip
     msg = str(e.value)
     assert "could not render the video (no-such-backend:" in msg and "EGL" in msg and "OSMesa" in msg
@@ -564,3 +567,46 @@ def test_agreement_says_differ_only_beyond_three_standard_errors():
     assert verdict == "DIFFER beyond noise"
     assert agreement(0.80, 100, 0.75, 100)[1] == "agree within noise"
     assert agreement(1.0, 48, 1.0, 48) == (0.0, "agree within noise")  # identical, no division by zero
+
+
+def test_video_child_draws_the_frames_it_is_given(tmp_path, monkeypatch):
+    """The renderer sees each recorded qpos and the recorded markers, from the saved model alone."""
+    import types
+
+    import mujoco
+
+    from mjx_biped import video
+    from mjx_biped.numpy_policy import NumpyPolicy
+    from mjx_biped.rollout import MujocoRunner, make_scenario
+
+    policy = NumpyPolicy(ROOT / "assets" / "policies" / "paper_scratch_83M.npz")
+    runner = MujocoRunner(policy.config().env, policy)
+    runner.place(make_scenario("paper", policy.config().env, None))
+    qpos = np.tile(runner.data.qpos, (4, 1))
+    qpos[:, 0] = [0.0, 0.5, 1.0, 1.5]
+    mujoco.mj_saveModel(runner.model, str(tmp_path / "m.mjb"), None)
+    np.savez(tmp_path / "ep.npz", qpos=qpos, mocap_pos=runner.data.mocap_pos, fps=40.0)
+    seen = []
+
+    class FakeRenderer:
+        def __init__(self, model, height, width):
+            pass
+
+        def update_scene(self, data, camera):
+            seen.append((data.qpos[0], data.mocap_pos.copy(), data.xpos[1, 0]))
+
+        def render(self):
+            return np.zeros((2, 2, 3), np.uint8)
+
+    written = {}
+    monkeypatch.setattr(mujoco, "Renderer", FakeRenderer)
+    fake_io = types.SimpleNamespace(
+        mimwrite=lambda out, frames, fps, macro_block_size: written.update(n=len(frames), fps=fps)
+    )
+    monkeypatch.setitem(sys.modules, "imageio.v2", fake_io)
+    monkeypatch.setitem(sys.modules, "imageio", types.SimpleNamespace(v2=fake_io))
+    assert video._child(tmp_path / "m.mjb", tmp_path / "ep.npz", tmp_path / "ep.mp4") == 0
+    assert written == {"n": 4, "fps": 40.0}
+    assert [q for q, _, _ in seen] == [0.0, 0.5, 1.0, 1.5]
+    assert all(np.array_equal(m, runner.data.mocap_pos) for _, m, _ in seen)
+    assert [x for _, _, x in seen] == pytest.approx([0.0, 0.5, 1.0, 1.5], abs=0.2)  # the forward pass moved the body

@@ -49,7 +49,8 @@ def test_export_cli_and_numpy_policy_match_jax(smoke_run, tmp_path):
     from brax.training.agents.ppo import networks as ppo_networks
 
     from mjx_biped.numpy_policy import NumpyPolicy
-    from mjx_biped.training import make_networks, params_from_checkpoint
+    from mjx_biped.ppo_iteration import make_networks
+    from mjx_biped.run_dir import params_from_checkpoint
 
     out, _ = smoke_run
     r = subprocess.run([sys.executable, "-m", "mjx_biped.export", str(out), "-o", str(tmp_path / "p.npz")],
@@ -78,7 +79,7 @@ def test_export_of_missing_checkpoint_is_a_clear_error(tmp_path):
 def _opt_count(ckdir: Path, step: int) -> int:
     import orbax.checkpoint as ocp
 
-    from mjx_biped.training import params_from_checkpoint  # noqa: F401  (imports orbax lazily)
+    from mjx_biped.run_dir import params_from_checkpoint  # noqa: F401  (imports orbax lazily)
 
     mngr = ocp.CheckpointManager(ckdir.resolve(), options=ocp.CheckpointManagerOptions(read_only=True))
     tree = mngr.restore(step, args=ocp.args.Composite(state=ocp.args.StandardRestore()))["state"]
@@ -243,7 +244,9 @@ def test_init_from_warm_starts_a_changed_task(smoke_run):
     import jax
 
     from mjx_biped.config import ConfigError, load_config
-    from mjx_biped.training import Trainer, init_train_state, restore_train_state
+    from mjx_biped.ppo_iteration import init_train_state
+    from mjx_biped.run_dir import restore_train_state
+    from mjx_biped.training import Trainer
 
     run, _ = smoke_run
     cfg = load_config(run / "config.yaml", [("env.episode_length", 50)])  # another task, same networks
@@ -375,7 +378,7 @@ def test_policy_std_scale_scales_the_exploration_not_the_mean(scale):
     from brax.training.acme import running_statistics, specs
 
     from mjx_biped.config import load_config
-    from mjx_biped.training import make_networks
+    from mjx_biped.ppo_iteration import make_networks
 
     nets = make_networks(load_config("smoke", [f"ppo.policy_std_scale={scale}"]), 7, 12)
     params = nets.policy_network.init(jax.random.PRNGKey(0))
