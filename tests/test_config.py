@@ -155,3 +155,19 @@ def test_cli_help_documents_flags():
     assert r.returncode == 0
     for flag in ("--config", "--num-envs", "--num-timesteps", "--seed", "--output", "--resume", "--set"):
         assert flag in r.stdout
+
+
+def test_config_reference_page_matches_the_code(tmp_path, monkeypatch):
+    """docs/configs.md is generated from the dataclasses; a field added without regenerating fails here."""
+    import importlib.util
+
+    from conftest import ROOT
+
+    spec = importlib.util.spec_from_file_location("config_reference", ROOT / "scripts" / "config_reference.py")
+    ref = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(ref)
+    assert ref.main(["--check"]) == 0
+    assert "`ppo.policy_std_scale`" in ref.render() and "`env.sim.physics_dt`" in ref.render()
+    monkeypatch.setattr(ref, "OUT", tmp_path / "stale.md")
+    (tmp_path / "stale.md").write_text(ref.render().replace("policy_std_scale", "policy_std"))
+    assert ref.main(["--check"]) == 1
