@@ -73,8 +73,7 @@ class BipedEnv:
             config = config.env
         self.config = config
         self.mj_model, self.model_info = build_model(config)
-        self.physics = physics.build(self.mj_model, config.sim, max_worlds,
-                                     warp_ok=config.termination.detection == "distance")  # fmt: skip
+        self.physics = physics.build(self.mj_model, config.sim, max_worlds, warp_ok=physics.warp_can_step(config))
         self.mjx_model = self.physics.model
         self._data0 = self.physics.data0
         sim, clk, info = config.sim, config.clock, self.model_info

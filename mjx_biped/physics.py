@@ -69,6 +69,12 @@ def warp_status() -> tuple[bool, str]:
     return True, "CUDA GPU and warp-lang found"
 
 
+def warp_can_step(env) -> bool:
+    """Whether Warp can step the model of ``env`` (an EnvConfig): the obstacle-contact pairs of
+    ``termination.detection: contacts`` resize per env, which Warp's model cannot."""
+    return env.termination.detection == "distance"
+
+
 def resolve_impl(sim: SimConfig, warp_ok: bool = True) -> str:
     """``jax`` or ``warp`` for ``sim.impl``; asking for warp where it cannot run is a ConfigError.
 

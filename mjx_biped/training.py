@@ -104,6 +104,48 @@ def _strong(tree):
     return jax.tree.map(lambda x: np.asarray(x, dtype=np.asarray(x).dtype), tree)
 
 
+@dataclasses.dataclass
+class _RunState:
+    """What a run carries from one compiled call to the next (host side)."""
+
+    out: Path | None
+    mngr: object
+    log: MetricsLog | None
+    clock: Stopwatch
+    start_step: int
+    wall_before: float  # wall-clock of earlier sessions of this run (resume)
+    marks: dict  # first time evaluation success reached each of SUCCESS_MARKS
+    total_iters: int
+    num_calls: int
+    settled: int  # episode statistics are left blank up to here (after a resume)
+    task: object
+    rep: object = None  # the training state on the devices
+    env_state: object = None
+    host_ts: object = None  # the last finished call's state: what a stop or a crash checkpoints
+    history: list = dataclasses.field(default_factory=list)
+    steps: int = 0
+    last_ckpt: int = 0
+    last_eval: int = 0
+    last_ckpt_s: float = 0.0
+    done_iters: int = 0
+    first_step_s: float = float("nan")
+    call_times: list = dataclasses.field(default_factory=list)
+    metrics: dict = dataclasses.field(default_factory=dict)
+    warned: set = dataclasses.field(default_factory=set)
+    dropped: bool = False
+
+    def wall(self) -> float:
+        """What metrics and checkpoints record: every session's training time."""
+        return self.wall_before + self.clock()
+
+    def target(self, lay: Layout) -> int:
+        return self.start_step + self.total_iters * lay.steps_per_iteration
+
+    @staticmethod
+    def eval_key(seed: int) -> jax.Array:
+        return jax.random.PRNGKey(seed + 7919)  # fixed: every evaluation sees the same episodes
+
+
 # ------------------------------------------------------------------ trainer
 
 
@@ -193,17 +235,43 @@ class Trainer:
 
     # ---------------------------------------------------------- run
     def run(self, on_progress=None) -> TrainResult:
-        cfg, lay, out = self.cfg, self.layout, self.output
-        t = cfg.train
-        clock = self._clock
-        cur = self.curriculum
+        """Train to ``train.num_timesteps``: compiled calls, each followed by the host's bookkeeping."""
+        rs = self._open()
+        self._announce(rs)
+        evaluate = self._build_eval() if self.cfg.train.eval_every_steps > 0 else None
+        stop = StopFlag(enabled=rs.out is not None)
+        try:
+            for call in range(rs.num_calls):
+                got = self._call(rs, call, stop)
+                if got is None:
+                    break
+                row, evaluated = self._bookkeep(rs, call, *got, evaluate)
+                if on_progress is not None:
+                    on_progress(row)
+                if self.curriculum.update(rs.steps, evaluated):
+                    self._next_stage(rs, evaluated)
+                self._checkpoint_if_due(rs, last=call == rs.num_calls - 1 or stop.flag)
+                if stop.flag:
+                    self._log(f"{stop.why}: checkpoint saved, stopping")
+                    break
+        except KeyboardInterrupt:
+            stop.why = "interrupted"
+            raise
+        finally:
+            # a stop, Ctrl-C or a crash keeps the last finished call's state
+            if rs.mngr is not None and rs.steps > rs.last_ckpt:
+                self._save(rs.mngr, rs.host_ts, rs.steps, rs.wall(), rs.marks)
+                self._log(f"{stop.why or 'stopped'}: checkpoint saved at {rs.steps:,} env steps")
+            stop.restore()
+            if rs.log is not None:
+                rs.log.close()
+        return self._result(rs, stop.why)
+
+    def _open(self) -> _RunState:
+        """The starting state (fresh, warm-started or resumed), the run directory, the env batch."""
+        cfg, lay, out, t = self.cfg, self.layout, self.output, self.cfg.train
         ts = init_train_state(cfg, self.networks, self.obs_size, self.optimizer, jax.random.PRNGKey(t.seed))
-        mngr = None
-        start_step = 0
-        wall_before = 0.0  # wall-clock of earlier sessions of this run (resume)
-        marks: dict[str, dict] = {}  # first time evaluation success reached each of SUCCESS_MARKS
-        earlier_sessions: list[dict] = []
-        main = jax.process_index() == 0  # multi-host: every process restores, one logs and checkpoints
+        mngr, start_step, wall_before, marks, earlier = None, 0, 0.0, {}, []
         # before the run's directory is made: a source that cannot be read leaves nothing behind
         if self.init_from is not None and not self.resume:
             ts, init_steps = self._warm_start(ts)
@@ -215,162 +283,152 @@ class Trainer:
                 start_step, wall_before = int(meta["env_steps"]), float(meta.get("wall_time_s", 0.0))
                 # a resumed warm start still names the run it started from
                 self._origin = {k: meta.get(k) for k in ("init_from", "init_env_steps")}
-                earlier_sessions = list(meta.get("sessions") or [])
-                cur.restore(meta.get("curriculum"))
+                earlier = list(meta.get("sessions") or [])
+                self.curriculum.restore(meta.get("curriculum"))
                 marks = dict(meta.get("success_marks") or {})
                 self._log(f"resumed {ckdir} at {start_step:,} env steps ({wall_before:.0f} s of training before)")
-            if main:
+            if jax.process_index() == 0:  # multi-host: every process restores, one logs and checkpoints
                 out.mkdir(parents=True, exist_ok=True)
                 atomic.write_text(out / "config.yaml", dump_config(cfg))
                 mngr = ckpt.manager(ckdir, keep=t.keep_checkpoints)
             else:
                 out = None
-        run_wall = lambda: wall_before + clock()  # what metrics and checkpoints record
         # a run resumed on other machines or commits says so (the top-level commit and device are this session's)
         started = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
-        now = {"from_env_steps": start_step, "started": started, "impl": self.env.impl,
-               "commit": provenance.commit(), "device": provenance.device()}  # fmt: skip
-        self._sessions = [*earlier_sessions, now]
+        self._sessions = [*earlier, {"from_env_steps": start_step, "started": started, "impl": self.env.impl,
+                                     "commit": provenance.commit(), "device": provenance.device()}]  # fmt: skip
         log = MetricsLog(out, t.num_timesteps, resume_step=start_step if self.resume else None) if out else None
-
+        total_iters = lay.iterations(t.num_timesteps, start_step)
         # after a resume every env starts over: until each has finished an episode begun after it (2 episode
         # lengths), the episodes that end are the short ones alone, a false dip in the curve; left blank
         envs = t.num_envs * jax.process_count()  # env steps count every process's envs
-        settled = start_step + 2 * cfg.env.episode_length * envs if self.resume else start_step
-        total_iters = lay.iterations(t.num_timesteps, start_step)
-        target = start_step + total_iters * lay.steps_per_iteration
-        num_calls = math.ceil(total_iters / lay.iterations_per_call)
+        rs = _RunState(out=out, mngr=mngr, log=log, clock=self._clock, start_step=start_step, wall_before=wall_before,
+                       marks=marks, total_iters=total_iters, num_calls=math.ceil(total_iters / lay.iterations_per_call),
+                       settled=start_step + 2 * cfg.env.episode_length * envs if self.resume else start_step,
+                       task=self.curriculum.task())  # fmt: skip
+        rs.steps = rs.last_ckpt = rs.last_eval = start_step
+        rs.last_ckpt_s = self._clock()
+        rs.history = list(log.rows) if log is not None else []
         if log is not None:
-            log.total = target
-        kind = self.devices[0].device_kind
-        self._log(
-            f"{cfg.name}: {t.num_envs:,} envs on {lay.num_devices} x {kind}, MJX impl={self.env.impl}, "
-            f"{lay.steps_per_iteration:,} env steps/iteration, {plural(lay.iterations_per_call, 'iteration')}/call, "
-            f"{plural(num_calls, 'call')}"
-        )
-        if target - start_step != max(t.num_timesteps - start_step, 0):
-            self._log(f"train.num_timesteps {t.num_timesteps:,} rounds up to whole iterations: {target:,} env steps "
-                      f"({plural(total_iters, 'iteration')} of {lay.steps_per_iteration:,})")  # fmt: skip
-        if self.devices[0].platform == "cpu" and total_iters * lay.steps_per_iteration > 50 * CPU_SPS * 60:
-            hours = total_iters * lay.steps_per_iteration / CPU_SPS / 3600
-            self._log(f"warning: {fmt_steps(total_iters * lay.steps_per_iteration)} env steps with {t.num_envs:,} "
-                      f"envs on a CPU take about {hours:.0f} h (about {CPU_SPS:,} env steps/s on 2 cores); "
-                      "for a quick run use --config smoke")  # fmt: skip
-        if cur.active:
-            self._log(f"curriculum: {cur.describe()} (from {cur.stage_start:,} env steps)")
-        evaluate = self._build_eval() if t.eval_every_steps > 0 else None
-        eval_key = jax.random.PRNGKey(t.seed + 7919)  # fixed: every evaluation sees the same episodes
+            log.total = rs.target(lay)
         # one shared stream; each process folds in its index for its envs
         env_key = jax.random.fold_in(jax.random.fold_in(ts.rng, start_step), jax.process_index())
-        ts = ts._replace(rng=jax.random.fold_in(ts.rng, 1))
-        replicated = NamedSharding(self.mesh, P())
-        rep = jax.device_put(_strong(ts), replicated)
-        task = cur.task()
-        env_state = self._env_reset(env_key, task)
-        host_ts = jax.device_get(rep)  # the last finished call's state: what a stop or a crash checkpoints
+        rs.rep = jax.device_put(_strong(ts._replace(rng=jax.random.fold_in(ts.rng, 1))), NamedSharding(self.mesh, P()))
+        rs.env_state = self._env_reset(env_key, rs.task)
+        rs.host_ts = jax.device_get(rs.rep)  # the last finished call's state: what a stop or a crash checkpoints
+        return rs
 
-        history: list[dict] = list(log.rows) if log is not None else []
-        first_step_s, call_times = float("nan"), []
-        steps = last_ckpt = last_eval = start_step
-        last_ckpt_s = clock()
-        metrics: dict[str, float] = {}
-        warned: set[str] = set()
-        stop = StopFlag(enabled=out is not None)
-        done_iters, dropped = 0, False
-        try:
-            for call in range(num_calls):
-                n_iters = min(lay.iterations_per_call, total_iters - done_iters)
-                if call == 0:
-                    self._log("compiling the training step and running its first call ...")
-                t_call = time.monotonic()
-                rep, env_state, loss_m, sums = self._chunk(rep, env_state, np.int32(n_iters))
-                if not wait_ready(sums["episodes"], stop):
-                    self._log(f"{stop.why}: stopping; the call in progress is dropped")
-                    dropped = True
-                    break
-                sums, loss_m = jax.device_get((sums, loss_m))
-                host_ts = jax.device_get(rep)
-                dt = time.monotonic() - t_call
-                call_times.append(dt)
-                done_iters += n_iters
-                steps += n_iters * lay.steps_per_iteration
-                if call == 0:
-                    first_step_s = clock()
-                    self._log(f"first call done after {first_step_s:.1f} s (compile included)")
-                    stop.arm()
-                row = ppo_iteration.metrics_row(steps, run_wall(), n_iters * lay.steps_per_iteration / dt, sums, loss_m)
-                if steps <= settled:
-                    row = _without_episodes(row)
-                evaluated = None
-                if evaluate is not None and (steps - last_eval >= t.eval_every_steps or call == num_calls - 1):
-                    ev = jax.device_get(evaluate(params_of(rep), eval_key, task))
-                    row.update({f"eval/{k}_rate" if k in (*OUTCOME_KEYS, "reached") else f"eval/{k}": float(v)
-                                for k, v in ev.items()})  # fmt: skip
-                    evaluated = float(ev["success"])
-                    last_eval = steps
-                    for m in SUCCESS_MARKS:
-                        if evaluated >= m and str(m) not in marks:
-                            marks[str(m)] = {"wall_time_s": run_wall(), "env_steps": steps}
-                row.update(cur.row())
-                self._warn_physics(row, warned)
-                metrics = row
-                history.append(row)
-                if log is not None:
-                    log.write(row)
-                    # steady rate: the calls after the first (its compile left out)
-                    after_first = (
-                        steps - start_step - lay.steps_per_iteration * min(lay.iterations_per_call, total_iters)
-                    )
-                    rate = after_first / sum(call_times[1:]) if len(call_times) > 1 else None
-                    line = log.progress(row, rate, cur.describe())
-                    self._log(line + (f" | episode statistics from {settled:,} env steps on (the resume cut every "
-                                      "episode short)" if steps <= settled else ""))  # fmt: skip
-                if on_progress is not None:
-                    on_progress(row)
-                if cur.update(steps, evaluated):
-                    if out is not None and self.export:
-                        # the weights that ended the stage: a later, harder stage may undo what they learned
-                        path = run_dir.stage_policy(out, cur.stage)
-                        self._export(params_of(host_ts), steps, run_wall(), path, evaluated)
-                        self._log(f"curriculum: the policy that ended stage {cur.stage}: {path}")
-                    if mngr is not None:  # and the whole state, for --init-from: later stages can be tried again
-                        self._save_stage_end(out, host_ts, steps, run_wall(), marks, cur.stage)
-                    task = cur.task()
-                    env_state = self._set_task(env_state, task)
-                    why = f" (evaluation success {evaluated:.2f})" if evaluated is not None else ""
-                    self._log(f"curriculum: {cur.describe()} from {steps:,} env steps{why}")
-                last = call == num_calls - 1 or stop.flag
-                late = 0 < t.checkpoint_every_s <= clock() - last_ckpt_s
-                if mngr is not None and (steps - last_ckpt >= t.checkpoint_every_steps or late or last):
-                    self._save(mngr, host_ts, steps, run_wall(), marks)
-                    last_ckpt, last_ckpt_s = steps, clock()
-                if stop.flag:
-                    self._log(f"{stop.why}: checkpoint saved, stopping")
-                    break
-        except KeyboardInterrupt:
-            stop.why = "interrupted"
-            raise
-        finally:
-            # a stop, Ctrl-C or a crash keeps the last finished call's state
-            if mngr is not None and steps > last_ckpt:
-                self._save(mngr, host_ts, steps, run_wall(), marks)
-                self._log(f"{stop.why or 'stopped'}: checkpoint saved at {steps:,} env steps")
-            stop.restore()
-            if log is not None:
-                log.close()
+    def _announce(self, rs: _RunState) -> None:
+        """What the run is about to do, and what is worth knowing before it starts."""
+        cfg, lay, t = self.cfg, self.layout, self.cfg.train
+        target = rs.target(lay)
+        self._log(
+            f"{cfg.name}: {t.num_envs:,} envs on {lay.num_devices} x {self.devices[0].device_kind}, MJX "
+            f"impl={self.env.impl}, {lay.steps_per_iteration:,} env steps/iteration, "
+            f"{plural(lay.iterations_per_call, 'iteration')}/call, {plural(rs.num_calls, 'call')}"
+        )
+        if target - rs.start_step != max(t.num_timesteps - rs.start_step, 0):
+            self._log(f"train.num_timesteps {t.num_timesteps:,} rounds up to whole iterations: {target:,} env steps "
+                      f"({plural(rs.total_iters, 'iteration')} of {lay.steps_per_iteration:,})")  # fmt: skip
+        todo = rs.total_iters * lay.steps_per_iteration
+        if self.devices[0].platform == "cpu" and todo > 50 * CPU_SPS * 60:
+            self._log(f"warning: {fmt_steps(todo)} env steps with {t.num_envs:,} envs on a CPU take about "
+                      f"{todo / CPU_SPS / 3600:.0f} h (about {CPU_SPS:,} env steps/s on 2 cores); "
+                      "for a quick run use --config smoke")  # fmt: skip
+        if self.curriculum.active:
+            self._log(f"curriculum: {self.curriculum.describe()} (from {self.curriculum.stage_start:,} env steps)")
+
+    def _call(self, rs: _RunState, call: int, stop: StopFlag):
+        """One compiled call: (sums, loss metrics, its env steps, seconds), or None when a stop dropped it."""
+        lay = self.layout
+        n_iters = min(lay.iterations_per_call, rs.total_iters - rs.done_iters)
+        if call == 0:
+            self._log("compiling the training step and running its first call ...")
+        t_call = time.monotonic()
+        rs.rep, rs.env_state, loss_m, sums = self._chunk(rs.rep, rs.env_state, np.int32(n_iters))
+        if not wait_ready(sums["episodes"], stop):
+            self._log(f"{stop.why}: stopping; the call in progress is dropped")
+            rs.dropped = True
+            return None
+        sums, loss_m = jax.device_get((sums, loss_m))
+        rs.host_ts = jax.device_get(rs.rep)
+        dt = time.monotonic() - t_call
+        rs.call_times.append(dt)
+        rs.done_iters += n_iters
+        rs.steps += n_iters * lay.steps_per_iteration
+        if call == 0:
+            rs.first_step_s = self._clock()
+            self._log(f"first call done after {rs.first_step_s:.1f} s (compile included)")
+            stop.arm()
+        return sums, loss_m, n_iters * lay.steps_per_iteration, dt
+
+    def _bookkeep(self, rs: _RunState, call: int, sums, loss_m, call_steps: int, dt: float, evaluate):
+        """The call's log row (with an evaluation when one is due) and progress line: (row, eval success)."""
+        t, lay = self.cfg.train, self.layout
+        row = ppo_iteration.metrics_row(rs.steps, rs.wall(), call_steps / dt, sums, loss_m)
+        if rs.steps <= rs.settled:
+            row = _without_episodes(row)
+        evaluated = None
+        if evaluate is not None and (rs.steps - rs.last_eval >= t.eval_every_steps or call == rs.num_calls - 1):
+            ev = jax.device_get(evaluate(params_of(rs.rep), rs.eval_key(t.seed), rs.task))
+            row.update({f"eval/{k}_rate" if k in (*OUTCOME_KEYS, "reached") else f"eval/{k}": float(v)
+                        for k, v in ev.items()})  # fmt: skip
+            evaluated, rs.last_eval = float(ev["success"]), rs.steps
+            for m in SUCCESS_MARKS:
+                if evaluated >= m and str(m) not in rs.marks:
+                    rs.marks[str(m)] = {"wall_time_s": rs.wall(), "env_steps": rs.steps}
+        row.update(self.curriculum.row())
+        self._warn_physics(row, rs.warned)
+        rs.metrics = row
+        rs.history.append(row)
+        if rs.log is not None:
+            rs.log.write(row)
+            # steady rate: the calls after the first (its compile left out)
+            first = lay.steps_per_iteration * min(lay.iterations_per_call, rs.total_iters)
+            rate = (rs.steps - rs.start_step - first) / sum(rs.call_times[1:]) if len(rs.call_times) > 1 else None
+            line = rs.log.progress(row, rate, self.curriculum.describe())
+            self._log(line + (f" | episode statistics from {rs.settled:,} env steps on (the resume cut every "
+                              "episode short)" if rs.steps <= rs.settled else ""))  # fmt: skip
+        return row, evaluated
+
+    def _next_stage(self, rs: _RunState, evaluated: float | None) -> None:
+        """The curriculum moved on: keep what ended the stage, and give the running envs the new task."""
+        cur = self.curriculum
+        if rs.out is not None and self.export:
+            # the weights that ended the stage: a later, harder stage may undo what they learned
+            path = run_dir.stage_policy(rs.out, cur.stage)
+            self._export(params_of(rs.host_ts), rs.steps, rs.wall(), path, evaluated)
+            self._log(f"curriculum: the policy that ended stage {cur.stage}: {path}")
+        if rs.mngr is not None:  # and the whole state, for --init-from: later stages can be tried again
+            self._save_stage_end(rs.out, rs.host_ts, rs.steps, rs.wall(), rs.marks, cur.stage)
+        rs.task = cur.task()
+        rs.env_state = self._set_task(rs.env_state, rs.task)
+        why = f" (evaluation success {evaluated:.2f})" if evaluated is not None else ""
+        self._log(f"curriculum: {cur.describe()} from {rs.steps:,} env steps{why}")
+
+    def _checkpoint_if_due(self, rs: _RunState, last: bool) -> None:
+        """Every ``checkpoint_every_steps``, after a call that ends ``checkpoint_every_s`` late, and at the end."""
+        t = self.cfg.train
+        late = 0 < t.checkpoint_every_s <= self._clock() - rs.last_ckpt_s
+        if rs.mngr is not None and (rs.steps - rs.last_ckpt >= t.checkpoint_every_steps or late or last):
+            self._save(rs.mngr, rs.host_ts, rs.steps, rs.wall(), rs.marks)
+            rs.last_ckpt, rs.last_ckpt_s = rs.steps, self._clock()
+
+    def _result(self, rs: _RunState, stopped: str) -> TrainResult:
         # replicated by construction; a difference between the devices' copies is a bug worth saying
-        self.replica_spread = _replica_spread(rep.params) if not dropped else None
+        self.replica_spread = _replica_spread(rs.rep.params) if not rs.dropped else None
         if self.replica_spread:
             self._log(f"warning: the devices' copies of the parameters differ by up to {self.replica_spread:.3g}")
-        steady = float(np.median(call_times[1:])) if len(call_times) > 1 else None
+        steady = float(np.median(rs.call_times[1:])) if len(rs.call_times) > 1 else None
+        out = rs.out
         # host arrays: a device op here would queue behind a dropped call and hold the stop for its whole length
         result = TrainResult(
-            config=cfg, output=out, env_steps=steps, wall_time_s=clock(), time_to_first_step_s=first_step_s,
-            params=params_of(host_ts), metrics=metrics, checkpoint_dir=(out / run_dir.CHECKPOINTS) if out else None,
-            history=history, stopped=stop.why,
+            config=self.cfg, output=out, env_steps=rs.steps, wall_time_s=self._clock(),
+            time_to_first_step_s=rs.first_step_s, params=params_of(rs.host_ts), metrics=rs.metrics,
+            checkpoint_dir=(out / run_dir.CHECKPOINTS) if out else None, history=rs.history, stopped=stopped,
         )  # fmt: skip
         if out is not None:
-            self._finish(result, wall_before, call_times, steady, marks)
+            self._finish(result, rs.wall_before, rs.call_times, steady, rs.marks)
         return result
 
     def _finish(self, result: TrainResult, wall_before: float, call_times: list, steady, marks: dict) -> None:

@@ -13,7 +13,8 @@ from mjx_biped.curriculum import Curriculum
 
 STAGES = [
     {"name": "near", "set": {"reward.goal_k": 0.3, "scenario.obstacle_count": [0, 1]}, "max_steps": 1280},
-    {"name": "far", "set": {"scenario.obstacle_count": [2, 4], "scenario.start_heading_deg": 90}, "success": 0.5,
+    {"name": "far", "set": {"scenario.obstacle_count": [2, 4], "scenario.start_heading_deg": 90,
+                            "reward.termination_penalty": -500.0}, "success": 0.5,
      "min_steps": 640, "max_steps": 100000},
     {"name": "all", "set": {"reward.goal_k": 0.9}},
 ]  # fmt: skip
@@ -145,6 +146,10 @@ def test_curriculum_run_logs_stages_evaluates_and_resumes_in_its_stage(tmp_path)
         rows = list(csv.DictReader(f))
     assert [float(x["curriculum/stage"]) for x in rows] == [0.0, 0.0, 1.0]
     assert [float(x["curriculum/scenario.start_heading_deg"]) for x in rows] == [0.0, 0.0, 90.0]
+    # the running envs got the new task: every fall and collision after the change pays stage 2's -500
+    ends = [float(x["episode/fall"]) + float(x["episode/collision"]) for x in rows]
+    returns = [float(x["episode/return"]) for x in rows]
+    assert ends[2] > 0.1 and returns[2] < -400 * ends[2] + 10 and min(returns[:2]) > -50
     assert all(x["eval/success_rate"] != "" for x in rows)  # the trainer's evaluation ran each call
     rates = [float(rows[-1][f"eval/{k}_rate"]) for k in ("success", "collision", "fall", "timeout")]
     assert sum(rates) == pytest.approx(1.0)

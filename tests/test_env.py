@@ -303,3 +303,14 @@ def test_random_scenario_env_varies_layout_per_reset():
     mocap = np.asarray(s.pipeline_state.mocap_pos)[:, e.model_info.obstacle_mocap]
     inactive = ~np.asarray(s.scenario.obstacle_active)
     assert np.all(mocap[inactive][:, 2] < -10)
+
+
+def test_warp_is_kept_off_models_it_cannot_step():
+    """The env asks physics for Warp only where the obstacle pairs do not resize per env."""
+    from mjx_biped import load_config
+    from mjx_biped.physics import resolve_impl, warp_can_step
+
+    contacts = load_config("paper", ["env.termination.detection=contacts"]).env
+    assert warp_can_step(load_config("paper").env) and not warp_can_step(contacts)
+    auto = load_config("paper", ["env.termination.detection=contacts", "env.sim.impl=auto"]).env
+    assert resolve_impl(auto.sim, warp_ok=warp_can_step(auto)) == "jax"

@@ -43,15 +43,16 @@ def test_auto_takes_warp_where_it_can_run():
     import jax
 
     from mjx_biped import load_config
-    from mjx_biped.physics import resolve_impl
+    from mjx_biped.physics import resolve_impl, warp_can_step
 
     # auto: warp on a GPU; on the CPU (Warp's CPU kernels allowed for these tests) it stays on jax
     want = "warp" if jax.default_backend() == "gpu" else "jax"
     assert resolve_impl(load_config("paper").env.sim) == want
     assert resolve_impl(load_config("paper", ["env.sim.impl=warp"]).env.sim) == "warp"
-    # a model warp cannot step (obstacles resized per env) stays on jax under auto
-    contacts = load_config("paper", ["env.termination.detection=contacts"]).env.sim
-    assert resolve_impl(contacts, warp_ok=False) == "jax"
+    # a model warp cannot step (obstacles resized per env) stays on jax under auto: the env's own rule decides
+    contacts = load_config("paper", ["env.termination.detection=contacts"]).env
+    assert not warp_can_step(contacts) and warp_can_step(load_config("paper").env)
+    assert resolve_impl(contacts.sim, warp_ok=warp_can_step(contacts)) == "jax"
 
 
 @requires_warp
