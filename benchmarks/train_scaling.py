@@ -33,16 +33,24 @@ def sized(config: str, num_envs: int, overrides: list[str]) -> list:
     return ov
 
 
-def train_rate(config: str, num_envs: int, calls: int, overrides: list) -> dict:
-    from mjx_biped.config import load_config
-    from mjx_biped.training import Layout, Trainer
-
-    probe = load_config(config, overrides)
+def train_config(config: str, calls: int, overrides: list):
+    """The config a throughput run trains: ``calls`` compiled calls, no evaluation and no curriculum (stages
+    change task values, not the cost of a step; a stage that ends on evaluation success needs evaluations)."""
     import jax
 
-    lay = Layout.of(probe, jax.local_device_count())
-    steps = lay.steps_per_call * calls
-    cfg = load_config(config, [*overrides, ("train.num_timesteps", steps), ("train.eval_every_steps", 0)])
+    from mjx_biped.config import load_config
+    from mjx_biped.training import Layout
+
+    probe = load_config(config, [*overrides, ("curriculum.stages", [])])
+    steps = Layout.of(probe, jax.local_device_count()).steps_per_call * calls
+    return load_config(config, [*overrides, ("train.num_timesteps", steps), ("train.eval_every_steps", 0),
+                                ("curriculum.stages", [])])  # fmt: skip
+
+
+def train_rate(config: str, num_envs: int, calls: int, overrides: list) -> dict:
+    from mjx_biped.training import Trainer
+
+    cfg = train_config(config, calls, overrides)
     times = []
     trainer = Trainer(cfg, None, verbose=False, export=False)
     result = trainer.run(on_progress=lambda row: times.append(row["sps"]))

@@ -286,3 +286,14 @@ def test_ablation_rows_from_run_files(tmp_path, capsys):
         ablation.main(["--run", f"a={a}", "--eval", f"zzz={ev}"])
     with pytest.raises(SystemExit):
         ablation.main(["--run", f"a={tmp_path / 'missing'}"])
+
+
+@pytest.mark.parametrize("config", ["paper", "navigate", "smoke", "random_relative"])
+def test_train_scaling_builds_a_run_for_every_shipped_config(config):
+    """The paper config's evaluation-ended stages made train_scaling.py stop at once; none may now."""
+    import train_scaling
+
+    for n in (1024, 8192):
+        cfg = train_scaling.train_config(config, 2, train_scaling.sized(config, n, []))
+        assert cfg.train.num_envs == n and cfg.train.eval_every_steps == 0 and not cfg.curriculum.stages
+        assert cfg.train.num_timesteps > 0
