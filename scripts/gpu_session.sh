@@ -104,10 +104,16 @@ run_mode() {
     solver) python3 benchmarks/solver_budget.py "$@" 2>&1 | tee -a "$OUT/solver.log" ;;
     train) train "$@" ;;
     seeds)
-      local name=$1 secs=$2; shift 2
+      local name=$1 secs=$2 t0=$SECONDS; shift 2
       # its own limit stops it with everything written; the hard one only if that fails
-      timeout -s TERM -k 60 $((secs + 60)) python3 benchmarks/seeds.py --output "runs/$name" --time-limit "$secs" "$@" \
-        2>&1 | tee "$OUT/train_$name.log"
+      study() { timeout -s TERM -k 60 $(($1 + 60)) python3 benchmarks/seeds.py --output "runs/$name" --time-limit "$@" \
+        2>&1 | tee -a "$OUT/train_$name.log"; return "${PIPESTATUS[0]}"; }
+      study "$secs" "$@"
+      local rc=$? left=$((secs - SECONDS + t0))
+      if [ "$rc" -ne 0 ] && [ "$left" -gt 180 ]; then  # as train: Warp untested here, again on impl=jax
+        echo "seeds $name: exit $rc; again with env.sim.impl=jax for ${left}s" | tee -a "$OUT/train_$name.log"
+        rm -rf "runs/$name"; study "$left" "$@" --set env.sim.impl=jax
+      fi
       tar czf "$OUT/$name.tgz" "runs/$name" ;;
     trainbg)
       # several runs on one GPU: no preallocation, or the second one finds no memory
