@@ -73,12 +73,19 @@ def test_rollout_cli_paper_and_file_scenarios(smoke_run, tmp_path):
     run, _ = smoke_run
     sc = {"obstacles_xy": [[1.0, 0.0]], "obstacle_radius": [0.12], "goal_xy": [2.0, 0.5]}
     (tmp_path / "layout.json").write_text(json.dumps(sc))
+    final = {}
     for scenario in ("paper", str(tmp_path / "layout.json")):
         r = subprocess.run([sys.executable, "-m", "mjx_biped.rollout", "--policy", str(run / "policy.npz"),
                             "--scenario", scenario, "--episodes", "1", "--seed", "3"],
                            capture_output=True, text=True, timeout=300)  # fmt: skip
         assert r.returncode == 0, r.stderr[-2000:]
         assert "episode 0:" in r.stdout and "success" in r.stdout and "timeout" in r.stdout
+        j = subprocess.run([sys.executable, "-m", "mjx_biped.rollout", "--policy", str(run / "policy.npz"),
+                            "--scenario", scenario, "--episodes", "1", "--seed", "3", "--json"],
+                           capture_output=True, text=True, timeout=300)  # fmt: skip
+        final[scenario] = json.loads(j.stdout)["per_episode"][0]["final_distance"]
+    # the smoke policy falls near the start (0, 0): the file's destination (2, 0.5) is 2.06 m away, the paper's 3 m
+    assert 1.6 < final[str(tmp_path / "layout.json")] < 2.5 and final["paper"] > 2.55
     bad = subprocess.run([sys.executable, "-m", "mjx_biped.rollout", "--policy", str(tmp_path / "missing.npz")],
                          capture_output=True, text=True, timeout=120)  # fmt: skip
     assert bad.returncode == 2 and "policy file not found" in bad.stderr

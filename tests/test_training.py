@@ -70,6 +70,59 @@ def test_export_cli_and_numpy_policy_match_jax(smoke_run, tmp_path):
     np.testing.assert_allclose(got, ref, atol=1e-5)
 
 
+def test_export_step_picks_that_checkpoint_and_annotate_keeps_the_weights(smoke_run, tmp_path, capsys):
+    from mjx_biped.export import annotate_policy
+    from mjx_biped.export import main as export_main
+    from mjx_biped.numpy_policy import NumpyPolicy
+    from mjx_biped.run_dir import params_from_checkpoint
+
+    out, _ = smoke_run
+    assert export_main([str(out), "-o", str(tmp_path / "early.npz"), "--step", "1280"]) == 0
+    assert export_main([str(out), "-o", str(tmp_path / "last.npz")]) == 0
+    early, last = NumpyPolicy(tmp_path / "early.npz"), NumpyPolicy(tmp_path / "last.npz")
+    assert early.meta["env_steps"] == 1280 and last.meta["env_steps"] == 2560
+    _, params, _ = params_from_checkpoint(out, 1280)
+    first = np.asarray(params[1]["params"]["hidden_0"]["kernel"])
+    np.testing.assert_array_equal(early.weights[0], first)
+    assert not np.array_equal(early.weights[0], last.weights[0])
+    capsys.readouterr()
+    assert export_main([str(out), "-o", str(tmp_path / "x.npz"), "--step", "999"]) == 2
+    assert "999" in capsys.readouterr().err and not (tmp_path / "x.npz").exists()
+    before = dict(np.load(tmp_path / "early.npz"))
+    annotate_policy(tmp_path / "early.npz", {"note": "kept elsewhere"})
+    after = dict(np.load(tmp_path / "early.npz"))
+    assert set(before) == set(after) and all(np.array_equal(before[k], after[k]) for k in before if k != "meta_json")
+    meta = NumpyPolicy(tmp_path / "early.npz").meta
+    assert meta["note"] == "kept elsewhere" and meta["env_steps"] == 1280
+
+
+def test_unnormalised_observations_export_as_identity_and_match_jax(tmp_path):
+    """normalize_observations: false trains on raw inputs; the export says so (mean 0, std 1) and agrees."""
+    import jax
+    import jax.numpy as jnp
+    from brax.training.agents.ppo import networks as ppo_networks
+
+    from mjx_biped import load_config
+    from mjx_biped.export import export_policy
+    from mjx_biped.numpy_policy import NumpyPolicy
+    from mjx_biped.observation import observation_size
+    from mjx_biped.ppo_iteration import init_train_state, make_networks, make_optimizer
+
+    cfg = load_config("smoke", ["ppo.normalize_observations=false"])
+    n = observation_size(cfg.env.obs_mode, cfg.env.scenario.max_obstacles)
+    nets = make_networks(cfg, n, 12)
+    ts = init_train_state(cfg, nets, n, make_optimizer(cfg), jax.random.PRNGKey(3))
+    # a normaliser that would change every input, were it applied
+    norm = ts.normalizer.replace(mean=ts.normalizer.mean + 5.0, std=ts.normalizer.std * 3.0)
+    params = (norm, ts.params.policy, ts.params.value)
+    pol = NumpyPolicy(export_policy(params, cfg, tmp_path / "p.npz"))
+    assert np.all(pol.obs_mean == 0) and np.all(pol.obs_std == 1)
+    obs = np.random.default_rng(0).normal(size=(64, n)).astype(np.float32)
+    ref = ppo_networks.make_inference_fn(nets)(params, deterministic=True)(jnp.asarray(obs), jax.random.PRNGKey(0))[0]
+    np.testing.assert_allclose(pol(obs), np.asarray(ref), atol=1e-5)
+    assert np.std(np.asarray(ref)) > 1e-3
+
+
 def test_export_of_missing_checkpoint_is_a_clear_error(tmp_path):
     r = subprocess.run([sys.executable, "-m", "mjx_biped.export", str(tmp_path), "-o", str(tmp_path / "p.npz")],
                        capture_output=True, text=True, timeout=120)  # fmt: skip
@@ -129,7 +182,9 @@ def test_sigkill_then_resume_continues(smoke_run, tmp_path):
     killed_at = saved[-1]
     rows_before = _csv(out / "metrics.csv")
     count_before = _opt_count(ckdir, killed_at)
-    assert count_before > 0
+    per_iter = 4 * 2  # num_minibatches * num_updates_per_batch of configs/smoke.yaml
+    # the warm start's optimizer went on counting: the source's updates, then this run's
+    assert count_before == _opt_count(origin / "checkpoints", 2560) + per_iter * (killed_at // 640)
 
     total = killed_at + 1280
     r = _train(["--resume", str(out), "--no-export", "--num-timesteps", str(total)], cwd=tmp_path)
@@ -138,13 +193,14 @@ def test_sigkill_then_resume_continues(smoke_run, tmp_path):
     final = sorted(int(p.name) for p in ckdir.iterdir() if p.name.isdigit())[-1]
     assert final == total
     # the optimizer continued: its step count grew by exactly the updates of the new iterations
-    per_iter = 4 * 2  # num_minibatches * num_updates_per_batch of configs/smoke.yaml
     iters = (total - killed_at) // 640
     assert _opt_count(ckdir, final) == count_before + per_iter * iters
     # the curve continues from the checkpoint: no restart, no duplicate rows
     steps = [float(row["env_steps"]) for row in _csv(out / "metrics.csv")]
     assert steps == sorted(set(steps)) and steps[-1] == total
-    assert len(rows_before) >= len([s for s in steps if s <= killed_at])
+    # the rows up to the checkpoint are the killed run's own, unchanged; the ones it logged after it are gone
+    kept = lambda rows: [(r["env_steps"], r["episode/return"]) for r in rows if float(r["env_steps"]) <= killed_at]  # noqa: E731
+    assert kept(_csv(out / "metrics.csv")) == kept(rows_before) and len(kept(rows_before)) == killed_at // 640
     # the wall-clock continues too (time-to-success must count the earlier session)
     walls = {float(row["env_steps"]): float(row["wall_time_s"]) for row in _csv(out / "metrics.csv")}
     assert walls[total] > walls[killed_at], "wall-clock restarted at the resume"
