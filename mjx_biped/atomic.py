@@ -13,6 +13,8 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import IO, Any
 
+from mjx_biped import faults
+
 PARTIAL = ".partial-"
 
 
@@ -32,6 +34,7 @@ def open_for_replace(path: str | Path, mode: str = "w", **kwargs: Any) -> Iterat
             yield f
             f.flush()
             os.fsync(f.fileno())
+        faults.point("write", path.name)
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)

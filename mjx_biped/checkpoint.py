@@ -27,6 +27,8 @@ from typing import Any
 import jax
 import numpy as np
 
+from mjx_biped import faults
+
 FORMAT_VERSION = 1
 
 
@@ -85,6 +87,7 @@ def save(mngr, step: int, state: Any, meta: dict) -> None:
     state = jax.tree.map(np.asarray, state)
     mngr.save(step, args=ocp.args.Composite(state=ocp.args.StandardSave(state), meta=ocp.args.JsonSave(meta)))
     mngr.wait_until_finished()
+    faults.point("checkpoint", str(step))
     write_manifest(Path(mngr.directory) / str(step))
 
 

@@ -107,6 +107,10 @@ def main(argv: list[str] | None = None) -> int:
     except (ConfigError, CheckpointError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
+    except OSError as e:  # a full disk, a directory gone: what was written before stays whole (atomic.py)
+        print(f"error: could not write the run's files: {e}", file=sys.stderr)
+        sys.stderr.flush()
+        os._exit(2)  # orbax's and XLA's threads would print over the one line at a normal exit
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130

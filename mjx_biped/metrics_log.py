@@ -54,7 +54,9 @@ class MetricsLog:
         self.rows: list[dict] = []
         if resume_step is not None and self.csv_path.exists():
             with self.csv_path.open() as f:
-                self.rows = [r for r in csv.DictReader(f) if float(r["env_steps"]) <= resume_step]
+                # a row cut short by a kill mid-append (missing fields) is dropped with what followed it
+                rows = [r for r in csv.DictReader(f) if None not in r.values() and None not in r]
+                self.rows = [r for r in rows if float(r["env_steps"]) <= resume_step]
             if self.rows:
                 self.columns = list(self.rows[0].keys())
         self._rewrite()

@@ -34,7 +34,7 @@ from brax.training.agents.ppo import networks as ppo_networks
 from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
 
-from mjx_biped import atomic, ppo_iteration, provenance, run_dir, symmetry
+from mjx_biped import atomic, faults, ppo_iteration, provenance, run_dir, symmetry
 from mjx_biped import checkpoint as ckpt
 from mjx_biped.brax_adapter import OUTCOME_KEYS, TrainingWrapper
 from mjx_biped.config import Config, ConfigError, config_to_dict, dump_config
@@ -356,6 +356,7 @@ class Trainer:
         rs.call_times.append(dt)
         rs.done_iters += n_iters
         rs.steps += n_iters * lay.steps_per_iteration
+        faults.point("call", str(rs.steps))
         if call == 0:
             rs.first_step_s = self._clock()
             self._log(f"first call done after {rs.first_step_s:.1f} s (compile included)")
