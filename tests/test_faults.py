@@ -12,7 +12,7 @@ ARGS = ["--config", "smoke", "--set", "train.num_timesteps=5120", "--set", "trai
         "--set", "env.episode_length=40"]  # fmt: skip
 # (fault, what it hits): a call, a checkpoint's file list, a file's rename, the export, a full disk
 FAULTS = [("call:3", "a finished call"), ("checkpoint:1", "orbax done, file list not"),
-          ("write:2", "a rename"), ("write@policy.npz:1", "the export"), ("write:3:enospc", "a full disk")]  # fmt: skip
+          ("write@policy.npz:1", "the export's rename"), ("write:3:enospc", "a full disk")]  # fmt: skip
 
 
 def _whole(out):
@@ -50,6 +50,6 @@ def test_killed_at_every_kind_of_point_and_a_full_disk_then_resumed(tmp_path):
     steps = _whole(out)
     assert steps[-1] == 5120 and steps == [640.0 * k for k in range(1, 9)]
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["env_steps"] == 5120 and len(summary["sessions"]) >= 4
+    assert summary["env_steps"] == 5120 and len(summary["sessions"]) >= 3
     assert not list(out.glob(".*.partial-*")), "a killed writer's temporary file was left behind"
     assert np.all(np.diff(reached) >= 0), reached  # no kill or full disk lost what an earlier session had written
