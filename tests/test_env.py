@@ -126,8 +126,9 @@ def test_non_finite_state_is_terminated_and_sanitised(env, jit_reset, jit_step):
     assert episode.FALL_CAUSES[int(out.metrics["fall_cause"])] == "diverged"
     # its terms are unknown (0), but it pays the termination penalty like any other fall
     assert float(out.reward) == pytest.approx(float(out.task["reward"]["termination_penalty"]), abs=1e-6)
-    paid = jit_step(_with_reward(bad, termination_penalty=-20.0), jnp.zeros(12))
-    assert float(paid.reward) == pytest.approx(-20.0, abs=1e-6)
+    # a penalty unlike the config's own: the reward follows the episode's task value, not a constant
+    paid = jit_step(_with_reward(bad, termination_penalty=-37.5), jnp.zeros(12))
+    assert float(paid.reward) == pytest.approx(-37.5, abs=1e-6)
 
 
 def test_termination_penalty_is_paid_once_on_the_step_that_ends_the_episode(jit_reset, jit_step):

@@ -26,12 +26,14 @@ def test_wheel_installs_and_trains_and_rolls_out_away_from_the_checkout(tmp_path
         import sys, mjx_biped
         from mjx_biped import load_config
         from mjx_biped.resources import data_dir
-        assert "site" in mjx_biped.__file__, mjx_biped.__file__
+        from pathlib import Path
+        assert Path(mjx_biped.__file__).is_relative_to(sys.argv[1]), mjx_biped.__file__  # the wheel, not the checkout
         assert data_dir("configs").is_relative_to(mjx_biped.__path__[0]), data_dir("configs")
         print(load_config("paper").name, load_config("navigate").curriculum.stages[-1].name)
         """
     )
-    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, env=env, cwd=work)
+    r = subprocess.run([sys.executable, "-c", code, str(site)], capture_output=True, text=True, timeout=120, env=env,
+                       cwd=work)  # fmt: skip
     assert r.returncode == 0 and "paper the whole task" in r.stdout, r.stderr[-2000:]
     tiny = ["--set", "train.num_timesteps=640", "--set", "train.log_every_steps=640", "--set", "env.episode_length=20"]
     train = [sys.executable, "-m", "mjx_biped.cli", "--config", "smoke", "--output", "run", *tiny]

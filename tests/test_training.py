@@ -257,7 +257,11 @@ run = sys.argv[2] if len(sys.argv) > 2 else None  # a run directory: also write 
 t = tr.Trainer(load_config("smoke", sets + ["train.num_timesteps=320"]), run, export=False)
 r = t.run()
 leaves = [np.asarray(x) for x in jax.tree.leaves(r.params)]
-np.savez(sys.argv[1], *leaves, spread=t.replica_spread, n=jax.device_count())
+init = tr.init_train_state(t.cfg, t.networks, t.obs_size, t.optimizer, jax.random.PRNGKey(t.cfg.train.seed))
+nets = lambda p: [np.asarray(x) for x in jax.tree.leaves(p[1:])]  # policy and value weights, not the normaliser
+moved = max(float(np.max(np.abs(a - b))) for a, b in zip(nets(r.params), nets(tr.params_of(init))))
+np.savez(sys.argv[1], *leaves, spread=t.replica_spread, n=jax.device_count(), moved=moved,
+         n_norm=len(jax.tree.leaves(r.params[0])))
 if run:
     tr.Trainer(load_config("smoke", sets + ["train.num_timesteps=480"]), run, resume=True, export=False).run()
 """
@@ -286,6 +290,10 @@ def test_two_virtual_devices_match_one_write_once_and_resume(tmp_path):
     leaves = [k for k in out[1].files if k.startswith("arr_")]
     for k in leaves:
         np.testing.assert_allclose(out[2][k], out[1][k], rtol=1e-4, atol=2e-6, err_msg=k)
+    # ... while training moved the networks' weights far further than that: the match says something
+    weights = [f"arr_{i}" for i in range(int(out[1]["n_norm"]), len(leaves))]
+    gap = max(float(np.max(np.abs(out[2][k] - out[1][k]))) for k in weights)
+    assert float(out[1]["moved"]) > 100 * max(gap, 2e-6), (float(out[1]["moved"]), gap)
 
     assert "16 envs on 2 x cpu" in r.stdout and f"resumed {run / 'checkpoints'}" in r.stdout
     rows = _csv(run / "metrics.csv")
