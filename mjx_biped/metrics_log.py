@@ -44,6 +44,21 @@ def fmt_time(s: float) -> str:
     return f"{s // 3600:02d}:{s % 3600 // 60:02d}:{s % 60:02d}"
 
 
+SUCCESS_MARKS = (0.5, 0.9, 0.95)  # evaluation success levels whose first env steps and wall-clock a run records
+
+
+def eval_columns(ev: dict) -> dict[str, float]:
+    """An evaluation's log columns: ``eval/<outcome>_rate``, ``eval/reached_rate``, ``eval/<other>``."""
+    return {f"eval/{k}_rate" if k in (*OUTCOMES, "reached") else f"eval/{k}": float(v) for k, v in ev.items()}
+
+
+def record_marks(marks: dict, success: float, env_steps: int, wall_time_s: float) -> None:
+    """Add to ``marks`` each of :data:`SUCCESS_MARKS` that ``success`` reaches for the first time."""
+    for m in SUCCESS_MARKS:
+        if success >= m and str(m) not in marks:
+            marks[str(m)] = {"env_steps": env_steps, "wall_time_s": wall_time_s}
+
+
 class MetricsLog:
     def __init__(self, output: Path, total_steps: int, resume_step: int | None = None, tensorboard: bool = True):
         self.output = Path(output)

@@ -40,12 +40,10 @@ from mjx_biped.brax_adapter import TrainingWrapper
 from mjx_biped.config import Config, ConfigError, dump_config
 from mjx_biped.curriculum import Curriculum
 from mjx_biped.env import BipedEnv
-from mjx_biped.metrics_log import MetricsLog, Stopwatch, fmt_steps
+from mjx_biped.metrics_log import MetricsLog, Stopwatch, eval_columns, fmt_steps, record_marks
 from mjx_biped.mjx_rollout import evaluation_rates, run_episodes
 from mjx_biped.signals import StopFlag, wait_ready
-from mjx_biped.training import SUCCESS_MARKS, Layout
-
-EVAL_KEYS = ("success", "collision", "fall", "timeout", "reached", "return", "length")
+from mjx_biped.training import Layout
 
 
 @dataclasses.dataclass
@@ -206,12 +204,9 @@ class _Loop:
         for i, s in enumerate(self.seeds):
             row = ppo_iteration.metrics_row(self.steps, wall, sps, _seed_tree(sums, i), _seed_tree(loss_m, i))
             if ev is not None:
-                row.update({f"eval/{k}_rate" if k not in ("return", "length") else f"eval/{k}": float(ev[k][i])
-                            for k in EVAL_KEYS})  # fmt: skip
+                row.update(eval_columns(_seed_tree(ev, i)))
                 success = row["eval/success_rate"]
-                for m in SUCCESS_MARKS:
-                    if success >= m and str(m) not in self.marks[i]:
-                        self.marks[i][str(m)] = {"env_steps": self.steps, "wall_time_s": wall}
+                record_marks(self.marks[i], success, self.steps, wall)
                 if success >= threshold and not self.passed[i]:
                     self.passed[i] = True
                     self._export(i, self.out / f"seed_{s}" / "policy_stage1.npz", success)

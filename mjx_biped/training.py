@@ -36,15 +36,14 @@ from jax.sharding import PartitionSpec as P
 
 from mjx_biped import atomic, faults, ppo_iteration, provenance, run_dir, symmetry
 from mjx_biped import checkpoint as ckpt
-from mjx_biped.brax_adapter import OUTCOME_KEYS, TrainingWrapper
+from mjx_biped.brax_adapter import TrainingWrapper
 from mjx_biped.config import Config, ConfigError, config_to_dict, dump_config
 from mjx_biped.curriculum import Curriculum
 from mjx_biped.env import BipedEnv
-from mjx_biped.metrics_log import MetricsLog, Stopwatch, fmt_steps, plural
+from mjx_biped.metrics_log import MetricsLog, Stopwatch, eval_columns, fmt_steps, plural, record_marks
 from mjx_biped.ppo_iteration import AXIS, TrainState, init_train_state, make_networks, make_optimizer, params_of
 from mjx_biped.signals import StopFlag, wait_ready
 
-SUCCESS_MARKS = (0.5, 0.9, 0.95)  # evaluation success levels whose first wall-clock time summary.json records
 CPU_SPS = 1_600  # env steps/s of the paper config at 2048 envs on a 2-core CPU (RESULTS.md): for the size warning
 
 
@@ -372,12 +371,9 @@ class Trainer:
         evaluated = None
         if evaluate is not None and (rs.steps - rs.last_eval >= t.eval_every_steps or call == rs.num_calls - 1):
             ev = jax.device_get(evaluate(params_of(rs.rep), rs.eval_key(t.seed), rs.task))
-            row.update({f"eval/{k}_rate" if k in (*OUTCOME_KEYS, "reached") else f"eval/{k}": float(v)
-                        for k, v in ev.items()})  # fmt: skip
+            row.update(eval_columns(ev))
             evaluated, rs.last_eval = float(ev["success"]), rs.steps
-            for m in SUCCESS_MARKS:
-                if evaluated >= m and str(m) not in rs.marks:
-                    rs.marks[str(m)] = {"wall_time_s": rs.wall(), "env_steps": rs.steps}
+            record_marks(rs.marks, evaluated, rs.steps, rs.wall())
         row.update(self.curriculum.row())
         self._warn_physics(row, rs.warned)
         rs.metrics = row
