@@ -2,8 +2,10 @@
 
 A config is data: nested frozen dataclasses built from a YAML mapping, with
 dotted overrides (``ppo.learning_rate=1e-4``) applied before construction.
-Every problem (unknown key, wrong type, impossible value) raises
-:class:`ConfigError` naming the field, in one line.
+A field's own rule (bounds, length, order) is declared beside it with
+:func:`mjx_biped.config_rules.field`; a class's ``validate`` holds only the rules
+that tie fields together. Every problem (unknown key, wrong type, impossible
+value) raises :class:`ConfigError` naming the field, in one line.
 """
 
 from __future__ import annotations
@@ -18,41 +20,37 @@ from typing import Any, Literal
 
 import yaml
 
+from mjx_biped.config_rules import ConfigError, check_rules, field
+from mjx_biped.config_rules import require as _require
 
-class ConfigError(ValueError):
-    """A config problem, reported as ``field.path: message``."""
+__all__ = ["ConfigError", "Config", "load_config", "config_from_dict", "config_to_dict", "dump_config"]
 
-    def __init__(self, field: str, message: str):
-        self.field = field
-        self.message = message
-        super().__init__(f"{field}: {message}" if field else message)
-
-
-def _require(cond: bool, field: str, message: str) -> None:
-    if not cond:
-        raise ConfigError(field, message)
+_POSITIVE = {"gt": 0}
+_NONNEG = {"ge": 0}
+_AT_LEAST_1 = {"ge": 1}
+_SHARE = {"ge": 0, "le": 1}
 
 
 @dataclasses.dataclass(frozen=True)
 class SimConfig:
     """Physics and control timing, PD law (SPEC section 2)."""
 
-    physics_dt: float = 0.005
-    control_dt: float = 0.025
-    solver_iterations: int = 4
-    ls_iterations: int = 8
+    physics_dt: float = field(0.005, **_POSITIVE)
+    control_dt: float = field(0.025, **_POSITIVE)
+    solver_iterations: int = field(4, **_AT_LEAST_1)
+    ls_iterations: int = field(8, **_AT_LEAST_1)
     integrator: Literal["implicitfast", "euler"] = "implicitfast"
     # per leg: hip pitch, roll, yaw, knee, ankle roll, ankle pitch
-    kp: tuple[float, ...] = (200.0, 200.0, 200.0, 250.0, 80.0, 80.0)
-    kd: tuple[float, ...] = (20.0, 20.0, 20.0, 25.0, 8.0, 8.0)
-    action_scale: float = 0.5
+    kp: tuple[float, ...] = field((200.0, 200.0, 200.0, 250.0, 80.0, 80.0), length=6, ge=0)
+    kd: tuple[float, ...] = field((20.0, 20.0, 20.0, 25.0, 8.0, 8.0), length=6, ge=0)
+    action_scale: float = field(0.5, **_POSITIVE)
     # target = smoothing * action + (1 - smoothing) * previous action
-    target_smoothing: float = 0.5
+    target_smoothing: float = field(0.5, gt=0, le=1)
     # MJX backend: "auto" takes warp on a CUDA GPU when warp-lang is installed, jax otherwise
     impl: Literal["auto", "jax", "warp"] = "auto"
     # Warp contact / constraint buffers per env (0: the most the model can produce, robot_model.buffer_sizes)
-    naconmax: int = 0
-    njmax: int = 0
+    naconmax: int = field(0, **_NONNEG)
+    njmax: int = field(0, **_NONNEG)
     # Warp's CUDA graph capture (warp: recapture when buffers move; warp_staged: capture once)
     graph_mode: Literal["warp", "warp_staged", "jax", "none"] = "warp"
 
@@ -61,38 +59,22 @@ class SimConfig:
         return int(round(self.control_dt / self.physics_dt))
 
     def validate(self) -> None:
-        _require(self.physics_dt > 0, "physics_dt", f"must be > 0, got {self.physics_dt}")
-        _require(self.control_dt > 0, "control_dt", f"must be > 0, got {self.control_dt}")
         ratio = self.control_dt / self.physics_dt
         _require(
             abs(ratio - round(ratio)) < 1e-6 and round(ratio) >= 1,
             "control_dt",
             f"must be a whole multiple of physics_dt ({self.control_dt} / {self.physics_dt} = {ratio:g})",
         )
-        _require(self.solver_iterations >= 1, "solver_iterations", "must be >= 1")
-        _require(self.ls_iterations >= 1, "ls_iterations", "must be >= 1")
-        _require(len(self.kp) == 6, "kp", f"needs 6 gains per leg, got {len(self.kp)}")
-        _require(len(self.kd) == 6, "kd", f"needs 6 gains per leg, got {len(self.kd)}")
-        _require(all(k >= 0 for k in self.kp + self.kd), "kp", "gains must be >= 0")
-        _require(self.action_scale > 0, "action_scale", "must be > 0")
-        _require(0 < self.target_smoothing <= 1, "target_smoothing", "must be in (0, 1]")
-        _require(self.naconmax >= 0, "naconmax", "must be >= 0 (0: sized from the model)")
-        _require(self.njmax >= 0, "njmax", "must be >= 0 (0: sized from the model)")
 
 
 @dataclasses.dataclass(frozen=True)
 class ClockConfig:
     """Gait clock (SPEC section 5)."""
 
-    swing_s: float = 0.75
-    stance_s: float = 0.35
+    swing_s: float = field(0.75, **_POSITIVE)
+    stance_s: float = field(0.35, **_POSITIVE)
     # each interval shrinks by this fraction at both ends before interpolation
-    shrink: float = 0.1
-
-    def validate(self) -> None:
-        _require(self.swing_s > 0, "swing_s", "must be > 0")
-        _require(self.stance_s > 0, "stance_s", "must be > 0")
-        _require(0 <= self.shrink < 0.5, "shrink", "must be in [0, 0.5)")
+    shrink: float = field(0.1, ge=0, lt=0.5)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -112,39 +94,29 @@ class RewardConfig:
     base_acceleration: float = 0.0
     # walking where the base faces: exp(-(v_side / sideways_speed)^2) (0 = off, as in the paper)
     sideways: float = 0.0
-    sideways_speed: float = 0.25
+    sideways_speed: float = field(0.25, **_POSITIVE)
     # distance terms: w * exp(-k * |p_base - p|)
     goal_weight: float = 0.95
     obstacle_weight: float = -0.2
     start_weight: float = -0.5
-    goal_k: float = 0.25
-    obstacle_k: float = 4.0
-    start_k: float = 1.5
+    goal_k: float = field(0.25, **_NONNEG)
+    obstacle_k: float = field(4.0, **_NONNEG)
+    start_k: float = field(1.5, **_NONNEG)
     # a second, sharp destination term: arriving and staying pays (0 = off, as in the paper)
     arrival_weight: float = 0.0
-    arrival_k: float = 5.0
+    arrival_k: float = field(5.0, **_NONNEG)
     # penalty added once when the episode ends early (fall, collision)
     termination_penalty: float = 0.0
     # weight of the closing speed on the destination (m/s, clipped at progress_max_speed; 0 = off, as in the paper)
     progress_weight: float = 0.0
-    progress_max_speed: float = 0.5
+    progress_max_speed: float = field(0.5, **_POSITIVE)
     # share of the progress paid in an episode that a fall or collision takes back (0: none; 1: all, so that
     # falling forward or walking into an obstacle pays nothing for the ground it covered)
-    progress_forfeit: float = 0.0
-    target_height: float = 0.80
+    progress_forfeit: float = field(0.0, **_SHARE)
+    target_height: float = field(0.80, **_POSITIVE)
     # commanded speed for the height dead zone (0.01 + 0.05 * speed)
-    nominal_speed: float = 0.3
-    max_foot_speed: float = 0.2
-
-    def validate(self) -> None:
-        for name in ("goal_k", "obstacle_k", "start_k", "arrival_k"):
-            _require(getattr(self, name) >= 0, name, "must be >= 0")
-        _require(self.target_height > 0, "target_height", "must be > 0")
-        _require(self.max_foot_speed > 0, "max_foot_speed", "must be > 0")
-        _require(self.progress_max_speed > 0, "progress_max_speed", "must be > 0")
-        _require(self.sideways_speed > 0, "sideways_speed", "must be > 0")
-        _require(0 <= self.progress_forfeit <= 1, "progress_forfeit", f"must be in [0, 1], got {self.progress_forfeit}")
-        _require(self.nominal_speed >= 0, "nominal_speed", "must be >= 0")
+    nominal_speed: float = field(0.3, **_NONNEG)
+    max_foot_speed: float = field(0.2, **_POSITIVE)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -153,45 +125,43 @@ class ScenarioConfig:
 
     kind: Literal["paper", "random"] = "paper"
     # obstacle slots in the model (the observation's size); a layout uses some of them
-    max_obstacles: int = 4
+    max_obstacles: int = field(4, **_NONNEG)
     # random layouts: fewest and most active obstacles (uniform, inclusive; the most capped at the slots)
-    obstacle_count: tuple[int, int] = (0, 4)
+    obstacle_count: tuple[int, int] = field((0, 4), ge=0, ordered=True)
     # paper layout (x, y) per obstacle, destination, obstacle radius
     paper_obstacles: tuple[tuple[float, float], ...] = ((1.5, 0.0), (1.0, -0.7), (2.3, 0.5), (2.3, -0.6))
     paper_destination: tuple[float, float] = (3.0, 0.0)
-    obstacle_radius: float = 0.1
+    obstacle_radius: float = field(0.1, **_POSITIVE)
     # training-time jitter (+- m, uniform) of the paper layout's obstacles and goal; 0 = the paper
-    paper_jitter: float = 0.0
+    paper_jitter: float = field(0.0, **_NONNEG)
     # random layouts: destination distance (m) and bearing (+- deg) from the start
-    goal_distance: tuple[float, float] = (2.5, 3.5)
-    goal_bearing_deg: float = 25.0
+    goal_distance: tuple[float, float] = field((2.5, 3.5), gt=0, ordered=True)
+    goal_bearing_deg: float = field(25.0, ge=0, le=180)
     # start heading: the destination's bearing +- this (deg, uniform); 0 faces the destination
-    start_heading_deg: float = 0.0
-    radius_range: tuple[float, float] = (0.08, 0.14)
+    start_heading_deg: float = field(0.0, ge=0, le=180)
+    radius_range: tuple[float, float] = field((0.08, 0.14), gt=0, ordered=True)
     # obstacles lie within lateral_range of the start-destination line, the first within first_lateral
     # (it blocks the straight way), along the line between clearance_start and distance - clearance_goal
-    lateral_range: float = 0.8
-    first_lateral: float = 0.2
-    clearance_start: float = 0.8
-    clearance_goal: float = 0.5
+    lateral_range: float = field(0.8, **_NONNEG)
+    first_lateral: float = field(0.2, **_NONNEG)
+    clearance_start: float = field(0.8, **_NONNEG)
+    clearance_goal: float = field(0.5, **_NONNEG)
     # the other obstacles' band reaches this far behind the start and beyond the destination
-    spread: float = 0.0
+    spread: float = field(0.0, **_NONNEG)
     # no obstacle surface within this distance (m) of the start or the destination
-    keep_clear: float = 0.0
-    min_gap: float = 0.55
+    keep_clear: float = field(0.0, **_NONNEG)
+    min_gap: float = field(0.55, **_NONNEG)
     # share of random layouts whose obstacles stand in a wall beside the first one, closing one side
-    wall_probability: float = 0.0
+    wall_probability: float = field(0.0, **_SHARE)
     # free space between neighbours in such a wall (m): too narrow to walk through
-    wall_gap: tuple[float, float] = (0.03, 0.2)
-    success_radius: float = 0.3
+    wall_gap: tuple[float, float] = field((0.03, 0.2), ge=0, ordered=True)
+    success_radius: float = field(0.3, **_POSITIVE)
 
     def validate(self) -> None:
-        _require(self.max_obstacles >= 0, "max_obstacles", "must be >= 0")
-        lo, hi = self.obstacle_count
         _require(
-            0 <= lo <= hi and lo <= self.max_obstacles,
+            self.obstacle_count[0] <= self.max_obstacles,
             "obstacle_count",
-            f"must be (low, high) with 0 <= low <= high and low <= max_obstacles={self.max_obstacles}, got {[lo, hi]}",
+            f"low must be <= max_obstacles={self.max_obstacles}, got {list(self.obstacle_count)}",
         )
         if self.kind == "paper":
             _require(
@@ -199,31 +169,13 @@ class ScenarioConfig:
                 "paper_obstacles",
                 f"paper layout has {len(self.paper_obstacles)} obstacles but max_obstacles={self.max_obstacles}",
             )
-        for i, p in enumerate(self.paper_obstacles):
-            _require(len(p) == 2, f"paper_obstacles[{i}]", "must be an (x, y) pair")
-        _require(len(self.paper_destination) == 2, "paper_destination", "must be an (x, y) pair")
-        _require(self.obstacle_radius > 0, "obstacle_radius", "must be > 0")
-        _require(self.paper_jitter >= 0, "paper_jitter", "must be >= 0")
-        lo, hi = self.goal_distance
-        _require(0 < lo <= hi, "goal_distance", "must be (low, high) with 0 < low <= high")
-        _require(0 <= self.goal_bearing_deg <= 180, "goal_bearing_deg", "must be in [0, 180]")
-        _require(0 <= self.start_heading_deg <= 180, "start_heading_deg", "must be in [0, 180]")
-        rlo, rhi = self.radius_range
-        _require(0 < rlo <= rhi, "radius_range", "must be (low, high) with 0 < low <= high")
-        for name in ("lateral_range", "first_lateral", "clearance_start", "clearance_goal", "spread", "keep_clear",
-                     "min_gap"):  # fmt: skip
-            _require(getattr(self, name) >= 0, name, "must be >= 0")
-        _require(0 <= self.wall_probability <= 1, "wall_probability", "must be in [0, 1]")
-        glo, ghi = self.wall_gap
-        _require(0 <= glo <= ghi, "wall_gap", "must be (low, high) with 0 <= low <= high")
-        _require(self.success_radius > 0, "success_radius", "must be > 0")
 
 
 @dataclasses.dataclass(frozen=True)
 class TerminationConfig:
     """When an episode ends early (SPEC section 6)."""
 
-    min_height: float = 0.6
+    min_height: float = field(0.6, **_POSITIVE)
     max_height: float = 1.4
     self_collision: bool = True
     # obstacle contact ends a training episode: a collision is a failure in
@@ -235,7 +187,7 @@ class TerminationConfig:
 
     def validate(self) -> None:
         _require(
-            0 < self.min_height < self.max_height,
+            self.min_height < self.max_height,
             "min_height",
             f"need 0 < min_height < max_height, got {self.min_height}, {self.max_height}",
         )
@@ -249,106 +201,74 @@ class TerminationConfig:
 
 @dataclasses.dataclass(frozen=True)
 class EnvConfig:
-    episode_length: int = 400
+    episode_length: int = field(400, **_AT_LEAST_1)
     obs_mode: Literal["paper", "relative"] = "paper"
     # uniform noise on the initial joint angles (rad) and base yaw (rad)
-    init_joint_noise: float = 0.02
-    init_yaw_noise: float = 0.0
+    init_joint_noise: float = field(0.02, **_NONNEG)
+    init_yaw_noise: float = field(0.0, **_NONNEG)
     sim: SimConfig = SimConfig()
     clock: ClockConfig = ClockConfig()
     reward: RewardConfig = RewardConfig()
     scenario: ScenarioConfig = ScenarioConfig()
     termination: TerminationConfig = TerminationConfig()
 
-    def validate(self) -> None:
-        _require(self.episode_length >= 1, "episode_length", f"must be >= 1, got {self.episode_length}")
-        _require(self.init_joint_noise >= 0, "init_joint_noise", "must be >= 0")
-        _require(self.init_yaw_noise >= 0, "init_yaw_noise", "must be >= 0")
-
 
 @dataclasses.dataclass(frozen=True)
 class PPOConfig:
     """Brax PPO hyper-parameters (SPEC section 7: 2 x 256 ReLU, tanh actions)."""
 
-    policy_hidden: tuple[int, ...] = (256, 256)
-    value_hidden: tuple[int, ...] = (256, 256)
+    policy_hidden: tuple[int, ...] = field((256, 256), gt=0)
+    value_hidden: tuple[int, ...] = field((256, 256), gt=0)
     activation: Literal["relu", "swish", "tanh", "elu"] = "relu"
-    learning_rate: float = 3e-4
-    entropy_cost: float = 1e-3
-    discounting: float = 0.99
-    gae_lambda: float = 0.95
-    clipping_epsilon: float = 0.2
-    unroll_length: int = 20
-    batch_size: int = 256
-    num_minibatches: int = 32
-    num_updates_per_batch: int = 4
+    learning_rate: float = field(3e-4, **_POSITIVE)
+    entropy_cost: float = field(1e-3, **_NONNEG)
+    discounting: float = field(0.99, gt=0, le=1)
+    gae_lambda: float = field(0.95, **_SHARE)
+    clipping_epsilon: float = field(0.2, **_POSITIVE)
+    unroll_length: int = field(20, **_AT_LEAST_1)
+    batch_size: int = field(256, **_AT_LEAST_1)
+    num_minibatches: int = field(32, **_AT_LEAST_1)
+    num_updates_per_batch: int = field(4, **_AT_LEAST_1)
     reward_scaling: float = 1.0
     # Brax's advantage normalisation: over each device's minibatch, so a run on D devices differs
     # slightly from one on 1 (off: identical up to float rounding)
     normalize_advantage: bool = True
     normalize_observations: bool = True
     # added to the running variance: constant inputs (a fixed layout) keep std >= sqrt(eps)
-    obs_std_eps: float = 0.01
-    max_grad_norm: float = 1.0
+    obs_std_eps: float = field(0.01, **_NONNEG)
+    max_grad_norm: float = field(1.0, **_POSITIVE)
     # multiplies the std of the policy's Gaussian (before tanh), softplus(net output) + 0.001, all through
     # training (Brax's var_scale); 1 is Brax's default, an initial std of about 0.69
-    policy_std_scale: float = 1.0
+    policy_std_scale: float = field(1.0, **_POSITIVE)
     # left-right mirror symmetry (mjx_biped.symmetry): "loss" adds symmetry_coef * the mean squared
     # difference between the policy's mean on mirrored observations and its mirrored mean (Yu et al. 2018);
     # "augment" trains on every transition and its mirror; "none" as Brax
     symmetry: Literal["none", "loss", "augment"] = "none"
-    symmetry_coef: float = 1.0
+    symmetry_coef: float = field(1.0, **_POSITIVE)
 
     def validate(self) -> None:
         _require(len(self.policy_hidden) >= 1, "policy_hidden", "needs at least one layer")
-        _require(all(h > 0 for h in self.policy_hidden), "policy_hidden", "layer sizes must be > 0")
-        _require(all(h > 0 for h in self.value_hidden), "value_hidden", "layer sizes must be > 0")
-        _require(self.learning_rate > 0, "learning_rate", f"must be > 0, got {self.learning_rate}")
-        _require(0 < self.discounting <= 1, "discounting", "must be in (0, 1]")
-        _require(0 <= self.gae_lambda <= 1, "gae_lambda", "must be in [0, 1]")
-        _require(self.clipping_epsilon > 0, "clipping_epsilon", "must be > 0")
-        _require(self.unroll_length >= 1, "unroll_length", "must be >= 1")
-        _require(self.batch_size >= 1, "batch_size", "must be >= 1")
-        _require(self.num_minibatches >= 1, "num_minibatches", "must be >= 1")
-        _require(self.num_updates_per_batch >= 1, "num_updates_per_batch", "must be >= 1")
-        _require(self.entropy_cost >= 0, "entropy_cost", "must be >= 0")
-        _require(self.max_grad_norm > 0, "max_grad_norm", "must be > 0")
-        _require(self.obs_std_eps >= 0, "obs_std_eps", "must be >= 0")
-        _require(self.policy_std_scale > 0, "policy_std_scale", f"must be > 0, got {self.policy_std_scale}")
-        _require(self.symmetry_coef > 0, "symmetry_coef", f"must be > 0, got {self.symmetry_coef}")
 
 
 @dataclasses.dataclass(frozen=True)
 class TrainConfig:
-    num_envs: int = 2048
-    num_timesteps: int = 96_000_000
-    seed: int = 0
+    num_envs: int = field(2048, **_AT_LEAST_1)
+    num_timesteps: int = field(96_000_000, **_NONNEG)
+    seed: int = field(0, **_NONNEG)
     # how often (env steps) to log, evaluate-by-training-metrics and checkpoint
-    log_every_steps: int = 1_000_000
-    checkpoint_every_steps: int = 5_000_000
+    log_every_steps: int = field(1_000_000, **_AT_LEAST_1)
+    checkpoint_every_steps: int = field(5_000_000, **_AT_LEAST_1)
     # and after a call that ends this long (s) after the last checkpoint (0: by steps only): a killed CPU run
     # of the paper config (a call of 2 M env steps takes 15-20 min there) loses at most one call
-    checkpoint_every_s: float = 600.0
-    keep_checkpoints: int = 3
+    checkpoint_every_s: float = field(600.0, ge=0, why="(0: by steps only)")
+    keep_checkpoints: int = field(3, **_AT_LEAST_1)
     # training iterations fused into one compiled call (fewer host round trips)
-    iterations_per_call: int = 0  # 0: chosen from log_every_steps
+    iterations_per_call: int = field(0, **_NONNEG)  # 0: chosen from log_every_steps
     # deterministic-policy evaluation in MJX on fixed episodes (0: off)
-    eval_every_steps: int = 0
-    eval_episodes: int = 64
+    eval_every_steps: int = field(0, **_NONNEG)
+    eval_episodes: int = field(64, **_AT_LEAST_1)
     # first episodes start at random steps so envs do not run in lockstep
     stagger_episodes: bool = True
-
-    def validate(self) -> None:
-        _require(self.num_envs >= 1, "num_envs", f"must be >= 1, got {self.num_envs}")
-        _require(self.num_timesteps >= 0, "num_timesteps", "must be >= 0")
-        _require(self.seed >= 0, "seed", f"must be >= 0, got {self.seed}")
-        _require(self.log_every_steps >= 1, "log_every_steps", "must be >= 1")
-        _require(self.checkpoint_every_steps >= 1, "checkpoint_every_steps", "must be >= 1")
-        _require(self.checkpoint_every_s >= 0, "checkpoint_every_s", "must be >= 0 (0: by steps only)")
-        _require(self.keep_checkpoints >= 1, "keep_checkpoints", "must be >= 1")
-        _require(self.iterations_per_call >= 0, "iterations_per_call", "must be >= 0")
-        _require(self.eval_every_steps >= 0, "eval_every_steps", "must be >= 0")
-        _require(self.eval_episodes >= 1, "eval_episodes", "must be >= 1")
 
 
 # Env fields a curriculum may move during a run: traced inputs of the env (EnvState.task), so a new
@@ -376,14 +296,11 @@ class StageConfig:
     set: Overrides = Overrides(())
     # the stage ends after max_steps env steps in it (0: no limit), or as soon as the trainer's
     # evaluation success reaches `success` (0: not used) once it has run min_steps env steps
-    min_steps: int = 0
-    max_steps: int = 0
-    success: float = 0.0
+    min_steps: int = field(0, **_NONNEG)
+    max_steps: int = field(0, **_NONNEG)
+    success: float = field(0.0, **_SHARE)
 
     def validate(self) -> None:
-        _require(self.min_steps >= 0, "min_steps", "must be >= 0")
-        _require(self.max_steps >= 0, "max_steps", "must be >= 0")
-        _require(0 <= self.success <= 1, "success", f"must be in [0, 1], got {self.success}")
         _require(self.max_steps == 0 or self.min_steps <= self.max_steps, "min_steps", "must be <= max_steps")
 
 
@@ -550,7 +467,9 @@ def _build(cls: type, data: Mapping[str, Any], prefix: str = "") -> Any:
         kwargs[key] = _coerce(value, hints[key], path)
     obj = cls(**kwargs)
     try:
-        obj.validate()
+        check_rules(obj)
+        if hasattr(obj, "validate"):
+            obj.validate()
     except ConfigError as e:
         if prefix:
             raise ConfigError(f"{prefix}.{e.field}", e.message) from None

@@ -19,6 +19,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from mjx_biped import config as config_mod  # noqa: E402
+from mjx_biped.config_rules import rule_of  # noqa: E402
 
 OUT = ROOT / "docs" / "configs.md"
 SHIPPED = ("paper", "navigate", "smoke", "random_relative")
@@ -67,8 +68,10 @@ def _rows(cls, prefix: str, values: dict, comments: dict) -> list[str]:
         default = f.default if f.default is not dataclasses.MISSING else f.default_factory()  # type: ignore[misc]
         shipped = [_cell(getattr(values[n], f.name)) if values[n] is not None else "" for n in SHIPPED]
         desc = comments.get((cls.__name__, f.name), "").replace("|", "\\|")
-        rows.append(f"| `{prefix}{f.name}` | {_type_name(sub)} | {_cell(default)} | " + " | ".join(shipped)
-                    + f" | {desc} |")  # fmt: skip
+        rule = rule_of(f)
+        valid = (rule.describe() if rule else "").replace("|", "\\|")
+        rows.append(f"| `{prefix}{f.name}` | {_type_name(sub)} | {_cell(default)} | {valid} | "
+                    + " | ".join(shipped) + f" | {desc} |")  # fmt: skip
     return rows
 
 
@@ -83,8 +86,8 @@ def render() -> str:
              "[Back to the README](../README.md)", ""]  # fmt: skip
     for section in ("env", "ppo", "train"):
         cls = typing.get_type_hints(config_mod.Config)[section]
-        lines += [f"## `{section}`", "", "| field | type | default | " + " | ".join(SHIPPED) + " | what it is |",
-                  "|---|---|---|" + "---|" * len(SHIPPED) + "---|"]  # fmt: skip
+        header = "| field | type | default | valid | " + " | ".join(SHIPPED) + " | what it is |"
+        lines += [f"## `{section}`", "", header, "|---|---|---|---|" + "---|" * len(SHIPPED) + "---|"]
         lines += _rows(cls, f"{section}.", {n: getattr(c, section) for n, c in configs.items()}, comments)
         lines.append("")
     return "\n".join(lines)

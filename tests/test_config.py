@@ -82,17 +82,16 @@ def test_unknown_config_name_and_bad_yaml(tmp_path):
         load_config(unknown)
 
 
-def test_defaults_pass_every_nested_validator(monkeypatch):
-    """Building from the defaults' own dict runs each section's validate(); a failing one would raise."""
+def test_defaults_pass_every_nested_section_s_rules(monkeypatch):
+    """Building from the defaults' own dict checks each section's field rules; a failing one would raise."""
     import mjx_biped.config as c
 
     seen = []
-    for cls in (c.SimConfig, c.ClockConfig, c.RewardConfig, c.ScenarioConfig, c.TerminationConfig, c.EnvConfig,
-                c.PPOConfig, c.TrainConfig, c.CurriculumConfig, c.Config):  # fmt: skip
-        orig = cls.validate
-        monkeypatch.setattr(cls, "validate", lambda self, orig=orig, cls=cls: (seen.append(cls.__name__), orig(self)))
+    orig = c.check_rules
+    monkeypatch.setattr(c, "check_rules", lambda obj: (seen.append(type(obj).__name__), orig(obj)))
     assert config_from_dict(config_to_dict(Config())) == Config()
-    assert len(set(seen)) == 10
+    assert set(seen) == {"SimConfig", "ClockConfig", "RewardConfig", "ScenarioConfig", "TerminationConfig",
+                         "EnvConfig", "PPOConfig", "TrainConfig", "CurriculumConfig", "Config"}  # fmt: skip
 
 
 def test_old_keys_of_stored_configs_still_load():
@@ -171,3 +170,45 @@ def test_config_reference_page_matches_the_code(tmp_path, monkeypatch):
     monkeypatch.setattr(ref, "OUT", tmp_path / "stale.md")
     (tmp_path / "stale.md").write_text(ref.render().replace("policy_std_scale", "policy_std"))
     assert ref.main(["--check"]) == 1
+
+
+def _rule_fields(cls=Config, prefix=""):
+    """(dotted name, default, rule) for every field that declares a rule, in every section."""
+    import dataclasses
+    import typing
+
+    from mjx_biped.config_rules import rule_of
+
+    hints = typing.get_type_hints(cls)
+    for f in dataclasses.fields(cls):
+        if dataclasses.is_dataclass(hints[f.name]):
+            yield from _rule_fields(hints[f.name], f"{prefix}{f.name}.")
+        elif rule_of(f) is not None:
+            yield f"{prefix}{f.name}", f.default, rule_of(f)
+
+
+def _just_outside(rule, default):
+    integer = isinstance(default[0] if isinstance(default, tuple) else default, int)
+    for bound, step in (("gt", 0.0), ("ge", -1 if integer else -1e-3), ("lt", 0.0), ("le", 1 if integer else 1e-3)):
+        if getattr(rule, bound) is not None:
+            return getattr(rule, bound) + step
+    return None
+
+
+@pytest.mark.parametrize("name, default, rule", list(_rule_fields()), ids=lambda v: v if isinstance(v, str) else "")
+def test_every_declared_rule_rejects_a_value_just_outside_it(name, default, rule):
+    """Each field's bound, length and order are enforced where it is declared (the table is the code)."""
+    bad = _just_outside(rule, default)
+    values = []
+    if bad is not None:
+        values.append(tuple(bad for _ in default) if isinstance(default, tuple) else bad)
+    if rule.length is not None:
+        values.append(default[:-1])
+    if rule.ordered:
+        values.append((default[1] + 1, default[1]))
+    assert values, f"{name}'s rule checks nothing"
+    for value in values:
+        with pytest.raises(ConfigError) as e:
+            config_from_dict({}, [(name, list(value) if isinstance(value, tuple) else value)])
+        assert e.value.field == name and "\n" not in str(e.value), (value, str(e.value))
+    config_from_dict({}, [(name, list(default) if isinstance(default, tuple) else default)])  # the default passes
