@@ -199,6 +199,67 @@ class TerminationConfig:
         )
 
 
+_SCALE = {"gt": 0, "ordered": True}
+
+
+@dataclasses.dataclass(frozen=True)
+class PerturbConfig:
+    """The real world's departures from the model (mjx_biped.perturb), drawn per env and per episode in MJX
+    and C MuJoCo alike; the defaults are none (the paper has none). A (low, high) factor is uniform."""
+
+    # sliding friction of every geom times this factor (the feet's and the floor's are 1: it is the coefficient)
+    friction: tuple[float, float] = field((1.0, 1.0), **_SCALE)
+    # each body's mass and inertia times its own factor
+    mass_scale: tuple[float, float] = field((1.0, 1.0), **_SCALE)
+    # the base's centre of mass moved by up to +- this (m) along each axis
+    com_offset: float = field(0.0, ge=0, le=0.1)
+    # each leg joint's PD gains (kp, kd), damping and armature times its own factor
+    kp_scale: tuple[float, float] = field((1.0, 1.0), **_SCALE)
+    kd_scale: tuple[float, float] = field((1.0, 1.0), **_SCALE)
+    damping_scale: tuple[float, float] = field((1.0, 1.0), **_SCALE)
+    armature_scale: tuple[float, float] = field((1.0, 1.0), **_SCALE)
+    # the policy's action reaches the motors this many control steps late (an integer, uniform in [low, high])
+    action_delay: tuple[int, int] = field((0, 0), ge=0, le=2, ordered=True)
+    # observation noise, uniform +- this on each value: base roll and pitch (rad), base angular velocity
+    # (rad/s), joint angles (rad), joint velocities (rad/s), and the positions the policy is told (m: the
+    # obstacles', the destination's, the start's and, in paper mode, the base's own)
+    noise_orientation: float = field(0.0, **_NONNEG)
+    noise_angular_velocity: float = field(0.0, **_NONNEG)
+    noise_joint_pos: float = field(0.0, **_NONNEG)
+    noise_joint_vel: float = field(0.0, **_NONNEG)
+    noise_positions: float = field(0.0, **_NONNEG)
+    # pushes: an impulse on the base (N s, uniform in [low, high]; 0: none) spread over one control step,
+    # every push_interval_s (uniform) from the episode's start, horizontal: any way, from a side, or
+    # from the front or back of the robot's heading
+    push_impulse: tuple[float, float] = field((0.0, 0.0), ge=0, ordered=True)
+    push_interval_s: tuple[float, float] = field((3.0, 5.0), gt=0, ordered=True)
+    push_direction: Literal["any", "side", "front_back"] = "any"
+
+    @property
+    def model_on(self) -> bool:
+        """Whether any model field (friction, masses, gains, damping, armature) is drawn."""
+        ranges = (self.friction, self.mass_scale, self.kp_scale, self.kd_scale, self.damping_scale,
+                  self.armature_scale)  # fmt: skip
+        return self.com_offset > 0 or any(tuple(r) != (1.0, 1.0) for r in ranges)
+
+    @property
+    def noise_on(self) -> bool:
+        return any(v > 0 for v in (self.noise_orientation, self.noise_angular_velocity, self.noise_joint_pos,
+                                   self.noise_joint_vel, self.noise_positions))  # fmt: skip
+
+    @property
+    def push_on(self) -> bool:
+        return self.push_impulse[1] > 0
+
+    @property
+    def delay_on(self) -> bool:
+        return self.action_delay[1] > 0
+
+    @property
+    def on(self) -> bool:
+        return self.model_on or self.noise_on or self.push_on or self.delay_on
+
+
 @dataclasses.dataclass(frozen=True)
 class EnvConfig:
     episode_length: int = field(400, **_AT_LEAST_1)
@@ -211,6 +272,7 @@ class EnvConfig:
     reward: RewardConfig = RewardConfig()
     scenario: ScenarioConfig = ScenarioConfig()
     termination: TerminationConfig = TerminationConfig()
+    perturb: PerturbConfig = PerturbConfig()
 
 
 @dataclasses.dataclass(frozen=True)

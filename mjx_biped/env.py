@@ -21,7 +21,7 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from mjx_biped import contacts, episode, observation, physics, rewards
+from mjx_biped import contacts, episode, observation, perturb, physics, rewards
 from mjx_biped import scenario as scenario_lib
 from mjx_biped.batching import vmap_chunked
 from mjx_biped.clock import build_clock_tables, clock_observation
@@ -62,6 +62,7 @@ class EnvState:
     flags: episode.Flags  # collided, reached, left, reach_step: what decides the outcome
     task: Task  # traced task values (reward shaping, layout ranges): what a curriculum moves
     rng: jax.Array
+    perturb: perturb.Perturbation  # this episode's physics draws, action queue and push countdown
 
 
 class BipedEnv:
@@ -89,6 +90,9 @@ class BipedEnv:
         self._paper = scenario_lib.paper_scenario(config.scenario) if config.scenario.kind == "paper" else None
         self._obs_size = observation.observation_size(config.obs_mode, info.num_obstacles)
         self.task_defaults = task_values(config)
+        self._perturb_nominal = {k: jnp.asarray(v) for k, v in perturb.nominal_fields(self.mj_model).items()}
+        self._perturb_index = perturb.model_index(self.mj_model, info)
+        self._noise_scales = jnp.asarray(perturb.noise_scales(config.obs_mode, info.num_obstacles, config.perturb))
 
     # ------------------------------------------------------------ properties
     @property
@@ -143,23 +147,51 @@ class BipedEnv:
         )
         return scenario_lib.paper_episode(sc, u_o, u_g, u_h, cfg, jnp)
 
-    def _model_for(self, sc: scenario_lib.Scenario) -> mjx.Model:
-        """The MJX model with this scenario's obstacle radii (as C MuJoCo's ``MujocoRunner.place``)."""
+    def _model_for(self, sc: scenario_lib.Scenario, p: perturb.Perturbation) -> mjx.Model:
+        """The MJX model with this scenario's obstacle radii and this episode's perturbed fields (as C MuJoCo's
+        ``MujocoRunner.place`` and ``perturb_model``)."""
+        model = self.mjx_model
+        if self.config.perturb.model_on:
+            model = model.replace(**perturb.model_fields(self._perturb_nominal, p, self._perturb_index, jnp))
         if self.model_info.num_obstacles == 0 or self.config.termination.detection == "distance":
-            return self.mjx_model  # with distance checks the obstacles take no part in the physics
+            return model  # with distance checks the obstacles take no part in the physics
         g = jnp.asarray(self.model_info.obstacle_geoms)
-        size = self.mjx_model.geom_size.at[g, 0].set(sc.obstacle_radius)
-        rbound = self.mjx_model.geom_rbound.at[g].set(sc.obstacle_radius + size[g, 1])
-        return self.mjx_model.replace(geom_size=size, geom_rbound=rbound)
+        size = model.geom_size.at[g, 0].set(sc.obstacle_radius)
+        rbound = model.geom_rbound.at[g].set(sc.obstacle_radius + size[g, 1])
+        return model.replace(geom_size=size, geom_rbound=rbound)
+
+    def draw_perturbation(self, rng: jax.Array) -> perturb.Perturbation:
+        """An episode's perturbation (mjx_biped.perturb) from ``rng``; the nominal model when the config has none."""
+        pcfg = self.config.perturb
+        if not pcfg.on:
+            return perturb.nominal(self.mj_model.nbody, jnp)
+        shapes = perturb.uniform_shapes(self.mj_model.nbody)
+        keys = jax.random.split(rng, len(shapes))
+        u = {k: jax.random.uniform(key, shape) for key, (k, shape) in zip(keys, shapes.items())}
+        return perturb.draw(u, pcfg, self.dt, jnp)
+
+    def _noisy(self, obs: jax.Array, rng: jax.Array) -> jax.Array:
+        if not self.config.perturb.noise_on:
+            return obs
+        return perturb.noisy(obs, self._noise_scales, jax.random.uniform(rng, obs.shape)).astype(obs.dtype)
 
     # ------------------------------------------------------------ reset
     def reset(
-        self, rng: jax.Array, scenario: scenario_lib.Scenario | None = None, task: Task | None = None
+        self,
+        rng: jax.Array,
+        scenario: scenario_lib.Scenario | None = None,
+        task: Task | None = None,
+        perturbation: perturb.Perturbation | None = None,
     ) -> EnvState:
         """A new episode: scenario, random clock phase, slightly perturbed half-sitting pose.
 
-        ``task``: the task values to draw the episode from and reward it with (default: the config's).
+        ``task``: the task values to draw the episode from and reward it with (default: the config's);
+        ``perturbation``: its physics draws (default: drawn from ``rng`` as ``env.perturb`` asks).
         """
+        # a key of its own, so that a config without perturbations draws everything else as before
+        k_perturb = jax.random.fold_in(rng, 0x9E7)
+        if perturbation is None:
+            perturbation = self.draw_perturbation(k_perturb)
         info = self.model_info
         task = self.default_task() if task is None else task
         rng, k_sc, k_phase, k_q, k_yaw = jax.random.split(rng, 5)
@@ -182,7 +214,7 @@ class BipedEnv:
             ctrl=self._default_pose,
             mocap_pos=mocap,
         )
-        obs = self.observe(data, phase, sc)
+        obs = self._noisy(self.observe(data, phase, sc), jax.random.fold_in(k_perturb, 1))
         zero = jnp.zeros(())
         metrics = {k: zero for k in METRIC_KEYS}
         metrics["distance_to_goal"] = jnp.linalg.norm(qpos[0:2] - sc.goal_xy)
@@ -204,86 +236,92 @@ class BipedEnv:
             flags=episode.initial_flags(jnp),
             task=task,
             rng=rng,
+            perturb=jax.tree.map(jnp.asarray, perturbation),
         )
 
     # ------------------------------------------------------------ step
-    def physics_step(self, state: EnvState, action: jax.Array) -> mjx.Data:
-        """Apply one action for one control step (``substeps`` MJX steps)."""
+    def physics_step(self, state: EnvState, action: jax.Array, push: jax.Array | None = None) -> mjx.Data:
+        """Apply one (clipped) action for one control step (``substeps`` MJX steps), with ``push`` (a force on
+        the base, N) throughout it, in the episode's perturbed model."""
         ctrl = episode.control_target(action, state.prev_action, self._default_pose, self.config.sim, jnp)
         data = physics.clear_overflow(state.pipeline_state).replace(ctrl=ctrl)
-        model = self._model_for(state.scenario)
+        if push is not None:
+            data = data.replace(xfrc_applied=data.xfrc_applied.at[self.model_info.pelvis_body, 0:3].set(push))
+        model = self._model_for(state.scenario, state.perturb)
         return jax.lax.fori_loop(0, self.substeps, lambda _, d: mjx.step(model, d), data)
 
-    def step(self, state: EnvState, action: jax.Array) -> EnvState:
-        cfg, info = self.config, self.model_info
-        rcfg = view(cfg.reward, state.task, "reward")
-        action = jnp.clip(action, -1.0, 1.0)
-        data = self.physics_step(state, action)
-        sc = state.scenario
+    def _disturb(self, state: EnvState, action: jax.Array):
+        """(the action the motors get, the push on the base or None, the perturbation after this step, rng)."""
+        pcfg, p, rng, push = self.config.perturb, state.perturb, state.rng, None
+        if pcfg.delay_on:
+            action, p = perturb.delayed_action(p, action, jnp)
+        if pcfg.push_on:
+            rng, k = jax.random.split(rng)
+            yaw = observation.heading(state.pipeline_state.qpos[3:7], jnp)
+            push, p = perturb.push_step(p, jax.random.uniform(k, (4,)), yaw, pcfg, self.dt, jnp)
+        return action, push, p, rng
 
+    def _terms(self, state: EnvState, data: mjx.Data, action: jax.Array, rcfg) -> dict[str, jax.Array]:
+        """Every reward term of the step that took ``state`` to ``data`` (rewards.py), unweighted but progress."""
+        info, sc = self.model_info, state.scenario
         qpos, qvel = data.qpos, data.qvel
-        base_xy, base_z = qpos[0:2], qpos[2]
         force = data.sensordata[info.touch_adr]
         foot_pos = data.site_xpos[info.foot_sites]
         grounded = force > CONTACT_FORCE_THRESHOLD
+        foot_speed = jnp.linalg.norm(self._foot_velocity(data, foot_pos), axis=-1)
         terms = {
             "foot_force": rewards.foot_force_score(force, self._force_clock[state.phase], self._max_force),
             "foot_velocity": rewards.foot_velocity_score(
-                jnp.linalg.norm(self._foot_velocity(data, foot_pos), axis=-1),
-                self._velocity_clock[state.phase],
-                rcfg.max_foot_speed,
-            ),
+                foot_speed, self._velocity_clock[state.phase], rcfg.max_foot_speed
+            ),  # fmt: skip
             "orientation": rewards.orientation_score(qpos[3:7]),
-            "height": rewards.height_score(base_z, foot_pos[:, 2], grounded, rcfg.target_height, rcfg.nominal_speed),
-            "upper_body": rewards.upper_body_score(data.site_xpos[info.head_site, 0:2], base_xy),
+            "height": rewards.height_score(qpos[2], foot_pos[:, 2], grounded, rcfg.target_height, rcfg.nominal_speed),
+            "upper_body": rewards.upper_body_score(data.site_xpos[info.head_site, 0:2], qpos[0:2]),
             "action_rate": rewards.action_rate_score(action, state.prev_action),
             "torque": rewards.torque_change_score(data.actuator_force, state.prev_torque),
             "base_acceleration": rewards.base_acceleration_score(data.qacc[0:3]),
             "sideways": rewards.sideways_score(qvel[0:2], qpos[3:7], rcfg.sideways_speed),
         }
         terms.update(
-            rewards.distance_terms(base_xy, sc.goal_xy, sc.start_xy, sc.obstacles_xy, sc.obstacle_active, rcfg)
+            rewards.distance_terms(qpos[0:2], sc.goal_xy, sc.start_xy, sc.obstacles_xy, sc.obstacle_active, rcfg)
         )
         # from the state's own base position: after an auto-reset that is the new episode's start
         prev_xy = state.pipeline_state.qpos[0:2]
         terms["progress"] = rcfg.progress_weight * rewards.progress_score(
-            prev_xy, base_xy, sc.goal_xy, self.dt, rcfg.progress_max_speed
+            prev_xy, qpos[0:2], sc.goal_xy, self.dt, rcfg.progress_max_speed
         )
+        return terms
+
+    def step(self, state: EnvState, action: jax.Array) -> EnvState:
+        cfg = self.config
+        rcfg = view(cfg.reward, state.task, "reward")
+        action, push, p, rng = self._disturb(state, jnp.clip(action, -1.0, 1.0))
+        data = self.physics_step(state, action, push)
+        sc, qpos, qvel = state.scenario, data.qpos, data.qvel
+        terms = self._terms(state, data, action, rcfg)
         reward = rewards.total_reward(terms, rcfg)
 
         self_hit, obstacle_hit = self._touches(data, sc)
         finite = jnp.all(jnp.isfinite(qpos)) & jnp.all(jnp.isfinite(qvel))
-        distance = jnp.linalg.norm(base_xy - sc.goal_xy)
+        distance = jnp.linalg.norm(qpos[0:2] - sc.goal_xy)
         step_count = state.step_count + 1
-        res = episode.step_rules(state.flags, step_count, base_z, finite, self_hit, obstacle_hit, distance, cfg, jnp)
+        res = episode.step_rules(state.flags, step_count, qpos[2], finite, self_hit, obstacle_hit, distance, cfg, jnp)
 
         phase = (state.phase + 1) % self.clock.period
         obs = self.observe(data, phase, sc)
         obs = jnp.where(finite & jnp.all(jnp.isfinite(obs)), obs, 0.0)
+        if cfg.perturb.noise_on:
+            rng, k_noise = jax.random.split(rng)
+            obs = self._noisy(obs, k_noise)
         # a diverged step ends the episode like a fall: its own terms are unknown (0), but it pays the penalty
         # (not 0, which could pay) and gives back the progress, both known from the state before it
         ended = res.terminated.astype(reward.dtype)
-        paid = rewards.progress_paid(sc.start_xy, prev_xy, sc.goal_xy, self.dt)
+        paid = rewards.progress_paid(sc.start_xy, state.pipeline_state.qpos[0:2], sc.goal_xy, self.dt)
         forfeit = ended * rcfg.progress_forfeit * rcfg.progress_weight * paid
         reward = jnp.where(jnp.isfinite(reward) & finite, reward, 0.0)
         reward = reward + rcfg.termination_penalty * ended - rcfg.w_distance * forfeit
 
-        bits = physics.overflow_bits(data)
-        metrics = {k: jnp.where(finite, v, 0.0) for k, v in terms.items()}
-        metrics["progress"] = metrics["progress"] - forfeit
-        metrics.update(  # a diverged state keeps the last finite distance and clearance
-            distance_to_goal=jnp.where(finite, distance, state.metrics["distance_to_goal"]),
-            min_clearance=jnp.where(finite, scenario_lib.clearance(base_xy, sc, jnp), state.metrics["min_clearance"]),
-            outcome=res.outcome.astype(jnp.float32),
-            fall_cause=res.fall_cause.astype(jnp.float32),
-            reached=res.flags.reached.astype(jnp.float32),
-            collision=obstacle_hit.astype(jnp.float32),
-            self_collision=self_hit.astype(jnp.float32),
-            fall=res.fall.astype(jnp.float32),
-            buffer_overflow=((bits & physics.BUFFERS) != 0).astype(jnp.float32),
-            solver_limit=((bits & physics.ITERATIONS) != 0).astype(jnp.float32),
-            linesearch_limit=((bits & physics.LS_ITERATIONS) != 0).astype(jnp.float32),
-        )
+        metrics = self._step_metrics(state, data, terms, res, finite, distance, forfeit, self_hit, obstacle_hit)
         info_out = dict(state.info)
         info_out["truncation"] = res.truncated.astype(jnp.float32)
         return state.replace(
@@ -298,7 +336,30 @@ class BipedEnv:
             prev_action=action,
             prev_torque=data.actuator_force,
             flags=res.flags,
+            perturb=p,
+            rng=rng,
         )
+
+    def _step_metrics(self, state, data, terms, res, finite, distance, forfeit, self_hit, obstacle_hit) -> dict:
+        """The step's metrics: its reward terms, where the episode stands and the physics' reports."""
+        bits = physics.overflow_bits(data)
+        metrics = {k: jnp.where(finite, v, 0.0) for k, v in terms.items()}
+        metrics["progress"] = metrics["progress"] - forfeit
+        clearance = scenario_lib.clearance(data.qpos[0:2], state.scenario, jnp)
+        metrics.update(  # a diverged state keeps the last finite distance and clearance
+            distance_to_goal=jnp.where(finite, distance, state.metrics["distance_to_goal"]),
+            min_clearance=jnp.where(finite, clearance, state.metrics["min_clearance"]),
+            outcome=res.outcome.astype(jnp.float32),
+            fall_cause=res.fall_cause.astype(jnp.float32),
+            reached=res.flags.reached.astype(jnp.float32),
+            collision=obstacle_hit.astype(jnp.float32),
+            self_collision=self_hit.astype(jnp.float32),
+            fall=res.fall.astype(jnp.float32),
+            buffer_overflow=((bits & physics.BUFFERS) != 0).astype(jnp.float32),
+            solver_limit=((bits & physics.ITERATIONS) != 0).astype(jnp.float32),
+            linesearch_limit=((bits & physics.LS_ITERATIONS) != 0).astype(jnp.float32),
+        )
+        return metrics
 
     # ------------------------------------------------------------ helpers
     def _touches(self, data: mjx.Data, sc: scenario_lib.Scenario) -> tuple[jax.Array, jax.Array]:

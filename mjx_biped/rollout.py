@@ -28,7 +28,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from mjx_biped import contacts, episode, mirror, observation
+from mjx_biped import contacts, episode, mirror, observation, perturb
 from mjx_biped import scenario as scenario_lib
 from mjx_biped.cli_common import OneLineParser, closed_stdout_ends_quietly
 from mjx_biped.clock import clock_observation, clock_period
@@ -113,6 +113,10 @@ class MujocoRunner:
         self.obs_map = mirror.observation_map(env_cfg.obs_mode, self.info.num_obstacles)
         clk = env_cfg.clock
         self.period = clock_period(clk.swing_s, clk.stance_s, env_cfg.sim.control_dt)
+        self._nominal = perturb.nominal_fields(self.model)
+        self._perturb_index = perturb.model_index(self.model, self.info)
+        self._noise_scales = perturb.noise_scales(env_cfg.obs_mode, self.info.num_obstacles, env_cfg.perturb)
+        self.perturbation = perturb.nominal(self.model.nbody)  # the running episode's (env.perturb)
 
     def place(self, sc: scenario_lib.Scenario) -> None:
         """Move obstacles, resize them and put the destination marker."""
@@ -123,8 +127,17 @@ class MujocoRunner:
                 set_obstacle_radius(self.model, int(g), float(r))
         d.mocap_pos[info.goal_mocap, 0:2] = sc.goal_xy
 
-    def reset(self, sc: scenario_lib.Scenario, rng: np.random.Generator) -> int:
-        """Initial state as the env's reset: pose noise, heading noise, random phase."""
+    def perturb_model(self, p: perturb.Perturbation) -> None:
+        """Start an episode under ``p``: its model fields set from the nominal ones (mjx_biped.perturb)."""
+        self.perturbation = p
+        if self.cfg.perturb.model_on:
+            for k, v in perturb.model_fields(self._nominal, p, self._perturb_index).items():
+                getattr(self.model, k)[:] = v
+
+    def reset(self, sc: scenario_lib.Scenario, rng: np.random.Generator,
+              perturbation: perturb.Perturbation | None = None) -> int:  # fmt: skip
+        """Initial state as the env's reset: pose noise, heading noise, random phase, and the episode's
+        perturbation (``perturbation``, or drawn from ``rng`` after the rest as ``env.perturb`` asks)."""
         cfg, info, d = self.cfg, self.info, self.data
         mujoco.mj_resetData(self.model, d)
         self.place(sc)
@@ -137,7 +150,30 @@ class MujocoRunner:
         d.qpos[:] = qpos
         d.qvel[:] = 0.0
         d.ctrl[:] = info.default_pose
+        if perturbation is None and cfg.perturb.on:
+            u = {k: rng.random(shape) for k, shape in perturb.uniform_shapes(self.model.nbody).items()}
+            perturbation = perturb.draw(u, cfg.perturb, cfg.sim.control_dt)
+        self.perturb_model(perturb.nominal(self.model.nbody) if perturbation is None else perturbation)
         return phase
+
+    def disturb(self, action: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """The action the motors get (delayed as the episode's perturbation says) and the push on the base
+        during the next control step (``xfrc_applied``), as the env's ``_disturb``."""
+        pcfg, p = self.cfg.perturb, self.perturbation
+        if pcfg.delay_on:
+            action, p = perturb.delayed_action(p, action)
+        if pcfg.push_on:
+            yaw = observation.heading(self.data.qpos[3:7])
+            push, p = perturb.push_step(p, rng.random(4), yaw, pcfg, self.cfg.sim.control_dt)
+            self.data.xfrc_applied[self.info.pelvis_body, 0:3] = push
+        self.perturbation = p
+        return action
+
+    def noisy(self, obs: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """``obs`` with the episode's observation noise (none when ``env.perturb`` asks for none)."""
+        if not self.cfg.perturb.noise_on:
+            return obs
+        return perturb.noisy(obs, self._noise_scales, rng.random(obs.shape))
 
     def observe(self, phase: int, sc: scenario_lib.Scenario) -> np.ndarray:
         info, d = self.info, self.data
@@ -170,9 +206,9 @@ class MujocoRunner:
         sideways, asym = [], []
         with collected_mujoco_warnings() as warned:  # a diverging simulation warns in each solver call
             for step in range(1, cfg.episode_length + 1):
-                obs = self.observe(phase, sc)
+                obs = self.noisy(self.observe(phase, sc), rng)
                 raw = self.policy(obs)
-                action = np.clip(raw, -1.0, 1.0)
+                action = self.disturb(np.clip(raw, -1.0, 1.0), rng)
                 asym.append(float(mirror.asymmetry(self.policy, obs, self.obs_map, action=raw)))
                 self.apply(action, prev)
                 prev = action
