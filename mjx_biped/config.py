@@ -438,6 +438,14 @@ def apply_env_overrides(env: EnvConfig, pairs) -> EnvConfig:
     return _build(EnvConfig, data)
 
 
+def perturbed_env(env: EnvConfig, overrides: Sequence[str]) -> EnvConfig:
+    """``env`` under the perturbation ``overrides``: ``KEY=VALUE`` of ``env.perturb`` on no perturbation at all,
+    or on the training's own when ``training`` is one of them (what ``rollout`` and ``evaluate`` judge under)."""
+    base = env if "training" in overrides else dataclasses.replace(env, perturb=PerturbConfig())
+    pairs = [parse_override(f"perturb.{o}") for o in overrides if o != "training"]
+    return apply_env_overrides(base, pairs) if pairs else base
+
+
 # ---------------------------------------------------------------- building
 
 
@@ -598,15 +606,38 @@ def config_from_dict(data: Mapping[str, Any], overrides: Sequence[str | tuple[st
     return _build(Config, data)
 
 
-def load_config(path_or_name: str | Path = "paper", overrides: Sequence[str | tuple[str, Any]] = ()) -> Config:
-    """Load ``configs/NAME.yaml`` (or a path), apply overrides, validate."""
-    path = resolve_config_path(path_or_name)
+def _read_yaml(path: Path, seen: tuple[Path, ...] = ()) -> dict:
+    """A config file's mapping; one that names ``base: OTHER`` is OTHER's mapping with its own keys merged in
+    (sections key by key, lists and values replaced), so a variant states only what differs."""
+    if path.resolve() in seen:
+        raise ConfigError("base", f"{path}: configs extend each other in a circle")
     try:
         data = yaml.safe_load(path.read_text()) or {}
     except yaml.YAMLError as e:
         raise ConfigError("", f"{path}: not valid YAML ({str(e).splitlines()[0]})") from None
     if not isinstance(data, dict):
         raise ConfigError("", f"{path}: top level must be a mapping")
+    if "base" not in data:
+        return data
+    base = data.pop("base")
+    if not isinstance(base, str):
+        raise ConfigError("base", f"{path}: must name a config, got {base!r}")
+    inherited = _read_yaml(resolve_config_path(base), (*seen, path.resolve()))
+    inherited.pop("name", None)  # a variant is named for its own file
+    return _merge(inherited, data)
+
+
+def _merge(base: dict, over: dict) -> dict:
+    out = dict(base)
+    for k, v in over.items():
+        out[k] = _merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
+
+
+def load_config(path_or_name: str | Path = "paper", overrides: Sequence[str | tuple[str, Any]] = ()) -> Config:
+    """Load ``configs/NAME.yaml`` (or a path; ``base: OTHER`` in it extends OTHER), apply overrides, validate."""
+    path = resolve_config_path(path_or_name)
+    data = _read_yaml(path)
     data.setdefault("name", path.stem)
     return config_from_dict(data, overrides)
 

@@ -23,13 +23,19 @@ Writes to DIR (tables as .md and .csv; summary.json holds every number):
   mean_sideways_speed (in summary.json and the log) the base's mean velocity along its own left axis
                       until first arrival (m/s, + left): about 0 for a robot that walks where it faces;
                       mean_abs_sideways_speed the same either way (left and right sidesteps do not cancel)
+  physics             (--physics-episodes N) the paper layout under side and front/back pushes by impulse,
+                      friction, added mass, gain scale, action delay, observation noise, and the middle
+                      settings all together (mjx_biped.robustness; physics.png), and the push half the
+                      episodes survive
   mean_asymmetry      (in summary.json and the log) mean |pi(mirror(o)) - mirror(pi(o))| of the policy's
                       action on the episodes' observations (mjx_biped.mirror): 0 for a mirror-symmetric policy
 
 Every episode ends as one of success / collision / fall / timeout (mjx_biped.episode): success is
 being inside ``success_radius`` of the destination from first arrival to the end of the episode;
 ``reached`` counts first arrivals whatever came after. Episodes use the training config's physics
-unless ``--sim-set`` changes it; every start is the layout's own, with no heading noise.
+unless ``--sim-set`` changes it, on the nominal model unless ``--perturb-set`` perturbs it (the physics
+section, ``--physics-episodes``, sweeps pushes, friction, mass, gains, delay and noise one at a time:
+physics.md, physics.png); every start is the layout's own, with no heading noise.
 """
 
 from __future__ import annotations
@@ -42,15 +48,16 @@ import math
 import os
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from mjx_biped import atomic, episode
 from mjx_biped import scenario as scenario_lib
 from mjx_biped.cli_common import OneLineParser, closed_stdout_ends_quietly
-from mjx_biped.config import Config, ConfigError, config_from_dict, config_to_dict
+from mjx_biped.config import Config, ConfigError, config_from_dict, config_to_dict, perturbed_env
 from mjx_biped.export import POLICY_PROVENANCE_KEYS
 from mjx_biped.metrics_log import plural
 from mjx_biped.numpy_policy import NumpyPolicy, PolicyFileError
@@ -166,142 +173,213 @@ def write_table(rows: list[dict], stem: Path, columns: list[str]) -> None:
     atomic.write_text(stem.with_suffix(".md"), "\n".join(lines) + "\n")
 
 
+@dataclasses.dataclass
+class _Run:
+    """What every section of an evaluation reads: the policy, its env config, the C-MuJoCo runner, the paper
+    layout, where to write, and the summary the sections fill."""
+
+    policy: NumpyPolicy
+    cfg: Any
+    runner: MujocoRunner
+    base: scenario_lib.Scenario
+    output: Path
+    name: str
+    summary: dict
+    seed: int
+    log: Callable
+
+    @property
+    def radius(self) -> float:
+        return self.cfg.scenario.success_radius
+
+
 def evaluate(policy_path: Path, output: Path, episodes: int = 100, sweep_episodes: int = 20,
              magnitudes=DEFAULT_MAGNITUDES, random_layouts: int = 100, random_obstacles: int | None = None,
              seed: int = 0, mjx: bool = False, log=print, layout_overrides: Sequence[str] = (),
              noise_seeds: Sequence[int] = (), sim_overrides: Sequence[str] = (),
-             heading_episodes: int = 10) -> dict:  # fmt: skip
-    from mjx_biped.plotting import headings_plot, layouts_grid, robustness_plot, trajectory_plot
-
+             heading_episodes: int = 10, physics_episodes: int = 0,
+             perturb_overrides: Sequence[str] = ()) -> dict:  # fmt: skip
+    """Every section of the module docstring, in order; returns summary.json's contents."""
     policy = NumpyPolicy(policy_path)
     trained = policy.config()
     # both checked before any output or episode
     layout_cfg = _override(trained, "scenario", layout_overrides)
     check_paper_layout_overrides(trained.env.scenario, layout_cfg, random_obstacles)
     sim_cfg = _override(trained, "sim", sim_overrides)
+    # the nominal model unless asked (the physics section perturbs it on purpose, one setting at a time)
+    env_cfg = perturbed_env(dataclasses.replace(trained.env, init_yaw_noise=0.0, sim=sim_cfg), perturb_overrides)
     check_output_dir(output)
     output.mkdir(parents=True, exist_ok=True)
-    # one protocol for every policy: each layout's own start, no heading noise
-    cfg = dataclasses.replace(trained.env, init_yaw_noise=0.0, sim=sim_cfg)
-    runner = MujocoRunner(cfg, policy)
-    name = policy_path.stem
-    radius = cfg.scenario.success_radius
+    cfg = env_cfg  # one protocol for every policy: each layout's own start, no heading noise
     summary: dict = {
         "policy": str(policy_path),
         # which training made it, so a summary copied away from its policy still says so
         "policy_provenance": {k: policy.meta.get(k) for k in POLICY_PROVENANCE_KEYS},
         "obs_mode": cfg.obs_mode,
-        "success_radius": radius,
+        "success_radius": cfg.scenario.success_radius,
         "layout_overrides": list(layout_overrides),
         "sim_overrides": list(sim_overrides),
+        "perturb_overrides": list(perturb_overrides),
         "solver": {"iterations": sim_cfg.solver_iterations, "ls_iterations": sim_cfg.ls_iterations},
     }
-    if layout_overrides or sim_overrides:
-        log(f"overrides: layouts {list(layout_overrides) or '-'}, physics {list(sim_overrides) or '-'}")
+    if layout_overrides or sim_overrides or perturb_overrides:
+        log(
+            f"overrides: layouts {list(layout_overrides) or '-'}, physics {list(sim_overrides) or '-'}, "
+            f"perturbations {list(perturb_overrides) or '-'}"
+        )
     t0 = time.monotonic()
+    run = _Run(policy, cfg, MujocoRunner(cfg, policy), scenario_lib.paper_scenario(cfg.scenario), output,
+               policy_path.stem, summary, seed, log)  # fmt: skip
+    rates = _paper_layout(run, episodes)
+    _start_headings(run, heading_episodes)
+    _layout_sweep(run, magnitudes, sweep_episodes)
+    layouts, rrates = _random_layouts(run, layout_cfg, random_layouts, random_obstacles, layout_overrides,
+                                      noise_seeds)  # fmt: skip
+    _cases(run)
+    if physics_episodes:
+        _physics(run, physics_episodes)
+    if mjx:
+        cmp = compare_mjx(policy, cfg, run.base, layouts, episodes, seed, output, rates, rrates)
+        summary["mjx_vs_mujoco"] = cmp
+        for row in cmp["rows"]:
+            log(f"MJX vs C MuJoCo, {row['layouts']}: success {row['mjx_success']:.2f} vs {row['mujoco_success']:.2f} "
+                f"(difference {row['success_difference']:+.2f}, {row['verdict']})")  # fmt: skip
+    summary["c_mujoco_warnings"] = dict(run.runner.warnings)  # collected, not printed (diverging episodes)
+    if run.runner.warnings:
+        log(f"C MuJoCo warned: {warnings_text(run.runner.warnings)}")
+    summary["wall_time_s"] = time.monotonic() - t0
+    atomic.write_text(output / "summary.json", json.dumps(summary, indent=2, allow_nan=False))
+    return summary
 
-    # 1. the paper layout
-    base = scenario_lib.paper_scenario(cfg.scenario)
-    rng = np.random.default_rng(seed)
-    results = [runner.episode(base, rng) for _ in range(episodes)]
+
+def _paper_layout(run: _Run, episodes: int) -> dict:
+    """1. The paper layout from its start, facing the destination."""
+    from mjx_biped.plotting import trajectory_plot
+
+    rng = np.random.default_rng(run.seed)
+    results = [run.runner.episode(run.base, rng) for _ in range(episodes)]
     rates = outcome_rates(results)
-    summary["paper_layout"] = rates
-    write_table([rates], output / "paper_layout", RATE_COLUMNS)
-    trajectory_plot([r.path_xy for r in results[:20]], base, output / "trajectory.png",
-                    outcomes=[r.outcome for r in results[:20]], success_radius=radius,
-                    title=f"{name}: paper layout, {rates['success_rate']:.0%} success over "
+    run.summary["paper_layout"] = rates
+    write_table([rates], run.output / "paper_layout", RATE_COLUMNS)
+    trajectory_plot([r.path_xy for r in results[:20]], run.base, run.output / "trajectory.png",
+                    outcomes=[r.outcome for r in results[:20]], success_radius=run.radius,
+                    title=f"{run.name}: paper layout, {rates['success_rate']:.0%} success over "
                           f"{plural(episodes, 'episode')} (first 20 drawn)")  # fmt: skip
-    log(f"paper layout ({plural(episodes, 'episode')}): {episode.outcome_line(rates)}")
+    run.log(f"paper layout ({plural(episodes, 'episode')}): {episode.outcome_line(rates)}")
     for line in gait_lines(rates):
-        log(f"  {line}")
+        run.log(f"  {line}")
+    return rates
 
-    # 2. the paper layout from start headings all round
+
+def _start_headings(run: _Run, heading_episodes: int) -> None:
+    """2. The paper layout from start headings all round."""
+    from mjx_biped.plotting import headings_plot
+
     rows, paths = [], {}
     for h in HEADINGS_DEG:
-        rng = np.random.default_rng([seed, 7, h])
-        res = [runner.episode(turned(base, h), rng) for _ in range(heading_episodes)]
+        rng = np.random.default_rng([run.seed, 7, h])
+        res = [run.runner.episode(turned(run.base, h), rng) for _ in range(heading_episodes)]
         rows.append({"heading_deg": float(h), **outcome_rates(res)})
         paths[float(h)] = (res[0].path_xy, res[0].outcome)
-    summary["start_headings"] = rows
-    write_table(rows, output / "start_headings", ["heading_deg", *RATE_COLUMNS])
-    headings_plot(rows, paths, base, output / "start_headings.png", radius,
-                  title=f"{name}: paper layout from 8 start headings")  # fmt: skip
+    run.summary["start_headings"] = rows
+    write_table(rows, run.output / "start_headings", ["heading_deg", *RATE_COLUMNS])
+    headings_plot(rows, paths, run.base, run.output / "start_headings.png", run.radius,
+                  title=f"{run.name}: paper layout from 8 start headings")  # fmt: skip
     overall = float(np.mean([r["success_rate"] for r in rows]))
-    summary["start_headings_success"] = overall
-    log(f"start headings ({len(rows)} x {plural(heading_episodes, 'episode')}): success {overall:.2f}, per heading "
-        + " ".join(f"{r['heading_deg']:.0f}:{r['success_rate']:.2f}" for r in rows))  # fmt: skip
+    run.summary["start_headings_success"] = overall
+    run.log(f"start headings ({len(rows)} x {plural(heading_episodes, 'episode')}): success {overall:.2f}, per "
+            "heading " + " ".join(f"{r['heading_deg']:.0f}:{r['success_rate']:.2f}" for r in rows))  # fmt: skip
 
-    # 3. robustness sweep
+
+def _layout_sweep(run: _Run, magnitudes, sweep_episodes: int) -> None:
+    """3. The paper layout's obstacles or destination displaced (SPEC section 8)."""
+    from mjx_biped.plotting import robustness_plot
+
     rows = []
     for target in TARGETS:
         for axis in AXES:
             for mag in magnitudes:
-                rng = np.random.default_rng([seed, TARGETS.index(target), list(AXES).index(axis), int(mag * 1000)])
-                res = [
-                    runner.episode(displaced_layout(base, target, axis, mag, rng), rng) for _ in range(sweep_episodes)
-                ]
+                rng = np.random.default_rng([run.seed, TARGETS.index(target), list(AXES).index(axis), int(mag * 1000)])
+                res = [run.runner.episode(displaced_layout(run.base, target, axis, mag, rng), rng)
+                       for _ in range(sweep_episodes)]  # fmt: skip
                 rows.append({"target": target, "axis": axis, "magnitude_m": float(mag), **outcome_rates(res)})
-    summary["robustness"] = rows
-    write_table(rows, output / "robustness", ["target", "axis", "magnitude_m", *RATE_COLUMNS])
+    run.summary["robustness"] = rows
+    write_table(rows, run.output / "robustness", ["target", "axis", "magnitude_m", *RATE_COLUMNS])
     per_point = plural(sweep_episodes, "episode")
-    robustness_plot(rows, output / "robustness.png", title=f"{name}: the paper layout displaced, {per_point} per point")
+    robustness_plot(rows, run.output / "robustness.png",
+                    title=f"{run.name}: the paper layout displaced, {per_point} per point")  # fmt: skip
     for target in TARGETS:
         for axis in AXES:
             line = " ".join(f"{r['magnitude_m']:.2f}:{r['success_rate']:.2f}" for r in rows
                             if r["target"] == target and r["axis"] == axis)  # fmt: skip
-            log(f"  {target} moved along {'x' if axis == 'sagittal' else 'y'} ({axis}), success by metres: {line}")
+            run.log(f"  {target} moved along {'x' if axis == 'sagittal' else 'y'} ({axis}), success by metres: {line}")
 
-    # 4. randomized layouts never seen in training
-    layouts = evaluation_layouts(layout_cfg, random_layouts, random_obstacles)
-    res, rrates = _run_layouts(runner, layouts, seed + 1)
+
+def _random_layouts(run: _Run, layout_cfg, count: int, random_obstacles: int | None, layout_overrides,
+                    noise_seeds) -> tuple[list, dict]:  # fmt: skip
+    """4. Random layouts never seen in training (and again with other noise seeds)."""
+    from mjx_biped.plotting import layouts_grid
+
+    layouts = evaluation_layouts(layout_cfg, count, random_obstacles)
+    res, rrates = _run_layouts(run.runner, layouts, run.seed + 1)
     rrates["obstacles_per_layout"] = float(np.mean([np.sum(sc.obstacle_active) for sc in layouts]))
-    summary["random_layouts"] = rrates
-    write_table([rrates], output / "random_layouts", [*RATE_COLUMNS, "obstacles_per_layout", *DETOUR_COLUMNS])
+    run.summary["random_layouts"] = rrates
+    write_table([rrates], run.output / "random_layouts", [*RATE_COLUMNS, "obstacles_per_layout", *DETOUR_COLUMNS])
     order = sorted(range(len(layouts)), key=lambda i: (res[i].success, i))[:12]  # failures first
     cases = [(layouts[i], res[i].path_xy, res[i].outcome, f"layout {i}: {res[i].outcome}") for i in order]
-    layouts_grid(cases, output / "random_layouts.png", radius,
-                 title=f"{name}: {len(cases)} of {len(layouts)} unseen layouts, failures first "
+    layouts_grid(cases, run.output / "random_layouts.png", run.radius,
+                 title=f"{run.name}: {len(cases)} of {len(layouts)} unseen layouts, failures first "
                        f"({rrates['success_rate']:.0%} success)")  # fmt: skip
     what = "the training distribution" if random_obstacles is None else f"{random_obstacles} obstacles each"
     if random_obstacles is None and layout_cfg.kind == "paper":
         what += f": the paper layout, each point moved by up to +-{layout_cfg.paper_jitter:.2f} m"
     if layout_overrides:  # not the training distribution any more: say how
         what += ", with " + " ".join(layout_overrides)
-    log(f"random layouts ({len(layouts)}, {what}): {episode.outcome_line(rrates)}; largest detour on the left in "
-        f"{rrates['detour_left_fraction']:.0%}, median {rrates['detour_median_m']:.2f} m")  # fmt: skip
+    run.log(f"random layouts ({len(layouts)}, {what}): {episode.outcome_line(rrates)}; largest detour on the left "
+            f"in {rrates['detour_left_fraction']:.0%}, median {rrates['detour_median_m']:.2f} m")  # fmt: skip
     for line in gait_lines(rrates):
-        log(f"  {line}")
+        run.log(f"  {line}")
     if noise_seeds:
         # the same layouts with other initial phases and pose noise: how much of the rate is luck
-        seed_rows = [{"noise_seed": seed + 1, **rrates}]
+        seed_rows = [{"noise_seed": run.seed + 1, **rrates}]
         for s in noise_seeds:
-            seed_rows.append({"noise_seed": s, **_run_layouts(runner, layouts, s)[1]})
-            log(f"  noise seed {s}: {episode.outcome_line(seed_rows[-1])}")
-        summary["random_layouts_noise_seeds"] = seed_rows
-        write_table(seed_rows, output / "random_layouts_seeds", ["noise_seed", *RATE_COLUMNS, *DETOUR_COLUMNS])
+            seed_rows.append({"noise_seed": s, **_run_layouts(run.runner, layouts, s)[1]})
+            run.log(f"  noise seed {s}: {episode.outcome_line(seed_rows[-1])}")
+        run.summary["random_layouts_noise_seeds"] = seed_rows
+        write_table(seed_rows, run.output / "random_layouts_seeds", ["noise_seed", *RATE_COLUMNS, *DETOUR_COLUMNS])
+    return layouts, rrates
 
-    # 5. the cases a user tries first
-    rng = np.random.default_rng([seed, 11])
-    shows = showcase_layouts(cfg.scenario)
-    shown = [(sc, runner.episode(sc, rng)) for sc in shows.values()]
+
+def _cases(run: _Run) -> None:
+    """5. The cases a user tries first."""
+    from mjx_biped.plotting import layouts_grid
+
+    rng = np.random.default_rng([run.seed, 11])
+    shows = showcase_layouts(run.cfg.scenario)
+    shown = [(sc, run.runner.episode(sc, rng)) for sc in shows.values()]
     layouts_grid([(sc, r.path_xy, r.outcome, f"{title}: {r.outcome}") for title, (sc, r) in zip(shows, shown)],
-                 output / "cases.png", radius, title=f"{name}: first tries", cols=3)  # fmt: skip
-    summary["cases"] = {title: r.to_json() for title, (_, r) in zip(shows, shown)}
-    log("cases: " + ", ".join(f"{t} -> {r.outcome}" for t, (_, r) in zip(shows, shown)))
+                 run.output / "cases.png", run.radius, title=f"{run.name}: first tries", cols=3)  # fmt: skip
+    run.summary["cases"] = {title: r.to_json() for title, (_, r) in zip(shows, shown)}
+    run.log("cases: " + ", ".join(f"{t} -> {r.outcome}" for t, (_, r) in zip(shows, shown)))
 
-    # 6. the same policy and layouts in MJX
-    if mjx:
-        cmp = compare_mjx(policy, cfg, base, layouts, episodes, seed, output, rates, rrates)
-        summary["mjx_vs_mujoco"] = cmp
-        for row in cmp["rows"]:
-            log(f"MJX vs C MuJoCo, {row['layouts']}: success {row['mjx_success']:.2f} vs {row['mujoco_success']:.2f} "
-                f"(difference {row['success_difference']:+.2f}, {row['verdict']})")  # fmt: skip
-    summary["c_mujoco_warnings"] = dict(runner.warnings)  # collected, not printed (diverging episodes)
-    if runner.warnings:
-        log(f"C MuJoCo warned: {warnings_text(runner.warnings)}")
-    summary["wall_time_s"] = time.monotonic() - t0
-    atomic.write_text(output / "summary.json", json.dumps(summary, indent=2, allow_nan=False))
-    return summary
+
+def _physics(run: _Run, episodes: int) -> None:
+    """6. The paper layout under pushes, friction, mass, gains, delay and noise (mjx_biped.robustness)."""
+    from mjx_biped import robustness
+    from mjx_biped.plotting import physics_robustness_plot
+
+    run.log(f"physics ({plural(episodes, 'episode')} per setting, the paper layout):")
+    rows = robustness.sweep(run.cfg, run.policy, run.base, episodes, run.seed, MujocoRunner, outcome_rates, run.log)
+    half = {g: robustness.push_survived_half(rows, g) for g in ("push side", "push front/back")}
+    middle = next(r for r in rows if r["group"] == "middle")
+    run.summary["physics"] = {"rows": rows, "push_survived_half_N_s": half, "middle_success": middle["success_rate"]}
+    write_table(rows, run.output / "physics", ["group", "value", *RATE_COLUMNS, "survival_rate"])
+    said = ", ".join(f"{g} {'beyond the largest' if v is None else f'{v:.0f} N s'}" for g, v in half.items())
+    title = (f"{run.name}: the paper layout, {plural(episodes, 'episode')} per point; half survive a push of: "
+             f"{said}; middle settings: {middle['success_rate']:.0%} success")  # fmt: skip
+    physics_robustness_plot(rows, run.output / "physics.png", title=title)
+    run.log(f"  half the episodes survive pushes of: {said}; middle settings together: "
+            f"{episode.outcome_line(middle)}")  # fmt: skip
 
 
 def agreement(p1: float, n1: int, p2: float, n2: int) -> tuple[float, str]:
@@ -400,6 +478,21 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=0, help="episode-noise seed (>= 0)")
     p.add_argument("--noise-seeds", type=int, nargs="+", default=[], metavar="N",
                    help="run the random layouts again with these episode-noise seeds (>= 0)")  # fmt: skip
+    p.add_argument(
+        "--perturb-set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="judge every section but the physics sweep under this perturbation (env.perturb, e.g. "
+        "friction=[0.5,1.2]; repeatable; 'training': the training's own; none: the nominal model)",
+    )
+    p.add_argument(
+        "--physics-episodes",
+        type=int,
+        default=0,
+        metavar="N",
+        help="episodes per physics setting (pushes, friction, mass, gains, delay, noise; 0: skip)",
+    )
     p.add_argument("--mjx", action="store_true", help="also run the same layouts in MJX (needs JAX)")
     p.add_argument("--layouts-set", action="append", default=[], metavar="KEY=VALUE",
                    help="scenario setting of the random layouts, e.g. lateral_range=1.4 (repeatable)")  # fmt: skip
@@ -416,6 +509,8 @@ def main(argv: list[str] | None = None) -> int:
     for name in ("episodes", "heading_episodes", "sweep_episodes", "random_layouts"):
         if getattr(args, name) < 1:
             p.error(f"--{name.replace('_', '-')} must be >= 1")
+    if args.physics_episodes < 0:
+        p.error(f"--physics-episodes must be >= 0, got {args.physics_episodes}")
     if args.seed < 0 or any(n < 0 for n in args.noise_seeds):
         p.error(f"--seed and --noise-seeds must be >= 0, got {args.seed} and {args.noise_seeds}")
     obstacles = None
@@ -430,7 +525,9 @@ def main(argv: list[str] | None = None) -> int:
         summary = evaluate(args.policy, args.output, args.episodes, args.sweep_episodes, mags, args.random_layouts,
                            obstacles, args.seed, args.mjx, layout_overrides=args.layouts_set,
                            noise_seeds=args.noise_seeds, sim_overrides=args.sim_set,
-                           heading_episodes=args.heading_episodes)  # fmt: skip
+                           heading_episodes=args.heading_episodes,
+                           physics_episodes=args.physics_episodes,
+                           perturb_overrides=args.perturb_set)  # fmt: skip
     except (PolicyFileError, ConfigError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

@@ -267,6 +267,42 @@ def robustness_plot(rows: Sequence[dict], out_png: str | Path, title: str = "") 
     return _save(fig, out_png, 110)
 
 
+PHYSICS_GROUPS = {"push side": "side push (N s)", "push front/back": "front or back push (N s)",
+                  "friction": "friction coefficient", "mass": "mass factor", "gains": "PD gain factor",
+                  "delay": "action delay (control steps)",
+                  "noise": "observation noise (x navigate_robust's)"}  # fmt: skip
+
+
+def physics_robustness_plot(rows: Sequence[dict], out_png: str | Path, title: str = "") -> Path:
+    """One panel per perturbed quantity: success, collision and fall shares against its value; the nominal
+    model's success dashed, the middle settings' (all together) in the panel titles' line."""
+    plt = _plt()
+    groups = [g for g in PHYSICS_GROUPS if any(r["group"] == g for r in rows)]
+    fig, axes = plt.subplots(2, (len(groups) + 1) // 2, figsize=(4.2 * ((len(groups) + 1) // 2), 7), squeeze=False,
+                             sharey=True)  # fmt: skip
+    nominal = next((r for r in rows if r["group"] == "nominal"), None)
+    for ax, g in zip(axes.flat, groups):
+        sel = sorted((r for r in rows if r["group"] == g), key=lambda r: r["value"])
+        x = np.array([r["value"] for r in sel])
+        for name in ("success", "collision", "fall"):
+            color, marker = OUTCOME_STYLE[name]
+            ax.plot(x, [r.get(f"{name}_rate") or 0.0 for r in sel], marker=marker, color=color,
+                    lw=2.2 if name == "success" else 1, label=name)  # fmt: skip
+        if nominal is not None:
+            ax.axhline(nominal["success_rate"], color=OUTCOME_STYLE["success"][0], ls="--", lw=1, label="nominal")
+        ax.set_xlabel(PHYSICS_GROUPS[g], fontsize=9)
+        ax.set_ylim(-0.04, 1.04)
+        ax.grid(alpha=0.3)
+    for ax in axes.flat[len(groups) :]:
+        ax.axis("off")
+    axes[0, 0].set_ylabel("share of episodes")
+    axes[1, 0].set_ylabel("share of episodes")
+    axes[0, 0].legend(fontsize=8)
+    if title:
+        fig.suptitle(title, fontsize=11)
+    return _save(fig, out_png, 110)
+
+
 def headings_plot(rows: Sequence[dict], paths: dict, scenario, out_png: str | Path, success_radius: float = 0.3,
                   title: str = "") -> Path:  # fmt: skip
     """Start headings: success per heading (left) and one path from each heading on the layout (right)."""

@@ -32,6 +32,7 @@ from mjx_biped import contacts, episode, mirror, observation, perturb
 from mjx_biped import scenario as scenario_lib
 from mjx_biped.cli_common import OneLineParser, closed_stdout_ends_quietly
 from mjx_biped.clock import clock_observation, clock_period
+from mjx_biped.config import perturbed_env
 from mjx_biped.metrics_log import plural
 from mjx_biped.numpy_policy import NumpyPolicy, PolicyFileError
 from mjx_biped.robot_model import PARKED_Z, build_model, set_obstacle_radius
@@ -388,6 +389,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--video", type=Path, help="write an MP4 of the first episode")
     p.add_argument("--viewer", action="store_true", help="watch in mujoco.viewer (needs a display)")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    p.add_argument("--perturb-set", action="append", default=[], metavar="KEY=VALUE",
+                   help="physics unlike the model (env.perturb, e.g. push_impulse=[10,10]; repeatable; 'training': "
+                        "the training's own randomization; none: the nominal model)")  # fmt: skip
     args = p.parse_args(argv)
     if args.episodes < 1:
         p.error(f"--episodes must be >= 1, got {args.episodes}")
@@ -397,11 +401,11 @@ def main(argv: list[str] | None = None) -> int:
         if args.video is not None:
             check_video_path(args.video)
         policy = NumpyPolicy(args.policy)
-        cfg = policy.config().env
+        cfg = perturbed_env(policy.config().env, args.perturb_set)
         runner = MujocoRunner(cfg, policy)
         # a scenario file is read and checked once, before any episode
         fixed = None if args.scenario in ("paper", "random") else make_scenario(args.scenario, cfg, None)
-    except (PolicyFileError, ValueError, OSError) as e:
+    except (PolicyFileError, ValueError, OSError) as e:  # ConfigError is a ValueError
         print(f"error: {e}", file=sys.stderr)
         return 2
     rng = np.random.default_rng(args.seed)
@@ -418,13 +422,7 @@ def main(argv: list[str] | None = None) -> int:
             video = (copy.copy(runner.model), np.array(frames), runner.data.mocap_pos.copy())
         results.append(r)
         if not args.json:
-            ttr = f"{r.time_to_reach_s:.2f} s" if r.time_to_reach_s is not None else "-"
-            why = f": {r.fall_cause}" if r.fall_cause else ""
-            if r.fall_lean_deg is not None:
-                why += (f", leaning {r.fall_lean_deg:+.0f} deg from its heading, "
-                        f"{r.fall_lean_to_goal_deg:+.0f} from the destination")  # fmt: skip
-            print(f"episode {ep}: {r.outcome}{why} (reached: {ttr}, final distance {r.final_distance:.2f} m, "
-                  f"min clearance {r.min_clearance:.2f} m, path {r.path_length:.2f} m, {r.steps} steps)")  # fmt: skip
+            print(episode_line(ep, r))
     if video is not None:
         from mjx_biped.video import render_episode
 
@@ -446,6 +444,17 @@ def main(argv: list[str] | None = None) -> int:
         for line in gait_lines(summary):
             print(line)
     return 0
+
+
+def episode_line(ep: int, r: EpisodeResult) -> str:
+    """``episode 3: fall: base low, leaning ... (reached: -, final distance ..., ...)``"""
+    ttr = f"{r.time_to_reach_s:.2f} s" if r.time_to_reach_s is not None else "-"
+    why = f": {r.fall_cause}" if r.fall_cause else ""
+    if r.fall_lean_deg is not None:
+        why += (f", leaning {r.fall_lean_deg:+.0f} deg from its heading, "
+                f"{r.fall_lean_to_goal_deg:+.0f} from the destination")  # fmt: skip
+    return (f"episode {ep}: {r.outcome}{why} (reached: {ttr}, final distance {r.final_distance:.2f} m, "
+            f"min clearance {r.min_clearance:.2f} m, path {r.path_length:.2f} m, {r.steps} steps)")  # fmt: skip
 
 
 def check_video_path(out: Path) -> None:

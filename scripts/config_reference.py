@@ -22,7 +22,7 @@ from mjx_biped import config as config_mod  # noqa: E402
 from mjx_biped.config_rules import rule_of  # noqa: E402
 
 OUT = ROOT / "docs" / "configs.md"
-SHIPPED = ("paper", "navigate", "smoke", "random_relative")
+SHIPPED = ("paper", "navigate", "navigate_robust", "smoke", "random_relative")
 
 
 def field_comments() -> dict[tuple[str, str], str]:

@@ -91,7 +91,8 @@ def test_defaults_pass_every_nested_section_s_rules(monkeypatch):
     monkeypatch.setattr(c, "check_rules", lambda obj: (seen.append(type(obj).__name__), orig(obj)))
     assert config_from_dict(config_to_dict(Config())) == Config()
     assert set(seen) == {"SimConfig", "ClockConfig", "RewardConfig", "ScenarioConfig", "TerminationConfig",
-                         "EnvConfig", "PPOConfig", "TrainConfig", "CurriculumConfig", "Config"}  # fmt: skip
+                         "EnvConfig", "PerturbConfig", "PPOConfig", "TrainConfig", "CurriculumConfig",
+                         "Config"}  # fmt: skip
 
 
 def test_old_keys_of_stored_configs_still_load():
@@ -212,3 +213,19 @@ def test_every_declared_rule_rejects_a_value_just_outside_it(name, default, rule
             config_from_dict({}, [(name, list(value) if isinstance(value, tuple) else value)])
         assert e.value.field == name and "\n" not in str(e.value), (value, str(e.value))
     config_from_dict({}, [(name, list(default) if isinstance(default, tuple) else default)])  # the default passes
+
+
+def test_a_config_extends_its_base_and_is_named_for_its_own_file(tmp_path):
+    import dataclasses
+
+    robust, plain = load_config("navigate_robust"), load_config("navigate")
+    assert robust.name == "navigate_robust" and robust.env.perturb.on and not plain.env.perturb.on
+    same = dataclasses.replace(robust, name=plain.name, env=dataclasses.replace(robust.env, perturb=plain.env.perturb))
+    assert same == plain  # everything else is navigate's, stage by stage
+    (tmp_path / "a.yaml").write_text(f"base: {tmp_path / 'b.yaml'}\n")
+    (tmp_path / "b.yaml").write_text(f"base: {tmp_path / 'a.yaml'}\n")
+    with pytest.raises(ConfigError, match="in a circle"):
+        load_config(tmp_path / "a.yaml")
+    (tmp_path / "c.yaml").write_text("base: paper\nenv:\n  sim:\n    kp: [1, 2, 3, 4, 5, 6]\n")
+    c = load_config(tmp_path / "c.yaml")
+    assert c.name == "c" and c.env.sim.kp == (1, 2, 3, 4, 5, 6) and c.env.sim.kd == load_config("paper").env.sim.kd

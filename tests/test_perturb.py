@@ -267,3 +267,35 @@ def test_off_takes_none_of_the_perturbed_paths_and_nominal_values_change_nothing
     assert forced.config.perturb.model_on and forced.config.perturb.push_on
     for a, b in zip(plain, run(forced)):
         np.testing.assert_allclose(a, b, atol=1e-4)
+
+
+def test_every_physics_setting_is_a_valid_perturbation_of_one_quantity():
+    from mjx_biped import robustness
+    from mjx_biped.config import EnvConfig
+
+    settings = robustness.physics_settings()
+    assert settings[0].group == "nominal" and not robustness.perturbed(EnvConfig(), settings[0]).perturb.on
+    for s in settings[1:]:
+        pcfg = robustness.perturbed(EnvConfig(), s).perturb
+        on = {"model": pcfg.model_on, "noise": pcfg.noise_on, "push": pcfg.push_on, "delay": pcfg.delay_on}
+        if s.group == "middle":
+            assert all(on.values())
+        else:
+            assert sum(on.values()) == 1, (s, on)
+    groups = {s.group for s in settings}
+    assert {"push side", "push front/back", "friction", "mass", "gains", "delay", "noise", "middle"} <= groups
+
+
+def test_the_push_survived_by_half_is_read_off_between_the_points():
+    from mjx_biped.robustness import push_survived_half
+
+    def rows(*pts):
+        return [{"group": "nominal", "value": 0.0, "survival_rate": 1.0}] + [
+            {"group": "push side", "value": j, "survival_rate": y} for j, y in pts
+        ]
+
+    assert push_survived_half(rows((10, 0.9), (20, 0.3)), "push side") == pytest.approx(10 + 0.4 / 0.6 * 10)
+    assert push_survived_half(rows((10, 0.9), (20, 0.6)), "push side") is None  # never below half
+    assert push_survived_half(rows((10, 0.4)), "push side") == pytest.approx(0.5 / 0.6 * 10)
+    low = [{"group": "nominal", "value": 0.0, "survival_rate": 0.2}]
+    assert push_survived_half(low, "push side") == 0.0

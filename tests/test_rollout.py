@@ -183,12 +183,13 @@ def test_evaluate_writes_tables_and_plots(smoke_run, tmp_path):
                         "--output", str(out), "--episodes", "2", "--sweep-episodes", "1", "--magnitudes", "0,1.5",
                         "--random-layouts", "2", "--mjx", "--noise-seeds", "7", "--sim-set", "ls_iterations=3",
                         "--heading-episodes", "1", "--layouts-set", "kind=random",
-                        "--layouts-set", "lateral_range=1.0"],
+                        "--layouts-set", "lateral_range=1.0", "--physics-episodes", "1"],
                        capture_output=True, text=True, timeout=1100)  # fmt: skip
     assert r.returncode == 0, r.stderr[-3000:]
     for name in ("trajectory.png", "paper_layout.md", "paper_layout.csv", "start_headings.md", "start_headings.png",
                  "robustness.csv", "robustness.md", "robustness.png", "random_layouts.md", "random_layouts.png",
-                 "random_layouts_seeds.md", "cases.png", "mjx_vs_mujoco.md", "summary.json"):  # fmt: skip
+                 "random_layouts_seeds.md", "cases.png", "mjx_vs_mujoco.md", "physics.md", "physics.png",
+                 "summary.json"):  # fmt: skip
         assert (out / name).is_file(), name
     summary = json.loads((out / "summary.json").read_text())
     assert [r["heading_deg"] for r in summary["start_headings"]] == [0, 45, 90, 135, 180, 225, 270, 315]
@@ -217,6 +218,12 @@ def test_evaluate_writes_tables_and_plots(smoke_run, tmp_path):
     assert all(row["episodes"] == 2 for row in summary["random_layouts_noise_seeds"])
     assert summary["random_layouts"]["detour_left_fraction"] in (0.0, 0.5, 1.0)  # 2 layouts
     assert summary["random_layouts"]["detour_median_m"] >= summary["random_layouts"]["detour_min_m"] >= 0.0
+    from mjx_biped.robustness import physics_settings
+
+    physics = summary["physics"]
+    assert [(r["group"], r["value"]) for r in physics["rows"]] == [(s.group, s.value) for s in physics_settings()]
+    assert all(r["episodes"] == 1 for r in physics["rows"]) and "middle settings together" in r.stdout
+    assert set(physics["push_survived_half_N_s"]) == {"push side", "push front/back"}
 
 
 def test_lateral_excursion_sign_and_size():
