@@ -192,28 +192,13 @@ class BipedEnv:
         k_perturb = jax.random.fold_in(rng, 0x9E7)
         if perturbation is None:
             perturbation = self.draw_perturbation(k_perturb)
-        info = self.model_info
         task = self.default_task() if task is None else task
         rng, k_sc, k_phase, k_q, k_yaw = jax.random.split(rng, 5)
         sc = self.sample_scenario(k_sc, task) if scenario is None else jax.tree.map(jnp.asarray, scenario)
         phase = jax.random.randint(k_phase, (), 0, self.clock.period)
 
-        qpos = self._init_qpos
-        noise = jax.random.uniform(k_q, (12,), minval=-1.0, maxval=1.0) * task["init_joint_noise"]
-        qpos = qpos.at[info.leg_qpos_adr].add(noise)
-        yaw = sc.start_yaw + jax.random.uniform(k_yaw, (), minval=-1.0, maxval=1.0) * task["init_yaw_noise"]
-        qpos = qpos.at[0:2].set(sc.start_xy)
-        qpos = qpos.at[3:7].set(jnp.stack([jnp.cos(yaw / 2), 0.0, 0.0, jnp.sin(yaw / 2)]))
-        mocap = self._data0.mocap_pos
-        if info.num_obstacles:
-            mocap = mocap.at[info.obstacle_mocap].set(scenario_lib.mocap_positions(sc, PARKED_Z, jnp))
-        mocap = mocap.at[info.goal_mocap, 0:2].set(sc.goal_xy)
-        data = self._data0.replace(
-            qpos=qpos,
-            qvel=jnp.zeros_like(self._data0.qvel),
-            ctrl=self._default_pose,
-            mocap_pos=mocap,
-        )
+        data = self._start_data(sc, k_q, k_yaw, task)
+        qpos = data.qpos
         obs = self._noisy(self.observe(data, phase, sc), jax.random.fold_in(k_perturb, 1))
         zero = jnp.zeros(())
         metrics = {k: zero for k in METRIC_KEYS}
@@ -238,6 +223,22 @@ class BipedEnv:
             rng=rng,
             perturb=jax.tree.map(jnp.asarray, perturbation),
         )
+
+    def _start_data(self, sc: scenario_lib.Scenario, k_q: jax.Array, k_yaw: jax.Array, task: Task) -> mjx.Data:
+        """The physics state an episode starts from: the half-sitting pose with joint noise at the scenario's
+        start, turned to its heading (with heading noise), obstacles and destination marker in place."""
+        info = self.model_info
+        noise = jax.random.uniform(k_q, (12,), minval=-1.0, maxval=1.0) * task["init_joint_noise"]
+        qpos = self._init_qpos.at[info.leg_qpos_adr].add(noise)
+        yaw = sc.start_yaw + jax.random.uniform(k_yaw, (), minval=-1.0, maxval=1.0) * task["init_yaw_noise"]
+        qpos = qpos.at[0:2].set(sc.start_xy)
+        qpos = qpos.at[3:7].set(jnp.stack([jnp.cos(yaw / 2), 0.0, 0.0, jnp.sin(yaw / 2)]))
+        mocap = self._data0.mocap_pos
+        if info.num_obstacles:
+            mocap = mocap.at[info.obstacle_mocap].set(scenario_lib.mocap_positions(sc, PARKED_Z, jnp))
+        mocap = mocap.at[info.goal_mocap, 0:2].set(sc.goal_xy)
+        return self._data0.replace(qpos=qpos, qvel=jnp.zeros_like(self._data0.qvel), ctrl=self._default_pose,
+                                   mocap_pos=mocap)  # fmt: skip
 
     # ------------------------------------------------------------ step
     def physics_step(self, state: EnvState, action: jax.Array, push: jax.Array | None = None) -> mjx.Data:

@@ -460,11 +460,10 @@ def check_output_dir(output: Path) -> None:
         raise ConfigError("--output", f"{output} cannot be written ({parent} is not writable)")
 
 
-@closed_stdout_ends_quietly
-def main(argv: list[str] | None = None) -> int:
+def _parser() -> OneLineParser:
     p = OneLineParser(prog="python -m mjx_biped.evaluate", description="Evaluate an exported policy",
-                                epilog=__doc__.split("\n\n")[1],
-                                formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
+                      epilog=__doc__.split("\n\n")[1],
+                      formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
     p.add_argument("--policy", type=Path, required=True, help="an exported policy.npz")
     p.add_argument("--output", type=Path, required=True, help="directory for tables, figures and summary.json")
     p.add_argument("--episodes", type=int, default=100, help="episodes on the paper layout (>= 1)")
@@ -478,28 +477,24 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=0, help="episode-noise seed (>= 0)")
     p.add_argument("--noise-seeds", type=int, nargs="+", default=[], metavar="N",
                    help="run the random layouts again with these episode-noise seeds (>= 0)")  # fmt: skip
-    p.add_argument(
-        "--perturb-set",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="judge every section but the physics sweep under this perturbation (env.perturb, e.g. "
-        "friction=[0.5,1.2]; repeatable; 'training': the training's own; none: the nominal model)",
-    )
-    p.add_argument(
-        "--physics-episodes",
-        type=int,
-        default=0,
-        metavar="N",
-        help="episodes per physics setting (pushes, friction, mass, gains, delay, noise; 0: skip)",
-    )
+    p.add_argument("--perturb-set", action="append", default=[], metavar="KEY=VALUE",
+                   help="judge every section but the physics sweep under this perturbation (env.perturb, e.g. "
+                        "friction=[0.5,1.2]; repeatable; 'training': the training's own; none: the nominal "
+                        "model)")  # fmt: skip
+    p.add_argument("--physics-episodes", type=int, default=0, metavar="N",
+                   help="episodes per physics setting (pushes, friction, mass, gains, delay, noise; "
+                        "0: skip)")  # fmt: skip
     p.add_argument("--mjx", action="store_true", help="also run the same layouts in MJX (needs JAX)")
     p.add_argument("--layouts-set", action="append", default=[], metavar="KEY=VALUE",
                    help="scenario setting of the random layouts, e.g. lateral_range=1.4 (repeatable)")  # fmt: skip
     p.add_argument("--sim-set", action="append", default=[], metavar="KEY=VALUE",
                    help="physics setting unlike the training one, e.g. ls_iterations=8 (repeatable; "
                         "C MuJoCo and --mjx both)")  # fmt: skip
-    args = p.parse_args(argv)
+    return p
+
+
+def _checked(p: OneLineParser, args) -> tuple[tuple[float, ...], int | None]:
+    """(the displacements, the obstacles per random layout or None) once every number is checked."""
     try:
         mags = tuple(float(m) for m in args.magnitudes.split(",") if m.strip())
     except ValueError:
@@ -513,20 +508,27 @@ def main(argv: list[str] | None = None) -> int:
         p.error(f"--physics-episodes must be >= 0, got {args.physics_episodes}")
     if args.seed < 0 or any(n < 0 for n in args.noise_seeds):
         p.error(f"--seed and --noise-seeds must be >= 0, got {args.seed} and {args.noise_seeds}")
-    obstacles = None
-    if args.random_obstacles != "training":
-        try:
-            obstacles = int(args.random_obstacles)
-        except ValueError:
-            obstacles = -1
-        if obstacles < 0:
-            p.error(f"--random-obstacles must be a number >= 0 or 'training', got {args.random_obstacles!r}")
+    if args.random_obstacles == "training":
+        return mags, None
+    try:
+        obstacles = int(args.random_obstacles)
+    except ValueError:
+        obstacles = -1
+    if obstacles < 0:
+        p.error(f"--random-obstacles must be a number >= 0 or 'training', got {args.random_obstacles!r}")
+    return mags, obstacles
+
+
+@closed_stdout_ends_quietly
+def main(argv: list[str] | None = None) -> int:
+    p = _parser()
+    args = p.parse_args(argv)
+    mags, obstacles = _checked(p, args)
     try:
         summary = evaluate(args.policy, args.output, args.episodes, args.sweep_episodes, mags, args.random_layouts,
                            obstacles, args.seed, args.mjx, layout_overrides=args.layouts_set,
                            noise_seeds=args.noise_seeds, sim_overrides=args.sim_set,
-                           heading_episodes=args.heading_episodes,
-                           physics_episodes=args.physics_episodes,
+                           heading_episodes=args.heading_episodes, physics_episodes=args.physics_episodes,
                            perturb_overrides=args.perturb_set)  # fmt: skip
     except (PolicyFileError, ConfigError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)

@@ -375,11 +375,13 @@ EPILOG = """inputs:
   --episodes N      N >= 1 episodes, each with a new initial phase and pose noise
   --seed S          S >= 0: the noise (and random layouts) of the episodes
   --video FILE.mp4  the first episode, rendered offscreen (needs '.[video]' and EGL or OSMesa)
-  --json            one JSON object: rates, and per episode its outcome, arrival, path, C MuJoCo warnings"""
+  --json            one JSON object: rates, and per episode its outcome, arrival, path, C MuJoCo warnings
+  --perturb-set K=V the world unlike the model, drawn per episode (env.perturb: friction, mass_scale, kp_scale,
+                    action_delay, push_impulse, noise_joint_pos, ...; docs/configs.md); 'training' starts
+                    from the training's own randomization; without it, the nominal model"""
 
 
-@closed_stdout_ends_quietly
-def main(argv: list[str] | None = None) -> int:
+def _parser() -> OneLineParser:
     p = OneLineParser(prog="python -m mjx_biped.rollout", description=__doc__.split("\n\n")[0],
                                 epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
     p.add_argument("--policy", type=Path, required=True, help="exported policy.npz")
@@ -392,6 +394,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--perturb-set", action="append", default=[], metavar="KEY=VALUE",
                    help="physics unlike the model (env.perturb, e.g. push_impulse=[10,10]; repeatable; 'training': "
                         "the training's own randomization; none: the nominal model)")  # fmt: skip
+    return p
+
+
+@closed_stdout_ends_quietly
+def main(argv: list[str] | None = None) -> int:
+    p = _parser()
     args = p.parse_args(argv)
     if args.episodes < 1:
         p.error(f"--episodes must be >= 1, got {args.episodes}")
