@@ -13,6 +13,7 @@ import ablation  # noqa: E402
 import compare_runs  # noqa: E402
 import env_step  # noqa: E402
 import plot_results  # noqa: E402
+import robustness as robustness_table  # noqa: E402
 import solver_budget  # noqa: E402
 import step_breakdown  # noqa: E402
 import variants  # noqa: E402
@@ -297,3 +298,23 @@ def test_train_scaling_builds_a_run_for_every_shipped_config(config):
         cfg = train_scaling.train_config(config, 2, train_scaling.sized(config, n, []))
         assert cfg.train.num_envs == n and cfg.train.eval_every_steps == 0 and not cfg.curriculum.stages
         assert cfg.train.num_timesteps > 0
+
+
+def test_robustness_table_reads_each_evaluations_physics_section(tmp_path, capsys):
+    from mjx_biped.robustness import physics_settings
+
+    for name, success in (("a", 0.9), ("b", 0.4)):
+        rows = [{"group": st.group, "value": st.value, "episodes": 20, "success_rate": success, "fall_rate": 0.1}
+                for st in physics_settings()]  # fmt: skip
+        (tmp_path / name).mkdir()
+        physics = {"rows": rows, "push_survived_half_N_s": {"push side": 12.5, "push front/back": None}}
+        (tmp_path / name / "summary.json").write_text(json.dumps({"physics": physics}))
+    assert robustness_table.main(["--eval", f"a={tmp_path / 'a'}", "--eval", f"b={tmp_path / 'b'}",
+                                  "--no-append"]) == 0  # fmt: skip
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert len(lines) == 4 and lines[2].startswith("| a | 20 | 0.90 (0.10) |") and lines[2].endswith("| 12 / beyond |")
+    assert lines[3].count("0.40 (0.10)") == len(robustness_table.COLUMNS)
+    (tmp_path / "c").mkdir()
+    (tmp_path / "c" / "summary.json").write_text("{}")
+    with pytest.raises(SystemExit, match="no physics section"):
+        robustness_table.main(["--eval", f"c={tmp_path / 'c'}", "--no-append"])
