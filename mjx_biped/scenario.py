@@ -107,9 +107,18 @@ def layout_from_draws(u: dict, cfg, xp=np) -> Scenario:
     side = xp.where(u["side"] < 0.5, -1.0, 1.0)
     gaps = g_lo + (g_hi - g_lo) * u["gap"]
 
+    pos, active = _place(cand, radius, num, goal, normal, wall, side, gaps, cfg, xp)
+    return Scenario(pos.astype(np.float32), radius, active, goal, zero2, start_yaw)
+
+
+def _place(cand, radius, num, goal, normal, wall, side, gaps, cfg, xp=np):
+    """(positions, active) of the obstacles: each slot below ``num`` takes the first of its candidates
+    ``cand`` (n, tries, 2) that is spaced and clear (:func:`layout_from_draws`), or in a wall the one beside
+    the wall's outermost member; a slot with no such candidate stays inactive."""
+    n = cand.shape[0]
     pos = xp.zeros((n, 2), dtype=cand.dtype)
     active = xp.zeros((n,), dtype=bool)
-    tip, tip_r = zero2, xp.asarray(0.0)  # the wall's outermost obstacle so far
+    tip, tip_r = xp.zeros((2,), dtype=np.float32), xp.asarray(0.0)  # the wall's outermost obstacle so far
     for i in range(n):  # n is small and static: unrolled under jit
         if i > 0:
             # in a wall, the one candidate is beside the last wall member, on the closed side
@@ -132,7 +141,7 @@ def layout_from_draws(u: dict, cfg, xp=np) -> Scenario:
         active = xp.where(here, ok, active)
         tip = xp.where(ok, chosen, tip)
         tip_r = xp.where(ok, radius[i], tip_r)
-    return Scenario(pos.astype(np.float32), radius, active, goal, zero2, start_yaw)
+    return pos, active
 
 
 def sample_random(rng, cfg) -> Scenario:
