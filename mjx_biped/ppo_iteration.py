@@ -92,11 +92,9 @@ def params_of(ts: TrainState) -> tuple:
     return (ts.normalizer, ts.params.policy, ts.params.value)
 
 
-def make_learner(cfg: Config, networks, optimizer, maps: symmetry.Maps) -> Callable:
-    """``learn(ts, data, key) -> (ts, loss_metrics)``: normaliser update and minibatch SGD on one batch.
-
-    ``data``: transitions (batch, T, ...). ``ts.rng`` is left as given.
-    """
+def loss_gradient(cfg: Config, networks, maps: symmetry.Maps) -> Callable:
+    """Brax's PPO loss (GAE, clipped surrogate, value, entropy), with the symmetry loss when asked, and its
+    gradient: ``grad_fn(params, normalizer, data, key) -> ((loss, metrics), grads)``."""
     p = cfg.ppo
     loss_fn = functools.partial(
         ppo_losses.compute_ppo_loss,
@@ -110,7 +108,16 @@ def make_learner(cfg: Config, networks, optimizer, maps: symmetry.Maps) -> Calla
     )
     if p.symmetry == "loss":
         loss_fn = symmetry.with_symmetry_loss(loss_fn, networks.policy_network.apply, maps, p.symmetry_coef)
-    grad_fn = gradients.loss_and_pgrad(loss_fn, pmap_axis_name=AXIS, has_aux=True)
+    return gradients.loss_and_pgrad(loss_fn, pmap_axis_name=AXIS, has_aux=True)
+
+
+def make_learner(cfg: Config, networks, optimizer, maps: symmetry.Maps) -> Callable:
+    """``learn(ts, data, key) -> (ts, loss_metrics)``: normaliser update and minibatch SGD on one batch.
+
+    ``data``: transitions (batch, T, ...). ``ts.rng`` is left as given.
+    """
+    p = cfg.ppo
+    grad_fn = loss_gradient(cfg, networks, maps)
     make_policy = ppo_networks.make_inference_fn(networks)
     augment = p.symmetry == "augment"  # each transition once more in the mirrored world
 

@@ -109,7 +109,8 @@ def test_env_is_equivariant_over_20_control_steps(env, jit_reset, jit_step):
         np.testing.assert_allclose(np.asarray(m.obs), np.asarray(om(s.obs, jnp)), atol=2e-4, err_msg=where)
         np.testing.assert_allclose(np.asarray(m.pipeline_state.qpos), np.asarray(qmap(s.pipeline_state.qpos, jnp)),
                                    atol=1e-5, err_msg=where)  # fmt: skip
-        np.testing.assert_allclose(float(m.reward), float(s.reward), atol=1e-5, err_msg=where)
+        # float32 sums in another order: 1.1e-5 at step 20 on one 2-core CPU (the same at the commit before it)
+        np.testing.assert_allclose(float(m.reward), float(s.reward), atol=5e-5, err_msg=where)
         assert float(m.done) == float(s.done), where
     # not trivially equal: the robot has moved, and the mirrored robot is elsewhere
     assert abs(float(s.pipeline_state.qpos[1])) > 1e-3
