@@ -22,6 +22,7 @@ import yaml
 
 from mjx_biped.config_rules import ConfigError, check_rules, field
 from mjx_biped.config_rules import require as _require
+from mjx_biped.perturb import MAX_DELAY
 
 __all__ = ["ConfigError", "Config", "load_config", "config_from_dict", "config_to_dict", "dump_config"]
 
@@ -219,7 +220,7 @@ class PerturbConfig:
     damping_scale: tuple[float, float] = field((1.0, 1.0), **_SCALE)
     armature_scale: tuple[float, float] = field((1.0, 1.0), **_SCALE)
     # the policy's action reaches the motors this many control steps late (an integer, uniform in [low, high])
-    action_delay: tuple[int, int] = field((0, 0), ge=0, le=2, ordered=True)
+    action_delay: tuple[int, int] = field((0, 0), ge=0, le=MAX_DELAY, ordered=True)
     # observation noise, uniform +- this on each value: base roll and pitch (rad), base angular velocity
     # (rad/s), joint angles (rad), joint velocities (rad/s), and the positions the policy is told (m: the
     # obstacles', the destination's, the start's and, in paper mode, the base's own)
