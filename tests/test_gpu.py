@@ -87,6 +87,46 @@ def test_warp_and_jax_step_the_same_episode(envs):
 
 
 @requires_warp
+def test_warp_steps_perturbed_envs_as_jax_does():
+    """Each env its own friction, masses, gains, damping, delay and pushes (per-world model fields under
+    Warp): 4 envs for 1 s agree with impl=jax, and differ from each other (the draws reached the physics)."""
+    import jax
+    import jax.numpy as jnp
+
+    from mjx_biped import load_config
+    from mjx_biped.env import BipedEnv
+
+    stiff = [("env.sim.kp", [5000, 5000, 5000, 6000, 3000, 3000]), ("env.sim.kd", [30, 30, 30, 50, 20, 20])]
+    perturbed = [("env.perturb.friction", [0.5, 1.2]), ("env.perturb.mass_scale", [0.9, 1.1]),
+                 ("env.perturb.kp_scale", [0.8, 1.2]), ("env.perturb.damping_scale", [0.5, 2.0]),
+                 ("env.perturb.action_delay", [0, 1]), ("env.perturb.push_impulse", [20, 20]),
+                 ("env.perturb.push_interval_s", [0.5, 0.5])]  # fmt: skip
+    t = np.arange(40) * 0.025
+    actions = jnp.asarray(0.2 * np.sin(2 * np.pi * 0.8 * t[:, None] + np.linspace(0, np.pi, 12)[None, :]), jnp.float32)
+    keys = jax.random.split(jax.random.PRNGKey(0), 4)
+    out = {}
+    for impl in ("jax", "warp"):
+        env = BipedEnv(load_config("paper", [*stiff, *perturbed, ("env.sim.impl", impl)]), max_worlds=8)
+
+        def roll(keys, env=env):
+            s = jax.vmap(env.reset)(keys)
+
+            def body(s, a):
+                s = jax.vmap(env.step)(s, jnp.broadcast_to(a, (keys.shape[0], 12)))
+                return s, s.pipeline_state.qpos
+
+            return jax.lax.scan(body, s, actions)[1]
+
+        out[impl] = np.asarray(jax.device_get(jax.jit(roll)(keys)))
+    qj, qw = out["jax"], out["warp"]
+    assert np.all(qj[..., 2] > 0.7)
+    assert np.abs(qj[..., 0:3] - qw[..., 0:3]).max() < 0.03
+    assert np.abs(qj[..., 7:] - qw[..., 7:]).max() < 0.05
+    spread = np.abs(qw[:, -1, 0:2] - qw[:1, -1, 0:2]).max()
+    assert spread > 3 * np.abs(qj[..., 0:3] - qw[..., 0:3]).max(), spread
+
+
+@requires_warp
 def test_warp_auto_reset_replaces_finished_envs_only(envs):
     import jax
     import jax.numpy as jnp

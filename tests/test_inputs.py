@@ -72,6 +72,8 @@ def test_documented_scenario_examples_load():
         (["--scenario", "nowhere"], ["--scenario must be paper, random or a JSON scenario file"]),
         (["--video", "missing/ep.mp4"], ["folder missing does not exist"]),
         (["--video", "ep.avi"], ["must end in .mp4"]),
+        (["--perturb-set", "friction=[1.2,0.5]"], ["perturb.friction: must be (low, high) with low <= high"]),
+        (["--perturb-set", "wind=3"], ["perturb.wind: unknown key"]),
     ],
 )
 def test_rollout_arguments(tmp_path, args, needles):

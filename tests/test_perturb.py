@@ -299,3 +299,19 @@ def test_the_push_survived_by_half_is_read_off_between_the_points():
     assert push_survived_half(rows((10, 0.4)), "push side") == pytest.approx(0.5 / 0.6 * 10)
     low = [{"group": "nominal", "value": 0.0, "survival_rate": 0.2}]
     assert push_survived_half(low, "push side") == 0.0
+
+
+def test_rollout_and_evaluate_judge_on_the_nominal_model_unless_asked():
+    from mjx_biped.config import PerturbConfig, perturbed_env
+
+    trained = load_config("navigate_robust").env
+    assert perturbed_env(trained, []).perturb == PerturbConfig()
+    assert perturbed_env(trained, ["training"]).perturb == trained.perturb
+    one = perturbed_env(trained, ["push_impulse=[10,10]", "push_direction=side"]).perturb
+    assert one == dataclasses.replace(PerturbConfig(), push_impulse=(10.0, 10.0), push_direction="side")
+    both = perturbed_env(trained, ["training", "action_delay=[2,2]"]).perturb
+    assert both == dataclasses.replace(trained.perturb, action_delay=(2, 2))
+    with pytest.raises(ConfigError, match="perturb.action_delay: must be in"):
+        perturbed_env(trained, ["action_delay=[0,5]"])
+    with pytest.raises(ConfigError, match="perturb.wind: unknown key"):
+        perturbed_env(trained, ["wind=3"])
