@@ -369,7 +369,7 @@ def _physics(run: _Run, episodes: int) -> None:
     from mjx_biped.plotting import physics_robustness_plot
 
     run.log(f"physics ({plural(episodes, 'episode')} per setting, the paper layout):")
-    rows = robustness.sweep(run.cfg, run.policy, run.base, episodes, run.seed, MujocoRunner, outcome_rates, run.log)
+    rows = robustness.sweep(run.cfg, run.policy, run.base, episodes, run.seed, run.log)
     half = {g: robustness.push_survived_half(rows, g) for g in ("push side", "push front/back")}
     middle = next(r for r in rows if r["group"] == "middle")
     run.summary["physics"] = {"rows": rows, "push_survived_half_N_s": half, "middle_success": middle["success_rate"]}

@@ -62,13 +62,14 @@ def perturbed(env_cfg, setting: Setting):
     return dataclasses.replace(env_cfg, perturb=pcfg)
 
 
-def sweep(env_cfg, policy, scenario, episodes: int, seed: int, runner_cls, rates: Callable,
-          log=print) -> list[dict]:  # fmt: skip
-    """One row per setting: its group, value, and the outcome rates (``rates``) of ``episodes`` episodes of
-    ``policy`` from ``scenario`` in a ``runner_cls`` (C MuJoCo's MujocoRunner) under it."""
+def sweep(env_cfg, policy, scenario, episodes: int, seed: int, log: Callable = print) -> list[dict]:
+    """One row per setting: its group, value, and the outcome rates of ``episodes`` C-MuJoCo episodes of
+    ``policy`` from ``scenario`` under it (:func:`mjx_biped.rollout.rates`)."""
+    from mjx_biped.rollout import MujocoRunner, rates
+
     rows = []
     for i, s in enumerate(physics_settings()):
-        runner = runner_cls(perturbed(env_cfg, s), policy)
+        runner = MujocoRunner(perturbed(env_cfg, s), policy)
         rng = np.random.default_rng([seed, 13, i])
         r = rates([runner.episode(scenario, rng) for _ in range(episodes)])
         rows.append({"group": s.group, "value": float(s.value), **r, "survival_rate": 1.0 - r["fall_rate"]})
