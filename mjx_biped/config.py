@@ -439,11 +439,13 @@ def apply_env_overrides(env: EnvConfig, pairs) -> EnvConfig:
     return _build(EnvConfig, data)
 
 
-def perturbed_env(env: EnvConfig, overrides: Sequence[str]) -> EnvConfig:
-    """``env`` under the perturbation ``overrides``: ``KEY=VALUE`` of ``env.perturb`` on no perturbation at all,
-    or on the training's own when ``training`` is one of them (what ``rollout`` and ``evaluate`` judge under)."""
+def perturbed_env(env: EnvConfig, overrides: Sequence[str | tuple[str, Any]]) -> EnvConfig:
+    """``env`` under the perturbation ``overrides`` (``KEY=VALUE`` texts or (key, value) pairs of ``env.perturb``)
+    on no perturbation at all, or on the training's own when ``training`` is one of them (what ``rollout`` and
+    ``evaluate`` judge under, and the robustness sweep's settings); validated like a YAML config."""
     base = env if "training" in overrides else dataclasses.replace(env, perturb=PerturbConfig())
-    pairs = [parse_override(f"perturb.{o}") for o in overrides if o != "training"]
+    pairs = [parse_override(f"perturb.{o}") if isinstance(o, str) else (f"perturb.{o[0]}", o[1])
+             for o in overrides if o != "training"]  # fmt: skip
     return apply_env_overrides(base, pairs) if pairs else base
 
 

@@ -253,13 +253,12 @@ class BipedEnv:
 
     def _disturb(self, state: EnvState, action: jax.Array):
         """(the action the motors get, the push on the base or None, the perturbation after this step, rng)."""
-        pcfg, p, rng, push = self.config.perturb, state.perturb, state.rng, None
-        if pcfg.delay_on:
-            action, p = perturb.delayed_action(p, action, jnp)
+        pcfg, rng, u_push = self.config.perturb, state.rng, None
         if pcfg.push_on:
             rng, k = jax.random.split(rng)
-            yaw = observation.heading(state.pipeline_state.qpos[3:7], jnp)
-            push, p = perturb.push_step(p, jax.random.uniform(k, (4,)), yaw, pcfg, self.dt, jnp)
+            u_push = jax.random.uniform(k, (4,))
+        yaw = observation.heading(state.pipeline_state.qpos[3:7], jnp)
+        action, push, p = perturb.disturb(state.perturb, action, yaw, u_push, pcfg, self.dt, jnp)
         return action, push, p, rng
 
     def _terms(self, state: EnvState, data: mjx.Data, action: jax.Array, rcfg) -> dict[str, jax.Array]:

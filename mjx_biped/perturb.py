@@ -160,6 +160,18 @@ def push_step(p: Perturbation, u: Any, yaw, pcfg, control_dt: float, xp=np) -> t
     return vec, p._replace(countdown=countdown)
 
 
+def disturb(p: Perturbation, action, yaw, u_push, pcfg, control_dt: float, xp=np) -> tuple[Any, Any, Perturbation]:
+    """One control step's disturbances, in order: the action delayed (:func:`delayed_action`), then the push
+    (:func:`push_step`, from the 4 uniforms ``u_push``; the backend draws them only when pushes are on).
+    Returns (the action the motors get, the force on the base or None without pushes, ``p`` after the step)."""
+    push = None
+    if pcfg.delay_on:
+        action, p = delayed_action(p, action, xp)
+    if pcfg.push_on:
+        push, p = push_step(p, u_push, yaw, pcfg, control_dt, xp)
+    return action, push, p
+
+
 def noise_scales(mode: str, num_obstacles: int, pcfg) -> np.ndarray:
     """Per observation value, the half-width of its uniform noise (:mod:`mjx_biped.observation`'s layout):
     attitude, angular velocity, joint angles and velocities, no noise on the clock, and noise_positions on

@@ -54,12 +54,9 @@ def physics_settings(impulses: Sequence[float] = PUSH_IMPULSES) -> list[Setting]
 
 def perturbed(env_cfg, setting: Setting):
     """``env_cfg`` with the setting's perturbation (and nothing else of the training's, if it had one)."""
-    from mjx_biped.config import PerturbConfig
-    from mjx_biped.config_rules import check_rules
+    from mjx_biped.config import perturbed_env
 
-    pcfg = dataclasses.replace(PerturbConfig(), **setting.perturb)
-    check_rules(pcfg)
-    return dataclasses.replace(env_cfg, perturb=pcfg)
+    return perturbed_env(env_cfg, list(setting.perturb.items()))
 
 
 def sweep(env_cfg, policy, scenario, episodes: int, seed: int, log: Callable = print) -> list[dict]:

@@ -160,14 +160,13 @@ class MujocoRunner:
     def disturb(self, action: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """The action the motors get (delayed as the episode's perturbation says) and the push on the base
         during the next control step (``xfrc_applied``), as the env's ``_disturb``."""
-        pcfg, p = self.cfg.perturb, self.perturbation
-        if pcfg.delay_on:
-            action, p = perturb.delayed_action(p, action)
-        if pcfg.push_on:
-            yaw = observation.heading(self.data.qpos[3:7])
-            push, p = perturb.push_step(p, rng.random(4), yaw, pcfg, self.cfg.sim.control_dt)
+        pcfg = self.cfg.perturb
+        u_push = rng.random(4) if pcfg.push_on else None
+        yaw = observation.heading(self.data.qpos[3:7])
+        action, push, self.perturbation = perturb.disturb(self.perturbation, action, yaw, u_push, pcfg,
+                                                          self.cfg.sim.control_dt)  # fmt: skip
+        if push is not None:
             self.data.xfrc_applied[self.info.pelvis_body, 0:3] = push
-        self.perturbation = p
         return action
 
     def noisy(self, obs: np.ndarray, rng: np.random.Generator) -> np.ndarray:
