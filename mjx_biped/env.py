@@ -295,7 +295,10 @@ class BipedEnv:
     def step(self, state: EnvState, action: jax.Array) -> EnvState:
         cfg = self.config
         rcfg = view(cfg.reward, state.task, "reward")
-        action, push, p, rng = self._disturb(state, jnp.clip(action, -1.0, 1.0))
+        # a strong float32: a weakly typed action (from a Python float) stored in the state would give the
+        # next step another signature, and so another compile
+        action = jnp.clip(jnp.asarray(action, jnp.float32), -1.0, 1.0)
+        action, push, p, rng = self._disturb(state, action)
         data = self.physics_step(state, action, push)
         sc, qpos, qvel = state.scenario, data.qpos, data.qvel
         terms = self._terms(state, data, action, rcfg)

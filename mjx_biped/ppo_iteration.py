@@ -264,6 +264,10 @@ def make_chunk(iteration: Callable) -> Callable:
     """``chunk(ts, env_state, n_iters)``: ``n_iters`` iterations (a traced count: the last call may be
     shorter), loss metrics averaged and episode sums added over them and over the devices."""
 
+    # jitted once here so that the loop body reuses the trace eval_shape made (jit caches traces by
+    # signature): tracing an iteration (the env's step under vmap) is seconds; twice was half of a start
+    iteration = jax.jit(iteration)
+
     def chunk(ts, env_state, n_iters):
         _, _, loss0, sums0 = jax.eval_shape(iteration, ts, env_state)
         zeros = lambda tree: jax.tree.map(lambda s: jnp.zeros(s.shape, s.dtype), tree)  # noqa: E731

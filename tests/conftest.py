@@ -30,6 +30,19 @@ TINY = [  # 2500 env steps round up to 4 whole iterations of 640: the smoke run 
 ]  # fmt: skip
 
 
+# xdist's --dist loadfile hands the files to its workers in collection order: the slowest first (their
+# measured shares of a run on 2 cores), so that no worker is left alone with a long file at the end
+SLOWEST_FIRST = [
+    "test_training.py", "test_curriculum.py", "test_inputs.py", "test_rollout.py", "test_benchmarks.py",
+    "test_faults_random.py", "test_seeds.py", "test_env.py", "test_package.py", "test_faults.py",
+]  # fmt: skip
+
+
+def pytest_collection_modifyitems(items) -> None:
+    rank = {name: i for i, name in enumerate(SLOWEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: within a file, its own order
+
+
 def run_train(args, cwd, env=None, timeout=600):
     return subprocess.run(
         [sys.executable, str(ROOT / "train.py"), *args], capture_output=True, text=True, timeout=timeout, cwd=cwd,
@@ -66,13 +79,6 @@ def jit_step(env):
 
 
 @pytest.fixture(scope="session")
-def vmap_step(env):
-    import jax
-
-    return jax.jit(jax.vmap(env.step))
-
-
-@pytest.fixture(scope="session")
 def stiff_cfg():
     """Paper config with the JVRC-1 description's stiff servo gains (holds the pose alone)."""
     from mjx_biped import load_config
@@ -84,11 +90,21 @@ def stiff_cfg():
 
 @pytest.fixture(scope="session")
 def smoke_run(tmp_path_factory):
-    """One short CPU run of configs/smoke.yaml through the CLI, shared by the checks below."""
-    out = tmp_path_factory.mktemp("runs") / "smoke"
-    r = run_train(["--config", "smoke", "--output", str(out), *TINY], cwd=out.parent)
-    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-3000:]
-    return out, r.stdout
+    """One short CPU run of configs/smoke.yaml through the CLI, shared by the checks below and by every
+    worker of the session (the first to ask trains it, under a lock; the others read it)."""
+    import fcntl
+
+    base = tmp_path_factory.getbasetemp()
+    shared = base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base  # the session's, not a worker's
+    out, log = shared / "smoke_run" / "smoke", shared / "smoke_run" / "stdout.txt"
+    out.parent.mkdir(exist_ok=True)
+    with open(shared / "smoke_run.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not log.exists():
+            r = run_train(["--config", "smoke", "--output", str(out), *TINY], cwd=out.parent)
+            assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-3000:]
+            log.write_text(r.stdout)
+    return out, log.read_text()
 
 
 def check_touch_detection(env, reset, step) -> None:

@@ -191,10 +191,11 @@ def test_solver_budget_errors_are_per_state_norm_ratios():
 
 
 def test_solver_budget_table_on_policy_states(capsys):
-    rc = solver_budget.main(["--impl", "c", "jax", "--budget", "1/1", "20/50", "--every", "60", "--repeats", "1",
-                             "--batch", "40", "--no-record"])  # fmt: skip
+    common = ["--every", "60", "--repeats", "1", "--batch", "40", "--no-record"]
+    # MJX at the reference budget only: each budget is a compile of its own (minutes of the suite on 2 cores)
+    assert solver_budget.main(["--impl", "c", "--budget", "1/1", "20/50", *common]) == 0
+    assert solver_budget.main(["--impl", "jax", "--budget", "20/50", *common]) == 0
     out = capsys.readouterr().out
-    assert rc == 0
     rows = {tuple(r.split(" | ")[:2]): r.split(" | ") for r in out.splitlines() if " | " in r and "|" != r[0]}
     # 20/50 is C MuJoCo's own converged answer, and it converges there
     assert rows[("C MuJoCo", "20/50")][2:7] == ["0.0e+00 / 0.0e+00"] * 3 + ["0.0%", "-"]

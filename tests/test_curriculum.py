@@ -90,7 +90,6 @@ def test_task_values_reach_the_env_without_recompiling():
     import jax.numpy as jnp
 
     from mjx_biped.env import BipedEnv
-    from mjx_biped.task import task_values
 
     cfg = load_config("navigate")
     env = BipedEnv(cfg)
@@ -113,13 +112,14 @@ def test_task_values_reach_the_env_without_recompiling():
         headings.append(np.abs(np.angle(np.exp(1j * off))).max())
     assert len(traces) == 1  # one trace for all three stages
     assert counts[0] <= 2 < counts[1] and headings[0] <= np.deg2rad(30) + 1e-4 < headings[2]
-    # the reward reads its shaping from the state too
-    s = env.reset(jax.random.PRNGKey(1))
-    base = task_values(cfg.env)
-    sharp = jax.tree.map(jnp.asarray, base)
+    # the reward reads its shaping from the state too: one compiled step serves both values
+    s = jax.jit(env.reset)(jax.random.PRNGKey(1))
+    sharp = jax.tree.map(lambda x: x, s.task)
     sharp["reward"]["goal_k"] = jnp.asarray(3.0, jnp.float32)
-    a = env.step(s, jnp.zeros(12))
-    b = env.step(s.replace(task=sharp), jnp.zeros(12))
+    step = jax.jit(env.step)
+    a = step(s, jnp.zeros(12))
+    b = step(s.replace(task=sharp), jnp.zeros(12))
+    assert step._cache_size() == 1
     d = float(a.metrics["distance_to_goal"])
     assert float(a.metrics["goal"]) == pytest.approx(0.95 * np.exp(-cfg.env.reward.goal_k * d), rel=1e-5)
     assert float(b.metrics["goal"]) == pytest.approx(0.95 * np.exp(-3.0 * d), rel=1e-5)

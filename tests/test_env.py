@@ -48,65 +48,82 @@ def test_pure_functional(env, jit_reset, jit_step):
     assert len(phases) > 3  # random initial phase
 
 
-def test_vmap_equals_separate_steps(env, jit_reset, jit_step, vmap_step):
-    keys = jax.random.split(jax.random.PRNGKey(7), 4)
+def test_a_step_returns_the_types_it_was_given_whatever_the_actions_type(env):
+    """The state is a fixed point of the step's types: a weakly typed or float64 action does not make
+    the next step another signature (another compile) by being stored in the state."""
+    s = jax.eval_shape(env.reset, jax.random.PRNGKey(0))
+    aval = lambda x: (x.shape, x.dtype, x.weak_type)  # noqa: E731
+    for action in (jnp.full(12, 0.3), np.zeros(12), jnp.zeros(12, jnp.bfloat16)):
+        out = jax.eval_shape(env.step, s, action)
+        assert jax.tree.structure(out) == jax.tree.structure(s)
+        assert jax.tree.leaves(jax.tree.map(aval, out)) == jax.tree.leaves(jax.tree.map(aval, s)), action.dtype
+
+
+@pytest.fixture(scope="module")
+def batch_step(env):
+    """The trainer's batch step (vmap, auto-reset, episode statistics) compiled once for 4 envs; it is the
+    same with or without staggered starts (only the reset differs)."""
+    from mjx_biped.brax_adapter import TrainingWrapper
+
+    return jax.jit(TrainingWrapper(env).step)
+
+
+def _on_device(tree):
+    """``tree`` with every leaf committed to the device: jit keys its cache on each leaf's commitment too (and
+    its outputs keep their inputs'), so the eager reset's mix of both kinds would compile the step again."""
+    return jax.device_put(tree, jax.devices()[0])
+
+
+def _batch_reset(env, key, n: int = 4, stagger: bool = False):
+    from mjx_biped.brax_adapter import TrainingWrapper
+
+    return _on_device(TrainingWrapper(env, stagger=stagger).reset(jax.random.split(key, n)))
+
+
+def test_the_batch_step_equals_separate_steps(env, jit_reset, jit_step, batch_step):
+    keys = jax.random.split(jax.random.PRNGKey(7), 4)  # the keys _batch_reset gives the envs
     actions = jax.random.uniform(jax.random.PRNGKey(8), (4, 12), minval=-1, maxval=1)
-    states = [jit_reset(k) for k in keys]
-    batched = jax.tree.map(lambda *x: jnp.stack(x), *states)
-    out = vmap_step(batched, actions)
-    for i, s in enumerate(states):
-        single = jit_step(s, actions[i])
+    out = batch_step(_batch_reset(env, jax.random.PRNGKey(7)), actions)
+    assert float(out.done.sum()) == 0.0  # no auto-reset: each row is that env's own step
+    for i, k in enumerate(keys):
+        single = jit_step(jit_reset(k), actions[i])
         np.testing.assert_allclose(np.asarray(out.obs[i]), np.asarray(single.obs), rtol=1e-4, atol=1e-4)
         np.testing.assert_allclose(float(out.reward[i]), float(single.reward), rtol=1e-4, atol=1e-5)
         np.testing.assert_allclose(np.asarray(out.pipeline_state.qpos[i]), np.asarray(single.pipeline_state.qpos),
                                    rtol=1e-4, atol=1e-5)  # fmt: skip
 
 
-def test_no_nan_over_200_random_steps_with_resets(env):
-    from mjx_biped.brax_adapter import TrainingWrapper
-
-    wrapped = TrainingWrapper(env)
-
-    def run(key):
-        state = wrapped.reset(jax.random.split(key, 4))
-
-        def body(s, k):
-            a = jax.random.uniform(k, (4, 12), minval=-1, maxval=1)
-            s = wrapped.step(s, a)
-            return s, (s.obs, s.reward, s.done, s.info["episode_done"], s.phase)
-
-        return jax.lax.scan(body, state, jax.random.split(key, 200))
-
-    final, (obs, rew, done, ep_done, phase) = jax.jit(run)(jax.random.PRNGKey(11))
-    assert np.all(np.isfinite(np.asarray(obs))) and np.all(np.isfinite(np.asarray(rew)))
+def test_no_nan_over_200_random_steps_with_resets(env, batch_step):
+    s = _batch_reset(env, jax.random.PRNGKey(11))
+    rows = []
+    for k in jax.random.split(jax.random.PRNGKey(12), 200):
+        s = batch_step(s, jax.random.uniform(k, (4, 12), minval=-1, maxval=1))
+        rows.append([np.asarray(x) for x in (s.obs, s.reward, s.done, s.info["episode_done"], s.phase)])
+    obs, rew, done, ep_done, phase = (np.stack(x) for x in zip(*rows))
+    assert np.all(np.isfinite(obs)) and np.all(np.isfinite(rew))
     assert float(done.sum()) >= 4, "random actions should end episodes (falls) and trigger resets"
-    np.testing.assert_array_equal(np.asarray(done), np.asarray(ep_done))
+    np.testing.assert_array_equal(done, ep_done)
     # fresh randomness: phases right after resets are not all the same
-    after = np.asarray(phase)[np.asarray(done) > 0]
-    assert len(set(after.tolist())) > 1
-    ep = final.info["episode_metrics"]
-    assert float(jnp.max(ep["length"])) > 0
+    assert len(set(phase[done > 0].tolist())) > 1
+    assert float(jnp.max(s.info["episode_metrics"]["length"])) > 0
 
 
-def test_staggered_first_episodes_are_spread_and_not_counted(env):
-    from mjx_biped.brax_adapter import TrainingWrapper
-
+def test_staggered_first_episodes_are_spread_and_not_counted(env, batch_step):
     n = env.config.episode_length
-    wrapped = TrainingWrapper(env, stagger=True)
-    start = wrapped.reset(jax.random.split(jax.random.PRNGKey(3), 64))
+    start = _batch_reset(env, jax.random.PRNGKey(3), 64, stagger=True)
     counts = np.asarray(start.step_count)
     assert counts.min() >= 0 and counts.max() < n and len(set(counts.tolist())) > 32
     np.testing.assert_array_equal(np.asarray(start.info["partial"]), (counts > 0).astype(np.float32))
 
-    # two envs one step before truncation: the staggered one's episode is not published
-    two = jax.tree.map(lambda x: x[:2], start)
-    info = dict(two.info, partial=jnp.array([1.0, 0.0]))
-    two = two.replace(step_count=jnp.full((2,), n - 1, jnp.int32), info=info)
-    out = jax.jit(wrapped.step)(two, jnp.zeros((2, 12)))
-    np.testing.assert_array_equal(np.asarray(out.done), [1.0, 1.0])
-    np.testing.assert_array_equal(np.asarray(out.info["episode_done"]), [0.0, 1.0])
-    np.testing.assert_array_equal(np.asarray(out.info["partial"]), [0.0, 0.0])
-    np.testing.assert_array_equal(np.asarray(out.step_count), [0, 0])
+    # envs one step before truncation: the staggered ones' episodes are not published
+    four = jax.tree.map(lambda x: x[:4], start)
+    info = dict(four.info, partial=jnp.array([1.0, 0.0, 1.0, 0.0]))
+    four = _on_device(four.replace(step_count=jnp.full((4,), n - 1, jnp.int32), info=info))
+    out = batch_step(four, jnp.zeros((4, 12)))
+    np.testing.assert_array_equal(np.asarray(out.done), [1.0, 1.0, 1.0, 1.0])
+    np.testing.assert_array_equal(np.asarray(out.info["episode_done"]), [0.0, 1.0, 0.0, 1.0])
+    np.testing.assert_array_equal(np.asarray(out.info["partial"]), [0.0, 0.0, 0.0, 0.0])
+    np.testing.assert_array_equal(np.asarray(out.step_count), [0, 0, 0, 0])
     assert float(out.info["episode_metrics"]["length"][0]) == 0.0
 
 
@@ -142,17 +159,21 @@ def test_termination_penalty_is_paid_once_on_the_step_that_ends_the_episode(jit_
     assert float(standing.reward) == pytest.approx(float(standing_free.reward), abs=1e-6)
 
 
+# strongly typed, like jnp.zeros(12): the session's compiled step serves it (a weak type is another signature)
+ACTION = jnp.full(12, 0.3, jnp.float32)
+
+
 def _walked(jit_reset, jit_step, steps: int = 3):
     """A state a few steps into an episode, so that the base has moved from its start."""
     s = jit_reset(jax.random.PRNGKey(0))
     for _ in range(steps):
-        s = jit_step(s, jnp.full(12, 0.3))
+        s = jit_step(s, ACTION)
     return s
 
 
 def test_progress_pays_the_closing_speed_from_the_states_own_base_position(env, jit_reset, jit_step):
     s = _walked(jit_reset, jit_step)  # the task value below changes nothing compiled
-    off, on = (jit_step(_with_reward(s, progress_weight=w), jnp.full(12, 0.3)) for w in (0.0, 2.0))
+    off, on = (jit_step(_with_reward(s, progress_weight=w), ACTION) for w in (0.0, 2.0))
     goal = np.asarray(s.scenario.goal_xy)
     before, after = np.asarray(s.pipeline_state.qpos[:2]), np.asarray(on.pipeline_state.qpos[:2])
     speed = (np.linalg.norm(before - goal) - np.linalg.norm(after - goal)) / env.dt

@@ -1,4 +1,4 @@
-"""Fault injection at random moments: ten sessions of a run killed with SIGKILL, each resumed, ending whole.
+"""Fault injection at random moments: six sessions of a run killed with SIGKILL, each resumed, ending whole.
 
 A file of its own, so that the suite's workers run it beside tests/test_faults.py.
 """
@@ -16,15 +16,15 @@ from test_faults import _whole
 
 
 @pytest.mark.timeout(1500)
-def test_ten_kills_at_random_moments_then_resumed_to_the_same_end(tmp_path):
-    """SIGKILL at a random moment of 10 sessions (inside calls, checkpoints, logs, the export), each resumed."""
+def test_six_kills_at_random_moments_then_resumed_to_the_same_end(tmp_path):
+    """SIGKILL at a random moment of 6 sessions (inside calls, checkpoints, logs, the export), each resumed."""
     out, total = tmp_path / "run", 25600
     args = ["--config", "smoke", "--set", f"train.num_timesteps={total}", "--set", "train.log_every_steps=640",
             "--set", "train.checkpoint_every_steps=1280", "--set", "env.episode_length=40",
             "--output", str(out)]  # fmt: skip
     rng = np.random.default_rng(7)
     kills = 0
-    for _ in range(10):
+    for _ in range(6):  # each session is a start (~25 s on 2 cores): six cover calls, checkpoints and logs
         cmd = [sys.executable, str(ROOT / "train.py"), *(args if not out.exists() else ["--resume", str(out)])]
         proc = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
                                 env=dict(os.environ))  # fmt: skip
@@ -38,7 +38,7 @@ def test_ten_kills_at_random_moments_then_resumed_to_the_same_end(tmp_path):
         kills += proc.wait(timeout=60) == -9
         proc.stdout.close()
         _whole(out)  # whatever the moment, every file that exists reads whole
-    assert kills >= 8  # most sessions were still working when killed
+    assert kills >= 5  # most sessions were still working when killed
     r = run_train(["--resume", str(out)], cwd=tmp_path)
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-3000:]
     steps = _whole(out)

@@ -35,7 +35,8 @@ def test_wheel_installs_and_trains_and_rolls_out_away_from_the_checkout(tmp_path
     r = subprocess.run([sys.executable, "-c", code, str(site)], capture_output=True, text=True, timeout=120, env=env,
                        cwd=work)  # fmt: skip
     assert r.returncode == 0 and "paper the whole task" in r.stdout, r.stderr[-2000:]
-    tiny = ["--set", "train.num_timesteps=640", "--set", "train.log_every_steps=640", "--set", "env.episode_length=20"]
+    # conftest.TINY's env: the compiled programs may come from the session's cache (its key has no source paths)
+    tiny = ["--set", "train.num_timesteps=640", "--set", "train.log_every_steps=640", "--set", "env.episode_length=40"]
     train = [sys.executable, "-m", "mjx_biped.cli", "--config", "smoke", "--output", "run", *tiny]
     r = subprocess.run(train, capture_output=True, text=True, timeout=600, env=env, cwd=work)
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]

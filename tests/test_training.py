@@ -336,10 +336,10 @@ def test_init_from_warm_starts_a_changed_task(smoke_run):
 def test_sigterm_mid_call_stops_within_seconds_with_a_checkpoint_and_a_policy(tmp_path):
     """A call takes far longer than the stop may: the run drops it, checkpoints the last finished one."""
     out = tmp_path / "run"
-    # calls of 256 iterations (about 60 s on 2 cores): SIGTERM lands inside the second
+    # calls of 128 iterations (about 30 s on 2 cores, 6 x the stop's 5 s grace): SIGTERM lands inside the second
     sets = [
         "train.num_timesteps=400000",
-        "train.iterations_per_call=256",
+        "train.iterations_per_call=128",
         "env.episode_length=40",
         "train.checkpoint_every_steps=1",
     ]
@@ -368,11 +368,11 @@ def test_sigterm_mid_call_stops_within_seconds_with_a_checkpoint_and_a_policy(tm
     text = "".join(lines) + rest
     assert proc.returncode == 0, text[-3000:]
     # The loop gives a call 5 s of grace; waiting for the call instead would take the rest of its
-    # ~60 s, and so would the outputs or the exit if anything in them queued behind it on the device.
+    # ~30 s, and so would the outputs or the exit if anything in them queued behind it on the device.
     assert drop_s is not None and drop_s < 20, f"the stop was seen after {drop_s} s"
-    assert exit_s < 45, f"the process exited {exit_s:.1f} s after SIGTERM"
+    assert exit_s < 35, f"the process exited {exit_s:.1f} s after SIGTERM"
     steps = sorted(int(p.name) for p in (out / "checkpoints").iterdir() if p.name.isdigit())
-    assert steps == [640 * 256]  # the first call's state: the dropped one is not saved
+    assert steps == [640 * 128]  # the first call's state: the dropped one (had it been waited for) is not saved
     assert (out / "policy.npz").is_file() and (out / "summary.json").is_file()
 
 
