@@ -114,12 +114,18 @@ def test_task_values_reach_the_env_without_recompiling():
     assert counts[0] <= 2 < counts[1] and headings[0] <= np.deg2rad(30) + 1e-4 < headings[2]
     # the reward reads its shaping from the state too: one compiled step serves both values
     s = jax.jit(env.reset)(jax.random.PRNGKey(1))
-    sharp = jax.tree.map(lambda x: x, s.task)
+    sharp = jax.tree.map(lambda x: x, s.task)  # new dicts, the same leaves
     sharp["reward"]["goal_k"] = jnp.asarray(3.0, jnp.float32)
-    step = jax.jit(env.step)
+    step_traces = []
+
+    def step(state, action):
+        step_traces.append(1)
+        return env.step(state, action)
+
+    step = jax.jit(step)
     a = step(s, jnp.zeros(12))
     b = step(s.replace(task=sharp), jnp.zeros(12))
-    assert step._cache_size() == 1
+    assert len(step_traces) == 1
     d = float(a.metrics["distance_to_goal"])
     assert float(a.metrics["goal"]) == pytest.approx(0.95 * np.exp(-cfg.env.reward.goal_k * d), rel=1e-5)
     assert float(b.metrics["goal"]) == pytest.approx(0.95 * np.exp(-3.0 * d), rel=1e-5)
