@@ -74,16 +74,16 @@ def _on_device(tree):
     return jax.device_put(tree, jax.devices()[0])
 
 
-def _batch_reset(env, key, n: int = 4, stagger: bool = False):
+def _batch_reset(env, keys, stagger: bool = False):
     from mjx_biped.brax_adapter import TrainingWrapper
 
-    return _on_device(TrainingWrapper(env, stagger=stagger).reset(jax.random.split(key, n)))
+    return _on_device(TrainingWrapper(env, stagger=stagger).reset(keys))
 
 
 def test_the_batch_step_equals_separate_steps(env, jit_reset, jit_step, batch_step):
-    keys = jax.random.split(jax.random.PRNGKey(7), 4)  # the keys _batch_reset gives the envs
+    keys = jax.random.split(jax.random.PRNGKey(7), 4)
     actions = jax.random.uniform(jax.random.PRNGKey(8), (4, 12), minval=-1, maxval=1)
-    out = batch_step(_batch_reset(env, jax.random.PRNGKey(7)), actions)
+    out = batch_step(_batch_reset(env, keys), actions)
     assert float(out.done.sum()) == 0.0  # no auto-reset: each row is that env's own step
     for i, k in enumerate(keys):
         single = jit_step(jit_reset(k), actions[i])
@@ -94,7 +94,7 @@ def test_the_batch_step_equals_separate_steps(env, jit_reset, jit_step, batch_st
 
 
 def test_no_nan_over_200_random_steps_with_resets(env, batch_step):
-    s = _batch_reset(env, jax.random.PRNGKey(11))
+    s = _batch_reset(env, jax.random.split(jax.random.PRNGKey(11), 4))
     rows = []
     for k in jax.random.split(jax.random.PRNGKey(12), 200):
         s = batch_step(s, jax.random.uniform(k, (4, 12), minval=-1, maxval=1))
@@ -110,7 +110,7 @@ def test_no_nan_over_200_random_steps_with_resets(env, batch_step):
 
 def test_staggered_first_episodes_are_spread_and_not_counted(env, batch_step):
     n = env.config.episode_length
-    start = _batch_reset(env, jax.random.PRNGKey(3), 64, stagger=True)
+    start = _batch_reset(env, jax.random.split(jax.random.PRNGKey(3), 64), stagger=True)
     counts = np.asarray(start.step_count)
     assert counts.min() >= 0 and counts.max() < n and len(set(counts.tolist())) > 32
     np.testing.assert_array_equal(np.asarray(start.info["partial"]), (counts > 0).astype(np.float32))
@@ -160,7 +160,7 @@ def test_termination_penalty_is_paid_once_on_the_step_that_ends_the_episode(jit_
 
 
 # strongly typed, like jnp.zeros(12): the session's compiled step serves it (a weak type is another signature)
-ACTION = jnp.full(12, 0.3, jnp.float32)
+ACTION = np.full(12, 0.3, np.float32)
 
 
 def _walked(jit_reset, jit_step, steps: int = 3):
