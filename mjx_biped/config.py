@@ -584,9 +584,9 @@ def parse_override(text: str) -> tuple[str, Any]:
 
 def resolve_config_path(path_or_name: str | Path) -> Path:
     p = Path(path_or_name)
-    if p.suffix in (".yaml", ".yml") or p.exists():
-        if not p.exists():
-            raise ConfigError("", f"config file not found: {p}")
+    if p.suffix in (".yaml", ".yml") or p.is_file():  # a folder named like a config (a run's) is not one
+        if not p.is_file():
+            raise ConfigError("", f"config file not found: {p}" + (" (it is a folder)" if p.is_dir() else ""))
         return p
     from mjx_biped.resources import data_dir
 

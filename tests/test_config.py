@@ -215,7 +215,7 @@ def test_every_declared_rule_rejects_a_value_just_outside_it(name, default, rule
     config_from_dict({}, [(name, list(default) if isinstance(default, tuple) else default)])  # the default passes
 
 
-def test_a_config_extends_its_base_and_is_named_for_its_own_file(tmp_path):
+def test_a_config_extends_its_base_and_is_named_for_its_own_file(tmp_path, monkeypatch):
     import dataclasses
 
     robust, plain = load_config("navigate_robust"), load_config("navigate")
@@ -229,3 +229,11 @@ def test_a_config_extends_its_base_and_is_named_for_its_own_file(tmp_path):
     (tmp_path / "c.yaml").write_text("base: paper\nenv:\n  sim:\n    kp: [1, 2, 3, 4, 5, 6]\n")
     c = load_config(tmp_path / "c.yaml")
     assert c.name == "c" and c.env.sim.kp == (1, 2, 3, 4, 5, 6) and c.env.sim.kd == load_config("paper").env.sim.kd
+    # a folder named like a config where the command runs (a run called paper) is not read as the config
+    (tmp_path / "paper").mkdir()
+    monkeypatch.chdir(tmp_path)
+    assert load_config("paper") == load_config(ROOT / "configs" / "paper.yaml")
+    assert load_config("c.yaml").env.sim.kp == (1, 2, 3, 4, 5, 6)
+    (tmp_path / "d.yaml").mkdir()
+    with pytest.raises(ConfigError, match="not found: d.yaml [(]it is a folder[)]"):
+        load_config("d.yaml")
