@@ -66,12 +66,13 @@ def _time(fn, x, repeats: int, inner: int):
 
 
 def varied_states(cfg, num_envs: int, warm_steps: int, seed: int = 0):
-    """A batch of standing robots after ``warm_steps`` physics steps towards random joint targets."""
+    """The MJX model, its batched step (jitted) and a batch of standing robots after ``warm_steps`` of it
+    towards random joint targets (varied contacts). The step is the one :func:`breakdown` times: one compile."""
     import jax
     import jax.numpy as jnp
     from mujoco import mjx
 
-    from mjx_biped.batching import vmap_chunked
+    from mjx_biped.batching import vmap_chunked  # plain vmap on GPUs; bounded chunks on the CPU (hangs)
     from mjx_biped.robot_model import build_model
 
     model, info = build_model(cfg.env)
@@ -79,20 +80,21 @@ def varied_states(cfg, num_envs: int, warm_steps: int, seed: int = 0):
     key = jax.random.PRNGKey(seed)
     ctrl = jnp.asarray(info.default_pose) + 0.3 * jax.random.uniform(key, (num_envs, 12), minval=-1, maxval=1)
     d0 = mjx.make_data(model).replace(qpos=jnp.asarray(info.init_qpos))
-    batch = jax.vmap(lambda c: d0.replace(ctrl=c))(ctrl)
-    run = jax.jit(lambda d: jax.lax.fori_loop(0, warm_steps, lambda _, x: vmap_chunked(lambda o: mjx.step(m, o))(x), d))
-    return m, run(batch)
+    d = jax.vmap(lambda c: d0.replace(ctrl=c))(ctrl)
+    step = jax.jit(vmap_chunked(lambda x: mjx.step(m, x)))
+    for _ in range(warm_steps):
+        d = step(d)
+    return m, step, d
 
 
 def breakdown(cfg, num_envs: int, repeats: int, inner: int, warm_steps: int) -> list[list]:
     import jax
-    from mujoco import mjx
 
-    from mjx_biped.batching import vmap_chunked  # plain vmap on GPUs; bounded chunks on the CPU (hangs)
+    from mjx_biped.batching import vmap_chunked
 
-    m, d = varied_states(cfg, num_envs, warm_steps)
+    m, step, d = varied_states(cfg, num_envs, warm_steps)
     rows = []
-    full, _ = _time(jax.jit(vmap_chunked(lambda x: mjx.step(m, x))), d, repeats, inner)
+    full, _ = _time(step, d, repeats, inner)
     x = d
     for name, fn in stages():
         t, x = _time(jax.jit(vmap_chunked(lambda one, fn=fn: fn(m, one))), x, repeats, inner)  # x: the next input
