@@ -132,18 +132,17 @@ def test_task_values_reach_the_env_without_recompiling():
 
 
 @pytest.mark.timeout(1500)
-def test_curriculum_run_logs_stages_evaluates_and_resumes_in_its_stage(tmp_path):
-    cfg_path = tmp_path / "cur.yaml"
+def test_curriculum_run_logs_stages_evaluates_and_resumes_in_its_stage(smoke_run, tmp_path):
     import yaml
 
-    from mjx_biped.config import config_to_dict
-
-    d = config_to_dict(_cfg(num_envs=16, num_timesteps=1920, log_every_steps=640, checkpoint_every_steps=640,
-                            eval_episodes=4))  # fmt: skip
-    d["env"]["episode_length"] = 30
-    d["ppo"].update(policy_hidden=[32, 32], value_hidden=[32, 32], unroll_length=10, batch_size=16,
-                    num_minibatches=4, num_updates_per_batch=1)  # fmt: skip
-    cfg_path.write_text(yaml.safe_dump(d))
+    # the smoke run's env and networks (conftest's TINY): after it, its training step loads from the cache
+    far = {**STAGES[1], "set": {**STAGES[1]["set"], "reward.start_weight": -50.0}}  # pays every step near the start
+    cfg_path = tmp_path / "cur.yaml"
+    cfg_path.write_text(yaml.safe_dump({
+        "base": "smoke", "env": {"episode_length": 40}, "curriculum": {"stages": [STAGES[0], far, STAGES[2]]},
+        "train": {"num_timesteps": 1920, "log_every_steps": 640, "checkpoint_every_steps": 640,
+                  "eval_every_steps": 640, "eval_episodes": 4},
+    }))  # fmt: skip
     out = tmp_path / "run"
     r = run_train(["--config", str(cfg_path), "--output", str(out)], cwd=tmp_path)
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-3000:]
@@ -152,10 +151,10 @@ def test_curriculum_run_logs_stages_evaluates_and_resumes_in_its_stage(tmp_path)
         rows = list(csv.DictReader(f))
     assert [float(x["curriculum/stage"]) for x in rows] == [0.0, 0.0, 1.0]
     assert [float(x["curriculum/scenario.start_heading_deg"]) for x in rows] == [0.0, 0.0, 90.0]
-    # the running envs got the new task: every fall and collision after the change pays stage 2's -500
-    ends = [float(x["episode/fall"]) + float(x["episode/collision"]) for x in rows]
+    # the running envs got the new task: stage 2's start term (up to -50 a step) is in the episodes after the
+    # change (the first call's 40-step episodes end as it does: its row has none)
     returns = [float(x["episode/return"]) for x in rows]
-    assert ends[2] > 0.1 and returns[2] < -400 * ends[2] + 10 and min(returns[:2]) > -50
+    assert np.isnan(returns[0]) and returns[1] > -50 and returns[2] < -500, returns
     assert all(x["eval/success_rate"] != "" for x in rows)  # the trainer's evaluation ran each call
     rates = [float(rows[-1][f"eval/{k}_rate"]) for k in ("success", "collision", "fall", "timeout")]
     assert sum(rates) == pytest.approx(1.0)
