@@ -8,6 +8,8 @@ import os
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
 # The many train.py subprocesses compile the same programs (a run, then its resume): a compilation
 # cache of this session only lets the later ones load them. It starts empty, so nothing stale is read.
+# Every program goes in, however small: a start's ~50 tiny eager ones (network init, key splits) then
+# load instead of compiling (a warm smoke start 17.2 -> 14.4 s on 2 cores; the big ones load either way).
 if "JAX_COMPILATION_CACHE_DIR" not in os.environ:
     import atexit
     import shutil
@@ -15,7 +17,7 @@ if "JAX_COMPILATION_CACHE_DIR" not in os.environ:
 
     os.environ["JAX_COMPILATION_CACHE_DIR"] = tempfile.mkdtemp(prefix="mjx_biped_tests_jax_cache_")
     atexit.register(shutil.rmtree, os.environ["JAX_COMPILATION_CACHE_DIR"], True)
-    os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "1")
+    os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
 
 import subprocess  # noqa: E402
 import sys  # noqa: E402
