@@ -49,6 +49,14 @@ def pytest_collection_modifyitems(items) -> None:
     items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: within a file, its own order
 
 
+def csv_rows(path) -> list[dict]:
+    """A CSV file's rows (metrics.csv), each a dict of strings."""
+    import csv
+
+    with open(path) as f:
+        return list(csv.DictReader(f))
+
+
 def run_train(args, cwd, env=None, timeout=600):
     return subprocess.run(
         [sys.executable, str(ROOT / "train.py"), *args], capture_output=True, text=True, timeout=timeout, cwd=cwd,

@@ -1,6 +1,5 @@
 """Files written whole or not at all, and a resume that survives a damaged newest checkpoint (and logs honestly)."""
 
-import csv
 import math
 import shutil
 import signal
@@ -10,7 +9,7 @@ import time
 
 import numpy as np
 import pytest
-from conftest import ROOT
+from conftest import ROOT, csv_rows
 from conftest import run_train as _train
 
 from mjx_biped import atomic
@@ -78,7 +77,7 @@ def test_resume_skips_a_damaged_newest_checkpoint_and_continues(smoke_run, tmp_p
     assert (run / "damaged_checkpoints" / str(steps[-1])).is_dir()  # kept for a look, out of the way
     final = sorted(int(p.name) for p in ckdir.iterdir() if p.name.isdigit())
     assert final[-1] == total and "Traceback" not in r.stderr
-    rows = list(csv.DictReader((run / "metrics.csv").open()))
+    rows = csv_rows(run / "metrics.csv")
     steps_logged = [float(row["env_steps"]) for row in rows]
     assert steps_logged == sorted(set(steps_logged)) and steps_logged[-1] == total  # on from the intact one
     # and honestly: until every env has finished an episode begun after the resume (2 x 40 steps x 16 envs),

@@ -1,11 +1,10 @@
 """Curriculum: stages by steps and by evaluation success, traced task values, logs, resume."""
 
-import csv
 import json
 
 import numpy as np
 import pytest
-from conftest import run_train
+from conftest import csv_rows, run_train
 
 from mjx_biped import load_config
 from mjx_biped.config import config_from_dict
@@ -147,8 +146,7 @@ def test_curriculum_run_logs_stages_evaluates_and_resumes_in_its_stage(smoke_run
     r = run_train(["--config", str(cfg_path), "--output", str(out)], cwd=tmp_path)
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-3000:]
     assert "curriculum: stage 1/3 near" in r.stdout and "curriculum: stage 2/3 far from 1,280 env steps" in r.stdout
-    with open(out / "metrics.csv") as f:
-        rows = list(csv.DictReader(f))
+    rows = csv_rows(out / "metrics.csv")
     assert [float(x["curriculum/stage"]) for x in rows] == [0.0, 0.0, 1.0]
     assert [float(x["curriculum/scenario.start_heading_deg"]) for x in rows] == [0.0, 0.0, 90.0]
     # the running envs got the new task: stage 2's start term (up to -50 a step) is in the episodes after the

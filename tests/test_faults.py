@@ -1,11 +1,10 @@
 """Fault injection: a run killed at each kind of point, and one whose disk fills, resumes to the same end."""
 
-import csv
 import json
 
 import numpy as np
 import pytest
-from conftest import run_train
+from conftest import csv_rows, run_train
 
 ARGS = ["--config", "smoke", "--set", "train.num_timesteps=5120", "--set", "train.log_every_steps=640",
         "--set", "train.checkpoint_every_steps=1280", "--set", "train.keep_checkpoints=3",
@@ -17,8 +16,7 @@ FAULTS = [("call:3", "a finished call"), ("checkpoint:1", "orbax done, file list
 
 def _whole(out):
     """Every file of the run directory reads: config, metrics (unique, sorted), summary, policy."""
-    with open(out / "metrics.csv") as f:
-        steps = [float(r["env_steps"]) for r in csv.DictReader(f)]
+    steps = [float(r["env_steps"]) for r in csv_rows(out / "metrics.csv")]
     assert steps == sorted(set(steps)), steps
     assert (out / "config.yaml").read_text().strip()
     if (out / "summary.json").exists():

@@ -1,13 +1,9 @@
-import csv
 import warnings
+
+from conftest import csv_rows
 
 from mjx_biped.metrics_log import MetricsLog
 from mjx_biped.plotting import learning_curves, learning_figure, read_csv
-
-
-def _rows(path):
-    with open(path) as f:
-        return list(csv.DictReader(f))
 
 
 def test_late_metrics_widen_the_csv_and_resume_trims(tmp_path):
@@ -15,16 +11,16 @@ def test_late_metrics_widen_the_csv_and_resume_trims(tmp_path):
     log.write({"env_steps": 100, "sps": 1.0, "episode/return": 2.0})
     log.write({"env_steps": 200, "sps": 1.0, "episode/return": 3.0, "eval/success_rate": 0.5})
     log.write({"env_steps": 300, "sps": 1.0, "episode/return": 4.0})
-    rows = _rows(tmp_path / "metrics.csv")
+    rows = csv_rows(tmp_path / "metrics.csv")
     assert [r["eval/success_rate"] for r in rows] == ["", "0.5", ""]
     data = read_csv(tmp_path / "metrics.csv")
     assert data["eval/success_rate"][1] == 0.5
     assert learning_curves(tmp_path / "metrics.csv", tmp_path / "lc.png").stat().st_size > 0
     # a resume from step 200 drops the later row and keeps the header
     resumed = MetricsLog(tmp_path, total_steps=300, resume_step=200, tensorboard=False)
-    assert [float(r["env_steps"]) for r in _rows(tmp_path / "metrics.csv")] == [100.0, 200.0]
+    assert [float(r["env_steps"]) for r in csv_rows(tmp_path / "metrics.csv")] == [100.0, 200.0]
     resumed.write({"env_steps": 300, "sps": 1.0, "episode/return": 5.0})
-    assert [r["episode/return"] for r in _rows(tmp_path / "metrics.csv")] == ["2.0", "3.0", "5.0"]
+    assert [r["episode/return"] for r in csv_rows(tmp_path / "metrics.csv")] == ["2.0", "3.0", "5.0"]
 
 
 def test_curves_of_a_run_shorter_than_an_episode(tmp_path):

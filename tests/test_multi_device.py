@@ -4,19 +4,13 @@ A file of its own: its programs are its own (none is the smoke run's), so a work
 another compiles the smoke run.
 """
 
-import csv
 import os
 import subprocess
 import sys
 
 import numpy as np
 import pytest
-
-
-def _csv(path):
-    with open(path) as f:
-        return list(csv.DictReader(f))
-
+from conftest import csv_rows
 
 EQUIV = """
 import sys, numpy as np, jax, optax
@@ -69,7 +63,7 @@ def test_two_virtual_devices_match_one_write_once_and_resume(tmp_path):
     assert float(out[1]["moved"]) > 100 * max(gap, 2e-6), (float(out[1]["moved"]), gap)
 
     assert "16 envs on 2 x cpu" in r.stdout and f"resumed {run / 'checkpoints'}" in r.stdout
-    rows = _csv(run / "metrics.csv")
+    rows = csv_rows(run / "metrics.csv")
     assert [float(x["env_steps"]) for x in rows] == [160.0, 320.0, 480.0]  # written once, not per device
     steps = sorted(int(p.name) for p in (run / "checkpoints").iterdir() if p.name.isdigit())
     assert steps[-1] == 480

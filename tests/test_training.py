@@ -1,6 +1,5 @@
 """Training end to end on the CPU: smoke run, outputs, SIGKILL + resume, SIGTERM, errors."""
 
-import csv
 import json
 import signal
 import subprocess
@@ -10,13 +9,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import ROOT
+from conftest import ROOT, csv_rows
 from conftest import run_train as _train
-
-
-def _csv(path):
-    with open(path) as f:
-        return list(csv.DictReader(f))
 
 
 def test_smoke_run_writes_everything(smoke_run):
@@ -26,7 +20,7 @@ def test_smoke_run_writes_everything(smoke_run):
     assert any((out / "tb").iterdir())
     steps = sorted(int(p.name) for p in (out / "checkpoints").iterdir() if p.name.isdigit())
     assert steps[-1] == 2560 and len(steps) <= 2  # keep_checkpoints=2, final kept
-    rows = _csv(out / "metrics.csv")
+    rows = csv_rows(out / "metrics.csv")
     assert [float(r["env_steps"]) for r in rows] == [640.0 * i for i in range(1, 5)]
     for key in ("episode/return", "episode/length", "episode/success", "episode/collision", "episode/fall",
                 "episode/term/foot_force", "loss/total_loss", "sps"):  # fmt: skip
@@ -179,7 +173,7 @@ def test_sigkill_then_resume_continues(smoke_run, tmp_path):
             proc.kill()
     saved = sorted(int(p.name) for p in ckdir.iterdir() if p.name.isdigit())
     killed_at = saved[-1]
-    rows_before = _csv(out / "metrics.csv")
+    rows_before = csv_rows(out / "metrics.csv")
     count_before = _opt_count(ckdir, killed_at)
     per_iter = 4 * 2  # num_minibatches * num_updates_per_batch of configs/smoke.yaml
     # the warm start's optimizer went on counting: the source's updates, then this run's
@@ -195,13 +189,13 @@ def test_sigkill_then_resume_continues(smoke_run, tmp_path):
     iters = (total - killed_at) // 640
     assert _opt_count(ckdir, final) == count_before + per_iter * iters
     # the curve continues from the checkpoint: no restart, no duplicate rows
-    steps = [float(row["env_steps"]) for row in _csv(out / "metrics.csv")]
+    steps = [float(row["env_steps"]) for row in csv_rows(out / "metrics.csv")]
     assert steps == sorted(set(steps)) and steps[-1] == total
     # the rows up to the checkpoint are the killed run's own, unchanged; the ones it logged after it are gone
     kept = lambda rows: [(r["env_steps"], r["episode/return"]) for r in rows if float(r["env_steps"]) <= killed_at]  # noqa: E731
-    assert kept(_csv(out / "metrics.csv")) == kept(rows_before) and len(kept(rows_before)) == killed_at // 640
+    assert kept(csv_rows(out / "metrics.csv")) == kept(rows_before) and len(kept(rows_before)) == killed_at // 640
     # the wall-clock continues too (time-to-success must count the earlier session)
-    walls = {float(row["env_steps"]): float(row["wall_time_s"]) for row in _csv(out / "metrics.csv")}
+    walls = {float(row["env_steps"]): float(row["wall_time_s"]) for row in csv_rows(out / "metrics.csv")}
     assert walls[total] > walls[killed_at], "wall-clock restarted at the resume"
     summary = json.loads((out / "summary.json").read_text())
     assert summary["init_from"] == str(origin / "checkpoints") and summary["init_env_steps"] == 2560
