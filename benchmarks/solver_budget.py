@@ -33,6 +33,7 @@ measures what that costs in the physics, on states the policy actually visits:
 from __future__ import annotations
 
 import argparse
+import functools
 import sys
 import time
 from pathlib import Path
@@ -240,16 +241,12 @@ def main(argv=None) -> int:
                f"ms per forward (C: {n} states; MJX: batch of {max(n, args.batch)})"]  # fmt: skip
     rows = []
     for impl in args.impl:
-        solved = {}  # the reference budget is usually in the list too: one solve (for MJX, one compile) serves both
-
-        def solve(newton, ls, impl=impl, solved=solved):
-            if (newton, ls) in solved:
-                return solved[newton, ls]
+        # the reference budget is usually in the list too: one solve (for MJX, one compile) serves both
+        @functools.cache
+        def solve(newton, ls, impl=impl):
             if impl == "c":
-                out = c_forward(model, states, newton, ls)
-            else:
-                out = mjx_forward(env_cfg, states, impl, newton, ls, args.repeats, args.batch)
-            return solved.setdefault((newton, ls), out)
+                return c_forward(model, states, newton, ls)
+            return mjx_forward(env_cfg, states, impl, newton, ls, args.repeats, args.batch)
 
         own = solve(*REFERENCE[:2])  # the backend's own answer at the reference budget (its float precision)
         for newton, ls in args.budget:

@@ -24,7 +24,7 @@ def test_six_kills_at_random_moments_then_resumed_to_the_same_end(tmp_path):
             "--output", str(out)]  # fmt: skip
     rng = np.random.default_rng(7)
     kills = 0
-    for _ in range(6):  # each session is a start (~25 s on 2 cores): six cover calls, checkpoints and logs
+    for _ in range(6):  # each session is a start (~15 s on 2 cores): six cover calls, checkpoints and logs
         cmd = [sys.executable, str(ROOT / "train.py"), *(args if not out.exists() else ["--resume", str(out)])]
         proc = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
                                 env=dict(os.environ))  # fmt: skip
