@@ -15,6 +15,8 @@
 #                         together in one process), then runs/NAME.tgz under $OUT
 #   MODE trainbg NAME SECS ARGS... the same in the background (runs share the GPU); MODE wait waits for them
 #   MODE collect SECS     (a later call) wait up to SECS s for a detached session, then bring its files to $OUT
+#   MODE queue [N]        the first N (default: all) lines of scripts/gpu_queue.txt, the runs any session makes
+#                         the moment a GPU comes, most valuable first; a failing line does not stop the next
 #   MODE caches           Warp's compiled kernels and JAX's compiled programs to $OUT/caches.tgz; carried
 #                         back as .in/caches.tgz, setup puts them in place, so a fresh machine starts warm
 #   detach MODES...       as first word: run the modes in a session of their own, which outlives this call
@@ -120,6 +122,15 @@ run_mode() {
       XLA_PYTHON_CLIENT_PREALLOCATE=false train "$@" &
       ;;
     wait) wait ;;
+    queue)
+      local n=0 line
+      # each line is a mode with its arguments; comments and blank lines are skipped
+      while read -r -a line; do
+        [ ${#line[@]} -eq 0 ] || [[ ${line[0]} == \#* ]] && continue
+        n=$((n + 1)); [ -n "${1:-}" ] && [ "$n" -gt "$1" ] && break
+        echo "queue $n: ${line[*]}"
+        run_mode "${line[@]}" </dev/null || echo "queue $n: exit $? (${line[*]}); on to the next"
+      done < "${GPU_QUEUE:-scripts/gpu_queue.txt}" ;;
     collect)
       local t=0
       while [ ! -f $GS/done ] && [ "$t" -lt "$1" ]; do sleep 5; t=$((t + 5)); done
