@@ -2,14 +2,16 @@
 
 Measures, in one run on one machine:
   * ``env``: the training env (auto-reset wrapper, rewards, observation) under
-    jit(vmap), random actions, T steps fused in one lax.scan;
+    jit(vmap), random actions, T steps fused in one lax.scan; for ``--impl c``
+    its physics is C MuJoCo on ``env.sim.threads`` (``--threads``) host threads;
   * ``physics``: bare ``mjx.step`` on the same model (robot standing on stiff
-    PD servos so contacts stay active), T x substeps steps per call;
+    PD servos so contacts stay active), T x substeps steps per call (MJX only);
   * ``mujoco-cpu``: C MuJoCo's multithreaded ``mujoco.rollout`` of the same
     standing robot on all CPU cores (``--cpu-baseline``).
 
     python benchmarks/env_step.py --num-envs 64 256 --steps 20
     python benchmarks/env_step.py --num-envs 1024 4096 8192 16384 --cpu-baseline
+    python benchmarks/env_step.py --num-envs 64 256 --impl c jax --threads 1 2 --cpu-baseline
 """
 
 from __future__ import annotations
@@ -145,12 +147,13 @@ def main(argv=None) -> int:
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="config override, e.g. env.termination.detection=distance")  # fmt: skip
     p.add_argument("--num-envs", type=int, nargs="+", default=[64, 256])
-    p.add_argument("--impl", nargs="+", default=["auto"], choices=["auto", "jax", "warp"],
-                   help="MJX implementations to measure, each at every --num-envs (env.sim.impl)")  # fmt: skip
+    p.add_argument("--impl", nargs="+", default=["auto"], choices=["auto", "jax", "warp", "c"],
+                   help="simulators to measure, each at every --num-envs (env.sim.impl)")  # fmt: skip
     p.add_argument("--steps", type=int, default=20, help="control steps per timed call")
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--cpu-baseline", action="store_true", help="also time C MuJoCo's multithreaded rollout")
-    p.add_argument("--threads", type=int, default=os.cpu_count())
+    p.add_argument("--threads", type=int, nargs="+", default=[os.cpu_count()],
+                   help="host threads of impl=c (each a row) and of the C MuJoCo baseline")  # fmt: skip
     p.add_argument("--no-physics", action="store_true", help="skip the bare mjx.step measurement")
     p.add_argument("--no-record", action="store_true", help="do not append to benchmarks/RESULTS.md")
     p.add_argument("--timeout", type=int, default=600, help="seconds per num_envs before giving up (0: none)")
@@ -169,31 +172,34 @@ def main(argv=None) -> int:
 
     base = load_config(args.config, args.set)
     rows = []
-    for impl, n in [(i, n) for i in args.impl for n in args.num_envs]:
-        cfg = load_config(args.config, [*args.set, f"env.sim.impl={impl}"])
+    for impl, n, threads in [(i, n, t) for i in args.impl for n in args.num_envs for t in args.threads]:
+        cfg = load_config(args.config, [*args.set, f"env.sim.impl={impl}", f"env.sim.threads={threads}"])
+        impl = resolve_impl(cfg.env.sim)
+        if impl != "c" and threads != args.threads[0]:
+            continue  # MJX takes no thread count: one row per size
         if args.timeout and hasattr(signal, "SIGALRM"):
             signal.alarm(args.timeout)
         e = bench_env(cfg, n, args.steps, args.repeats)
-        row = [resolve_impl(cfg.env.sim), n, e["ctrl_sps"], e["phys_sps"], e["compile_s"]]
+        row = [impl, threads if impl == "c" else "-", n, e["ctrl_sps"], e["phys_sps"], e["compile_s"]]
+        ph = None if args.no_physics or impl == "c" else bench_physics(cfg, n, args.steps, args.repeats)
         if not args.no_physics:
-            ph = bench_physics(cfg, n, args.steps, args.repeats)
-            row += [ph["phys_sps"], ph["compile_s"]]
+            row += [ph["phys_sps"], ph["compile_s"]] if ph else ["-", "-"]
         if args.cpu_baseline:
-            c = bench_mujoco_cpu(cfg, n, args.steps, args.threads, repeats=args.repeats)
+            c = bench_mujoco_cpu(cfg, n, args.steps, threads, repeats=args.repeats)
             row += [c["best_phys_sps"]]
             if not args.no_physics:
-                row += [ph["phys_sps"] / c["best_phys_sps"]]
+                row += [ph["phys_sps"] / c["best_phys_sps"] if ph else e["phys_sps"] / c["best_phys_sps"]]
         rows.append(row)
         print(" ".join(f"{v:,.0f}" if isinstance(v, float) and v > 100 else str(v) for v in row), flush=True)
     if hasattr(signal, "SIGALRM"):
         signal.alarm(0)
-    headers = ["impl", "num_envs", "env ctrl steps/s", "env physics steps/s", "env compile s"]
+    headers = ["impl", "threads", "num_envs", "env ctrl steps/s", "env physics steps/s", "env compile s"]
     if not args.no_physics:
         headers += ["bare mjx.step physics steps/s", "mjx compile s"]
     if args.cpu_baseline:
-        headers += [f"C MuJoCo rollout physics steps/s ({args.threads} threads, best of {args.repeats})"]
+        headers += [f"C MuJoCo rollout physics steps/s (same threads, best of {args.repeats})"]
         if not args.no_physics:
-            headers += ["MJX / C MuJoCo"]
+            headers += ["MJX (impl=c: env) / C MuJoCo"]
     table = markdown_table(headers, rows)
     print(table)
     if not args.no_record:

@@ -47,8 +47,11 @@ class SimConfig:
     action_scale: float = field(0.5, **_POSITIVE)
     # target = smoothing * action + (1 - smoothing) * previous action
     target_smoothing: float = field(0.5, gt=0, le=1)
-    # MJX backend: "auto" takes warp on a CUDA GPU when warp-lang is installed, jax otherwise
-    impl: Literal["auto", "jax", "warp"] = "auto"
+    # the simulator: MJX's "jax" or "warp", or C MuJoCo ("c", on the host's cores); "auto" takes warp on a
+    # CUDA GPU when warp-lang is installed (jax there otherwise), c on a CPU (~9x faster than MJX there)
+    impl: Literal["auto", "jax", "warp", "c"] = "auto"
+    # impl=c's threads (0: every core this process may use)
+    threads: int = field(0, **_NONNEG)
     # Warp contact / constraint buffers per env (0: the most the model can produce, robot_model.buffer_sizes)
     naconmax: int = field(0, **_NONNEG)
     njmax: int = field(0, **_NONNEG)
@@ -66,6 +69,10 @@ class SimConfig:
             "control_dt",
             f"must be a whole multiple of physics_dt ({self.control_dt} / {self.physics_dt} = {ratio:g})",
         )
+        if self.impl == "c":  # Warp's own options: C MuJoCo has no such buffers or graphs
+            for name, default in (("graph_mode", "warp"), ("naconmax", 0), ("njmax", 0)):
+                _require(getattr(self, name) == default, name, f"is Warp's; impl=c cannot honour "
+                         f"{name}={getattr(self, name)!r} (leave it at {default!r} or use impl=warp)")  # fmt: skip
 
 
 @dataclasses.dataclass(frozen=True)

@@ -34,33 +34,40 @@ def segment_distance(p1, q1, p2, q2, xp=np):
     return xp.sqrt(dot(gap, gap))
 
 
-def capsule_gaps(xpos, xmat, radius, half_length, pairs, xp=np):
+def capsule_gaps(xpos, axis, radius, half_length, pairs, xp=np):
     """(P,) surface gaps of capsule geom pairs ``pairs`` (P, 2); negative = penetration.
 
-    ``xpos`` (ngeom, 3) and ``xmat`` (ngeom, 9 or 3x3) are the geoms' world
-    poses, ``radius`` and ``half_length`` (ngeom,) their sizes: the same
-    quantity as MuJoCo's capsule-capsule contact distance.
+    ``xpos`` (G, 3) and ``axis`` (G, 3) are the geoms' world centres and z axes (column 2 of
+    ``geom_xmat``: a capsule's axis), ``radius`` and ``half_length`` (G,) their sizes, ``pairs`` index
+    into them: the same quantity as MuJoCo's capsule-capsule contact distance.
     """
     pairs = np.asarray(pairs, dtype=int).reshape(-1, 2)
 
     def ends(idx):
-        axis = xp.reshape(xmat[idx], (-1, 3, 3))[:, :, 2] * half_length[idx][:, None]
-        return xpos[idx] - axis, xpos[idx] + axis
+        half = axis[idx] * half_length[idx][:, None]
+        return xpos[idx] - half, xpos[idx] + half
 
     (p1, q1), (p2, q2) = ends(pairs[:, 0]), ends(pairs[:, 1])
     return segment_distance(p1, q1, p2, q2, xp) - radius[pairs[:, 0]] - radius[pairs[:, 1]]
 
 
-def touches(xpos, xmat, radius, half_length, self_pairs, obstacle_pairs, xp=np):
+def z_axes(xmat, xp=np):
+    """(ngeom, 3) z axes of ``geom_xmat`` (ngeom, 9 or 3x3)."""
+    return xp.reshape(xmat, (-1, 3, 3))[:, :, 2]
+
+
+def touches(xpos, axis, radius, half_length, self_pairs, obstacle_pairs, xp=np):
     """(self-collision, obstacle contact): any listed capsule pair in penetration.
 
-    ``self_pairs``, ``obstacle_pairs``: collections of geom id pairs (``ModelInfo``'s frozensets);
-    ``radius`` must hold the episode's obstacle radii (inactive obstacles are parked far below).
+    ``self_pairs``, ``obstacle_pairs``: geom pairs indexing ``xpos``/``axis`` (``ModelInfo``'s frozensets
+    over all geoms, or its ``*_touch_pairs`` over :attr:`ModelInfo.touch_geoms`, as :mod:`mjx_biped.readout`
+    reads them); ``radius`` must hold the episode's obstacle radii (inactive obstacles are parked far below).
     """
 
     def hit(pairs):
         if len(pairs) == 0:
             return xp.asarray(False)
-        return xp.any(capsule_gaps(xpos, xmat, radius, half_length, sorted(pairs), xp) < 0.0)
+        pairs = sorted(pairs) if isinstance(pairs, (set, frozenset)) else pairs
+        return xp.any(capsule_gaps(xpos, axis, radius, half_length, pairs, xp) < 0.0)
 
     return hit(self_pairs), hit(obstacle_pairs)

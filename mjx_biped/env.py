@@ -19,6 +19,7 @@ from typing import Any
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from flax import struct
 
 from mjx_biped import contacts, episode, observation, perturb, physics, rewards
@@ -27,7 +28,7 @@ from mjx_biped.batching import vmap_chunked
 from mjx_biped.clock import build_clock_tables, clock_observation
 from mjx_biped.config import Config, EnvConfig
 from mjx_biped.physics import mjx
-from mjx_biped.robot_model import PARKED_Z, build_model
+from mjx_biped.robot_model import PARKED_Z
 from mjx_biped.task import Task, task_values, view
 
 GRAVITY = 9.81
@@ -73,17 +74,19 @@ class BipedEnv:
         if isinstance(config, Config):
             config = config.env
         self.config = config
-        self.mj_model, self.model_info = build_model(config)
-        self.physics = physics.build(self.mj_model, config.sim, max_worlds, warp_ok=physics.warp_can_step(config))
-        self.mjx_model = self.physics.model
+        self.physics, self.mj_model, self.model_info = physics.for_env(config, max_worlds)
+        self.mjx_model = self.physics.model  # None for impl=c
         self._data0 = self.physics.data0
         sim, clk, info = config.sim, config.clock, self.model_info
         self.substeps = sim.substeps
         self.clock = build_clock_tables(clk.swing_s, clk.stance_s, clk.shrink, sim.control_dt)
         self._force_clock = jnp.asarray(self.clock.force)
         self._velocity_clock = jnp.asarray(self.clock.velocity)
-        self._geom_radius = jnp.asarray(self.mj_model.geom_size[:, 0], jnp.float32)
-        self._geom_half = jnp.asarray(self.mj_model.geom_size[:, 1], jnp.float32)
+        # the capsules touch detection checks (ModelInfo.touch_geoms), and where the obstacles are among them
+        touched = info.touch_geoms
+        self._touch_radius = jnp.asarray(self.mj_model.geom_size[touched, 0], jnp.float32)
+        self._touch_half = jnp.asarray(self.mj_model.geom_size[touched, 1], jnp.float32)
+        self._touch_obstacles = np.searchsorted(touched, info.obstacle_geoms)
         self._default_pose = jnp.asarray(info.default_pose, dtype=jnp.float32)
         self._init_qpos = jnp.asarray(info.init_qpos, dtype=jnp.float32)
         self._max_force = info.robot_mass * GRAVITY / 2.0
@@ -113,8 +116,13 @@ class BipedEnv:
 
     @property
     def impl(self) -> str:
-        """The MJX implementation in use: ``jax`` or ``warp``."""
+        """The simulator in use: MJX's ``jax`` or ``warp``, or C MuJoCo's ``c``."""
         return self.physics.impl
+
+    @property
+    def simulator(self) -> str:
+        """What steps the env and why, in words (the trainer's first line)."""
+        return self.physics.describe()
 
     @property
     def max_worlds(self) -> int:
@@ -147,18 +155,18 @@ class BipedEnv:
         )
         return scenario_lib.paper_episode(sc, u_o, u_g, u_h, cfg, jnp)
 
-    def _model_for(self, sc: scenario_lib.Scenario, p: perturb.Perturbation) -> mjx.Model:
-        """The MJX model with this scenario's obstacle radii and this episode's perturbed fields (as C MuJoCo's
-        ``MujocoRunner.place`` and ``perturb_model``)."""
-        model = self.mjx_model
+    def _model_fields(self, sc: scenario_lib.Scenario, p: perturb.Perturbation) -> dict[str, jax.Array]:
+        """The model fields of this episode that differ from the nominal model: its perturbed fields and this
+        scenario's obstacle radii (as C MuJoCo's ``MujocoRunner.place`` and ``perturb_model``); empty if none."""
+        fields = {}
         if self.config.perturb.model_on:
-            model = model.replace(**perturb.model_fields(self._perturb_nominal, p, self._perturb_index, jnp))
+            fields = perturb.model_fields(self._perturb_nominal, p, self._perturb_index, jnp)
         if self.model_info.num_obstacles == 0 or self.config.termination.detection == "distance":
-            return model  # with distance checks the obstacles take no part in the physics
+            return fields  # with distance checks the obstacles take no part in the physics
         g = jnp.asarray(self.model_info.obstacle_geoms)
-        size = model.geom_size.at[g, 0].set(sc.obstacle_radius)
-        rbound = model.geom_rbound.at[g].set(sc.obstacle_radius + size[g, 1])
-        return model.replace(geom_size=size, geom_rbound=rbound)
+        size = jnp.asarray(self.mj_model.geom_size, jnp.float32).at[g, 0].set(sc.obstacle_radius)
+        rbound = jnp.asarray(self.mj_model.geom_rbound, jnp.float32).at[g].set(sc.obstacle_radius + size[g, 1])
+        return {**fields, "geom_size": size, "geom_rbound": rbound}
 
     def draw_perturbation(self, rng: jax.Array) -> perturb.Perturbation:
         """An episode's perturbation (mjx_biped.perturb) from ``rng``; the nominal model when the config has none."""
@@ -248,8 +256,7 @@ class BipedEnv:
         data = physics.clear_overflow(state.pipeline_state).replace(ctrl=ctrl)
         if push is not None:
             data = data.replace(xfrc_applied=data.xfrc_applied.at[self.model_info.pelvis_body, 0:3].set(push))
-        model = self._model_for(state.scenario, state.perturb)
-        return jax.lax.fori_loop(0, self.substeps, lambda _, d: mjx.step(model, d), data)
+        return physics.step(self.physics, data, self._model_fields(state.scenario, state.perturb), self.substeps)
 
     def _disturb(self, state: EnvState, action: jax.Array):
         """(the action the motors get, the push on the base or None, the perturbation after this step, rng)."""
@@ -263,12 +270,11 @@ class BipedEnv:
 
     def _terms(self, state: EnvState, data: mjx.Data, action: jax.Array, rcfg) -> dict[str, jax.Array]:
         """Every reward term of the step that took ``state`` to ``data`` (rewards.py), unweighted but progress."""
-        info, sc = self.model_info, state.scenario
+        sc, reads = state.scenario, physics.readout(data, self.model_info)
         qpos, qvel = data.qpos, data.qvel
-        force = data.sensordata[info.touch_adr]
-        foot_pos = data.site_xpos[info.foot_sites]
+        force, foot_pos = reads.touch, reads.foot_pos
         grounded = force > CONTACT_FORCE_THRESHOLD
-        foot_speed = jnp.linalg.norm(self._foot_velocity(data, foot_pos), axis=-1)
+        foot_speed = jnp.linalg.norm(reads.foot_vel, axis=-1)
         terms = {
             "foot_force": rewards.foot_force_score(force, self._force_clock[state.phase], self._max_force),
             "foot_velocity": rewards.foot_velocity_score(
@@ -276,10 +282,10 @@ class BipedEnv:
             ),  # fmt: skip
             "orientation": rewards.orientation_score(qpos[3:7]),
             "height": rewards.height_score(qpos[2], foot_pos[:, 2], grounded, rcfg.target_height, rcfg.nominal_speed),
-            "upper_body": rewards.upper_body_score(data.site_xpos[info.head_site, 0:2], qpos[0:2]),
+            "upper_body": rewards.upper_body_score(reads.head_xy, qpos[0:2]),
             "action_rate": rewards.action_rate_score(action, state.prev_action),
-            "torque": rewards.torque_change_score(data.actuator_force, state.prev_torque),
-            "base_acceleration": rewards.base_acceleration_score(data.qacc[0:3]),
+            "torque": rewards.torque_change_score(reads.actuator_force, state.prev_torque),
+            "base_acceleration": rewards.base_acceleration_score(reads.base_acc),
             "sideways": rewards.sideways_score(qvel[0:2], qpos[3:7], rcfg.sideways_speed),
         }
         terms.update(
@@ -337,7 +343,7 @@ class BipedEnv:
             phase=phase,
             step_count=step_count,
             prev_action=action,
-            prev_torque=data.actuator_force,
+            prev_torque=physics.readout(data, self.model_info).actuator_force,
             flags=res.flags,
             perturb=p,
             rng=rng,
@@ -365,14 +371,14 @@ class BipedEnv:
         return metrics
 
     # ------------------------------------------------------------ helpers
-    def _touches(self, data: mjx.Data, sc: scenario_lib.Scenario) -> tuple[jax.Array, jax.Array]:
+    def _touches(self, data, sc: scenario_lib.Scenario) -> tuple[jax.Array, jax.Array]:
         """(self-collision, obstacle contact) at the last substep's geom poses, the episode's obstacle radii."""
-        info = self.model_info
-        radius = self._geom_radius
+        info, reads = self.model_info, physics.readout(data, self.model_info)
+        radius = self._touch_radius
         if info.num_obstacles:
-            radius = radius.at[info.obstacle_geoms].set(sc.obstacle_radius)
-        return contacts.touches(data.geom_xpos, data.geom_xmat, radius, self._geom_half, info.self_pairs,
-                                info.obstacle_pairs, jnp)  # fmt: skip
+            radius = radius.at[self._touch_obstacles].set(sc.obstacle_radius)
+        return contacts.touches(reads.geom_pos, reads.geom_axis, radius, self._touch_half, info.self_touch_pairs,
+                                info.obstacle_touch_pairs, jnp)  # fmt: skip
 
     def observe(self, data: mjx.Data, phase: jax.Array, sc: scenario_lib.Scenario) -> jax.Array:
         """The policy observation of physics state ``data`` at clock ``phase`` in scenario ``sc``."""
@@ -382,13 +388,6 @@ class BipedEnv:
             self.config.obs_mode, data.qpos, data.qvel, clock_obs, sc, info.leg_qpos_adr, info.leg_qvel_adr, jnp
         )
         return obs.astype(jnp.float32)
-
-    def _foot_velocity(self, data: mjx.Data, foot_pos: jax.Array) -> jax.Array:
-        """World linear velocity of the foot sites from the bodies' com-based velocity."""
-        b = self.model_info.foot_bodies
-        cvel = data.cvel[b]
-        offset = foot_pos - data.subtree_com[self.model_info.pelvis_body]
-        return cvel[:, 3:] + jnp.cross(cvel[:, :3], offset)
 
 
 def make_env(config: Config | EnvConfig | str = "paper", max_worlds: int = 1) -> BipedEnv:

@@ -1,10 +1,16 @@
-"""The MJX backend, jax or warp: building the model and data, stepping, resetting, overflow.
+"""The simulator behind the env: MJX (jax or warp) or C MuJoCo (c); building, stepping, resetting, overflow.
 
-Everything that differs between MJX's two implementations lives here, so the
-env and the trainer are written once:
+Everything that differs between the backends lives here, so the env and the
+trainer are written once:
 
 - ``impl``: ``env.sim.impl`` resolved once (``auto`` takes warp on a CUDA GPU
-  when warp-lang imports, jax elsewhere); :func:`resolve_impl` says why.
+  when warp-lang imports, c on a CPU, where C MuJoCo steps this model ~9x
+  faster than MJX); :func:`impl_reason` says why.
+- ``c``: C MuJoCo on the host's cores (:class:`mjx_biped.host_sim.HostBatch`),
+  called from the jitted step through ``jax.pure_callback`` with a batched
+  vmap method (one call per control step for the whole batch). The env's state
+  is then a :class:`HostData` (the physics state and the step's reads) instead
+  of MJX's ``Data``; :func:`readout` gives the env the same reads from either.
 - Warp's contact buffer is shared by every world of a batch (``naconmax``
   counts contacts over all of them), so a :class:`Physics` is built for at most
   ``max_worlds`` envs; constraint rows are per world (``njmax``). Both default
@@ -32,12 +38,16 @@ from typing import Any
 import jax
 import jax.numpy as jnp
 import mujoco
+import numpy as np
+from flax import struct
 
 with contextlib.redirect_stdout(io.StringIO()):  # mjx prints "Failed to import warp" when warp-lang is absent
     from mujoco import mjx
 
+from mjx_biped import readout as readout_lib
 from mjx_biped.config import ConfigError, SimConfig
-from mjx_biped.robot_model import buffer_sizes
+from mjx_biped.host_sim import HostBatch
+from mjx_biped.robot_model import buffer_sizes, build_model
 
 # Warp's overflow bits (mujoco_warp OverflowType), grouped as we report them
 ITERATIONS = 1 << 9
@@ -76,37 +86,104 @@ def warp_can_step(env) -> bool:
 
 
 def resolve_impl(sim: SimConfig, warp_ok: bool = True) -> str:
-    """``jax`` or ``warp`` for ``sim.impl``; asking for warp where it cannot run is a ConfigError.
+    """``jax``, ``warp`` or ``c`` for ``sim.impl``; asking for warp where it cannot run is a ConfigError.
 
-    ``warp_ok=False`` (a model warp cannot step, e.g. obstacles resized per env) makes ``auto`` take jax.
+    ``auto``: warp on a CUDA GPU (jax there for a model warp cannot step: ``warp_ok=False``), c elsewhere.
     """
-    if sim.impl == "jax" or (sim.impl == "auto" and not warp_ok):
+    if sim.impl in ("jax", "c"):
+        return sim.impl
+    if sim.impl == "auto" and jax.default_backend() != "gpu":
+        return "c"
+    if sim.impl == "auto" and not warp_ok:
         return "jax"
     ok, why = warp_status()
     if sim.impl == "warp" and not ok:
-        raise ConfigError("env.sim.impl", f"warp cannot run here: {why}; use impl=jax or impl=auto")
+        raise ConfigError("env.sim.impl", f"warp cannot run here: {why}; use impl=jax, c or auto")
     return "warp" if ok and (sim.impl == "warp" or jax.default_backend() == "gpu") else "jax"
+
+
+def impl_reason(sim: SimConfig, impl: str, warp_ok: bool = True) -> str:
+    """Why ``impl`` steps the env, in a few words (the trainer's first line)."""
+    if sim.impl != "auto":
+        return "as configured"
+    if impl == "c":
+        return f"auto on a {jax.default_backend().upper()}: C MuJoCo steps this model ~9x faster than MJX there"
+    if impl == "jax" and not warp_ok:
+        return "auto: warp cannot resize obstacles per env (termination.detection: contacts)"
+    return f"auto: {warp_status()[1]}" if impl == "warp" else f"auto: warp unusable ({warp_status()[1]})"
+
+
+@struct.dataclass
+class HostData:
+    """impl=c's physics state of one env (a pytree, as MJX's ``Data`` is for jax and warp): what C MuJoCo
+    needs to continue it, the inputs of the next step, and the reads of the step that made it."""
+
+    qpos: jax.Array
+    qvel: jax.Array
+    qacc_warmstart: jax.Array  # the solver's warm start (mjx_biped.host_sim)
+    ctrl: jax.Array
+    mocap_pos: jax.Array
+    xfrc_applied: jax.Array  # (nbody, 6): a push on the base
+    reads: readout_lib.Readout
 
 
 @dataclasses.dataclass(frozen=True)
 class Physics:
-    """An MJX model and the data template its envs start from, for one impl."""
+    """The simulator of one env config: its model and the data template its envs start from."""
 
     impl: str
-    model: mjx.Model
-    data0: mjx.Data
+    model: mjx.Model | None  # None for impl=c
+    data0: mjx.Data | HostData
     max_worlds: int
     naconmax: int  # contacts per env (warp: times max_worlds in the shared buffer)
     njmax: int  # constraint rows per env
+    host: HostBatch | None = None  # impl=c's stepper
+    reason: str = "as configured"  # why this impl (impl_reason)
+
+    def describe(self) -> str:
+        """``C MuJoCo on 2 threads (impl=c: auto on a CPU: ...)``: what steps the env, and why."""
+        what = f"C MuJoCo on {self.host.threads} threads" if self.impl == "c" else f"MJX {self.impl}"
+        return f"{what} (impl={self.impl}: {self.reason})"
 
     @property
     def batch_limit(self) -> int | None:
-        """``max_batch`` for :func:`mjx_biped.batching.vmap_chunked`: Warp calls no LAPACK, so it is never chunked."""
-        return 0 if self.impl == "warp" else None
+        """``max_batch`` for :func:`mjx_biped.batching.vmap_chunked`: Warp calls no LAPACK and C MuJoCo steps a
+        whole batch in one call, so neither is chunked."""
+        return 0 if self.impl in ("warp", "c") else None
+
+
+def for_env(env_cfg, max_worlds: int = 1) -> tuple[Physics, mujoco.MjModel, object]:
+    """(physics, MuJoCo model, ModelInfo) of an env config: impl resolved, the model built for it (with
+    :mod:`mjx_biped.readout`'s sensors for impl=c)."""
+    warp_ok = warp_can_step(env_cfg)
+    impl = resolve_impl(env_cfg.sim, warp_ok)
+    mj_model, info = build_model(env_cfg, readouts=impl == "c")
+    if impl == "c":
+        phys = _host_physics(mj_model, info, env_cfg, max_worlds)
+    else:
+        phys = build(mj_model, env_cfg.sim, max_worlds, warp_ok)
+    return dataclasses.replace(phys, reason=impl_reason(env_cfg.sim, impl, warp_ok)), mj_model, info
+
+
+def _host_physics(mj_model: mujoco.MjModel, info, env_cfg, max_worlds: int) -> Physics:
+    sim = env_cfg.sim
+    host = HostBatch(mj_model, info, sim.substeps, sim.threads, push=env_cfg.perturb.push_on)
+    d = mujoco.MjData(mj_model)
+    f32 = lambda x: jnp.asarray(x, jnp.float32)  # noqa: E731
+    reads = readout_lib.of_sensordata(np.zeros(mj_model.nsensordata), host.layout)
+    data0 = HostData(qpos=f32(d.qpos), qvel=f32(d.qvel), qacc_warmstart=f32(d.qacc_warmstart), ctrl=f32(d.ctrl),
+                     mocap_pos=f32(d.mocap_pos), xfrc_applied=f32(d.xfrc_applied),
+                     reads=jax.tree.map(f32, reads))  # fmt: skip
+    need_con, need_rows = buffer_sizes(mj_model)
+    return Physics("c", None, data0, max_worlds, need_con, need_rows, host)
 
 
 def build(mj_model: mujoco.MjModel, sim: SimConfig, max_worlds: int = 1, warp_ok: bool = True) -> Physics:
+    """The MJX physics (jax or warp) of ``mj_model``; impl=c needs the model's reads: :func:`for_env`."""
     impl = resolve_impl(sim, warp_ok)
+    if impl == "c":
+        raise ConfigError("env.sim.impl", "c steps an env's model (physics.for_env), not a bare MJX model; "
+                                          "use impl=jax or warp here")  # fmt: skip
     need_con, need_rows = buffer_sizes(mj_model)
     naconmax = sim.naconmax or need_con
     njmax = sim.njmax or need_rows
@@ -126,8 +203,41 @@ def build(mj_model: mujoco.MjModel, sim: SimConfig, max_worlds: int = 1, warp_ok
     return Physics("warp", model, data0, max_worlds, naconmax, njmax)
 
 
-def merge(done: jax.Array, fresh: mjx.Data, current: mjx.Data) -> mjx.Data:
+def step(phys: Physics, data, fields: dict, substeps: int):
+    """``substeps`` physics steps of one env from ``data``, in its model with ``fields`` (per-env model
+    fields, e.g. a perturbation's masses; empty for the nominal model) in place."""
+    if phys.impl == "c":
+        return _host_step(phys, data, fields)
+    model = phys.model.replace(**fields) if fields else phys.model
+    return jax.lax.fori_loop(0, substeps, lambda _, d: mjx.step(model, d), data)
+
+
+def _host_step(phys: Physics, data: HostData, fields: dict) -> HostData:
+    """One control step in C MuJoCo: a host call for the whole batch when vmapped (``broadcast_all``)."""
+    like = lambda x: jax.ShapeDtypeStruct(jnp.shape(x), jnp.float32)  # noqa: E731
+    shapes = (like(data.qpos), like(data.qvel), like(data.qvel), jax.tree.map(like, data.reads))
+
+    def host(*args):
+        return jax.tree.map(lambda x: np.asarray(x, np.float32), phys.host.step(*args))
+
+    qpos, qvel, qacc, reads = jax.pure_callback(host, shapes, data.qpos, data.qvel, data.qacc_warmstart, data.ctrl,
+                                                data.mocap_pos, data.xfrc_applied, fields,
+                                                vmap_method="broadcast_all")  # fmt: skip
+    return data.replace(qpos=qpos, qvel=qvel, qacc_warmstart=qacc, reads=reads)
+
+
+def readout(data, info) -> readout_lib.Readout:
+    """What the env reads of ``data`` after a step (:mod:`mjx_biped.readout`), from either backend."""
+    if isinstance(data, HostData):
+        return data.reads
+    return readout_lib.of_data(data, info, jnp)
+
+
+def merge(done: jax.Array, fresh, current):
     """Per env: ``fresh`` where ``done`` else ``current`` (batched data, ``done`` of shape (batch,))."""
+    if isinstance(current, HostData):
+        pick = lambda f, c: jnp.where(done.reshape(done.shape + (1,) * (f.ndim - done.ndim)), f, c)  # noqa: E731
+        return jax.tree.map(pick, fresh, current)
     return jax.vmap(lambda d, f, c: c.where(d, f))(done, fresh, current)
 
 
@@ -146,13 +256,13 @@ def _set_warn_overflow(model: mjx.Model, bits: int) -> mjx.Model:
 
 def clear_overflow(data: mjx.Data) -> mjx.Data:
     """Warp keeps overflow bits until a reset: clear them so that each control step reports its own."""
-    if data.impl != mjx.Impl.WARP:
+    if isinstance(data, HostData) or data.impl != mjx.Impl.WARP:
         return data
     return data.replace(_impl=data._impl.replace(overflow=jnp.zeros_like(_impl_field(data, "overflow"))))
 
 
 def overflow_bits(data: mjx.Data) -> jax.Array:
     """Warp's overflow bitmask of this world (0 for impl=jax, which has static buffers and fixed iterations)."""
-    if data.impl != mjx.Impl.WARP:
+    if isinstance(data, HostData) or data.impl != mjx.Impl.WARP:
         return jnp.zeros((), jnp.int32)
     return jnp.asarray(_impl_field(data, "overflow"), jnp.int32).reshape(())

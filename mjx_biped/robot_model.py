@@ -12,6 +12,7 @@ import dataclasses
 import mujoco
 import numpy as np
 
+from mjx_biped import readout
 from mjx_biped.resources import data_dir
 
 SCENE_XML = data_dir("assets") / "scene.xml"
@@ -31,6 +32,7 @@ OBSTACLE_CONTACT_GEOMS = (
     "L_THIGH_col", "L_SHANK_col", "L_FOOT_bumper", "R_THIGH_col", "R_SHANK_col", "R_FOOT_bumper",
 )  # fmt: skip
 OBSTACLE_PREFIX = "obstacle_"
+PELVIS = "PELVIS_S"  # the base: the free joint's body
 # inactive obstacle slots are parked here, far below the floor
 PARKED_Z = -50.0
 
@@ -55,6 +57,9 @@ class ModelInfo:
     self_pairs: frozenset  # {(geom_a, geom_b)} sorted pairs, leg crossing
     obstacle_pairs: frozenset  # {(geom_a, geom_b)} robot part vs obstacle
     robot_mass: float
+    touch_geoms: np.ndarray  # (G,) sorted: every geom of a pair above (what mjx_biped.readout reads)
+    self_touch_pairs: np.ndarray  # (P, 2) self_pairs as indices into touch_geoms
+    obstacle_touch_pairs: np.ndarray  # (Q, 2) obstacle_pairs likewise
 
 
 def _edit_obstacle_slots(spec: mujoco.MjSpec, count: int) -> None:
@@ -82,11 +87,21 @@ def _edit_obstacle_slots(spec: mujoco.MjSpec, count: int) -> None:
         body.add_geom(name=f"{OBSTACLE_PREFIX}{i}", **proto)
 
 
-def build_model(env_cfg) -> tuple[mujoco.MjModel, ModelInfo]:
-    """Compile the scene for ``env_cfg`` (an :class:`~mjx_biped.config.EnvConfig`)."""
+def build_model(env_cfg, readouts: bool = False) -> tuple[mujoco.MjModel, ModelInfo]:
+    """Compile the scene for ``env_cfg`` (an :class:`~mjx_biped.config.EnvConfig`).
+
+    ``readouts=True``: the model C MuJoCo steps (impl=c, the plain-MuJoCo rollout): with the sensors
+    :mod:`mjx_biped.readout` reads and MuJoCo's automatic reset of a diverging state off (it must end the
+    episode as a fall, as in MJX, not restart it behind our back). Its dynamics are the other's.
+    """
     sim = env_cfg.sim
     spec = mujoco.MjSpec.from_file(str(SCENE_XML))
     _edit_obstacle_slots(spec, env_cfg.scenario.max_obstacles)
+    if readouts:
+        obstacles = tuple(f"{OBSTACLE_PREFIX}{i}" for i in range(env_cfg.scenario.max_obstacles))
+        touched = sorted(set(LEFT_LINKS + RIGHT_LINKS + OBSTACLE_CONTACT_GEOMS + obstacles))
+        readout.add_sensors(spec, FOOT_SITES + ("head",), FOOT_SITES, tuple(touched), PELVIS)
+        spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_AUTORESET
     spec.option.timestep = sim.physics_dt
     spec.option.iterations = sim.solver_iterations
     spec.option.ls_iterations = sim.ls_iterations
@@ -113,7 +128,7 @@ def build_model(env_cfg) -> tuple[mujoco.MjModel, ModelInfo]:
     info = _model_info(model, obstacle_geoms)
     if env_cfg.termination.detection == "distance":
         # touches are measured, not simulated: the episode ends at the first one anyway
-        for g in sorted({g for pair in info.self_pairs | info.obstacle_pairs for g in pair}):
+        for g in info.touch_geoms:
             model.geom_contype[g] = 0
             model.geom_conaffinity[g] = 0
     return model, info
@@ -193,7 +208,7 @@ def _model_info(model: mujoco.MjModel, obstacle_geoms: np.ndarray) -> ModelInfo:
     leg_qvel_adr = np.array([j.dofadr[0] for j in jnt])
     default_pose = np.deg2rad(np.tile(HALF_SITTING_DEG, 2))
 
-    pelvis = model.body("PELVIS_S").id
+    pelvis = model.body(PELVIS).id
     foot_sites = np.array([model.site(n).id for n in FOOT_SITES])
     touch_adr = np.array([model.sensor_adr[model.sensor(n).id] for n in TOUCH_SENSORS])
 
@@ -207,6 +222,8 @@ def _model_info(model: mujoco.MjModel, obstacle_geoms: np.ndarray) -> ModelInfo:
 
     self_pairs = frozenset(tuple(sorted((gid(a), gid(b)))) for a in LEFT_LINKS for b in RIGHT_LINKS)
     obstacle_pairs = frozenset(tuple(sorted((gid(a), int(o)))) for a in OBSTACLE_CONTACT_GEOMS for o in obstacle_geoms)
+    touch_geoms = np.array(sorted({g for pair in self_pairs | obstacle_pairs for g in pair}), dtype=int)
+    local = lambda pairs: np.searchsorted(touch_geoms, np.array(sorted(pairs), dtype=int).reshape(-1, 2))  # noqa: E731
 
     # half-sitting with the lowest foot corner on the floor
     data = mujoco.MjData(model)
@@ -234,6 +251,9 @@ def _model_info(model: mujoco.MjModel, obstacle_geoms: np.ndarray) -> ModelInfo:
         self_pairs=self_pairs,
         obstacle_pairs=obstacle_pairs,
         robot_mass=float(model.body_subtreemass[pelvis]),
+        touch_geoms=touch_geoms,
+        self_touch_pairs=local(self_pairs),
+        obstacle_touch_pairs=local(obstacle_pairs),
     )
 
 

@@ -7,15 +7,16 @@ The control loop is the env's, step for step: the same MJCF and solver
 settings, ``substeps`` physics steps per action, and the same code for the
 control law, the episode's end and outcome and its statistics
 (:mod:`mjx_biped.episode`), the observation (:mod:`mjx_biped.observation`)
-and touches (:mod:`mjx_biped.contacts`). MuJoCo's automatic reset of a
-diverging simulation is switched off, so a blow-up ends the episode as a fall
-here too instead of silently restarting from the initial pose.
+and touches (:mod:`mjx_biped.contacts`). The physics is training's impl=c,
+one env wide: the same model (``build_model(readouts=True)``: MuJoCo's
+automatic reset of a diverging simulation off, so a blow-up ends the episode
+as a fall here too) stepped by the same :class:`mjx_biped.host_sim.HostBatch`,
+read by the same sensors (:mod:`mjx_biped.readout`).
 """
 
 from __future__ import annotations
 
 import argparse
-import contextlib
 import copy
 import dataclasses
 import json
@@ -28,11 +29,12 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from mjx_biped import contacts, episode, mirror, observation, perturb
+from mjx_biped import contacts, episode, mirror, observation, perturb, readout
 from mjx_biped import scenario as scenario_lib
 from mjx_biped.cli_common import OneLineParser, closed_stdout_ends_quietly
 from mjx_biped.clock import clock_observation, clock_period
 from mjx_biped.config import perturbed_env
+from mjx_biped.host_sim import HostBatch, collected_warnings
 from mjx_biped.metrics_log import plural
 from mjx_biped.numpy_policy import NumpyPolicy, PolicyFileError
 from mjx_biped.robot_model import PARKED_Z, build_model, set_obstacle_radius
@@ -79,20 +81,6 @@ class EpisodeResult:
         return d
 
 
-@contextlib.contextmanager
-def collected_mujoco_warnings():
-    """Within the block C MuJoCo's warnings (printed to stdout by default, one per solver call while a
-    simulation diverges) go to the yielded :class:`collections.Counter` instead; the previous handler
-    comes back after it."""
-    seen: Counter = Counter()
-    previous = mujoco.get_mju_user_warning()
-    mujoco.set_mju_user_warning(lambda msg: seen.update([msg]))
-    try:
-        yield seen
-    finally:
-        mujoco.set_mju_user_warning(previous)
-
-
 class MujocoRunner:
     """Runs episodes of a policy in C MuJoCo with the env's control loop."""
 
@@ -100,17 +88,18 @@ class MujocoRunner:
         self.cfg = env_cfg
         self.policy = policy
         self.warnings: Counter = Counter()  # C MuJoCo's warnings over all episodes run here
-        self.model, self.info = build_model(env_cfg)
+        self.model, self.info = build_model(env_cfg, readouts=True)
         n_obs = observation.observation_size(env_cfg.obs_mode, self.info.num_obstacles)
         if policy is not None and policy.observation_size != n_obs:
             raise ValueError(
                 f"{getattr(policy, 'path', 'policy')} takes {policy.observation_size} observations but this version "
                 f"builds {n_obs} for obs_mode={env_cfg.obs_mode!r}: re-export it with the matching mjx_biped version"
             )
-        # a diverging state must end the episode (a fall, as in MJX), not reset it behind our back
-        self.model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_AUTORESET
         self.data = mujoco.MjData(self.model)
         self.substeps = env_cfg.sim.substeps
+        # one env on the calling thread; its model is self.model, which place and perturb_model edit in place
+        self.host = HostBatch(self.model, self.info, self.substeps, threads=1, push=env_cfg.perturb.push_on)
+        self.reads = readout.of_sensordata(self.data.sensordata, self.host.layout)  # of the last step
         self.obs_map = mirror.observation_map(env_cfg.obs_mode, self.info.num_obstacles)
         clk = env_cfg.clock
         self.period = clock_period(clk.swing_s, clk.stance_s, env_cfg.sim.control_dt)
@@ -183,17 +172,23 @@ class MujocoRunner:
         )
 
     def touches(self) -> tuple[np.bool_, np.bool_]:
-        """(self-collision, obstacle contact) after the last ``mj_step`` (the model holds the episode's radii)."""
-        m, d, info = self.model, self.data, self.info
-        hits = contacts.touches(d.geom_xpos, d.geom_xmat, m.geom_size[:, 0], m.geom_size[:, 1], info.self_pairs,
-                                info.obstacle_pairs)  # fmt: skip
+        """(self-collision, obstacle contact) after the last step (the model holds the episode's radii)."""
+        g, info, r = self.info.touch_geoms, self.info, self.reads
+        size = self.model.geom_size[g]
+        hits = contacts.touches(r.geom_pos, r.geom_axis, size[:, 0], size[:, 1], info.self_touch_pairs,
+                                info.obstacle_touch_pairs)  # fmt: skip
         return np.bool_(hits[0]), np.bool_(hits[1])
 
     def apply(self, action: np.ndarray, prev_action: np.ndarray) -> None:
-        """One control step: PD targets from the action (episode.control_target), ``substeps`` mj_steps."""
-        self.data.ctrl[:] = episode.control_target(action, prev_action, self.info.default_pose, self.cfg.sim)
-        for _ in range(self.substeps):
-            mujoco.mj_step(self.model, self.data)
+        """One control step: PD targets from the action (episode.control_target), ``substeps`` physics steps
+        (impl=c's :meth:`HostBatch.step <mjx_biped.host_sim.HostBatch.step>`), the state and reads back in
+        ``self.data`` and ``self.reads``."""
+        d = self.data
+        d.ctrl[:] = episode.control_target(action, prev_action, self.info.default_pose, self.cfg.sim)
+        qpos, qvel, qacc, self.reads = self.host.step(d.qpos, d.qvel, d.qacc_warmstart, d.ctrl, d.mocap_pos,
+                                                      d.xfrc_applied, {})  # fmt: skip
+        d.qpos[:], d.qvel[:], d.qacc_warmstart[:], d.qacc[:] = qpos, qvel, qacc, qacc
+        d.time += self.substeps * self.model.opt.timestep
 
     def episode(self, sc: scenario_lib.Scenario, rng: np.random.Generator, frame_fn=None) -> EpisodeResult:
         """One episode of the policy from ``sc``, until it ends (episode.step_rules)."""
@@ -204,7 +199,7 @@ class MujocoRunner:
         flags = episode.initial_flags()
         stats = episode.new_stats(np.linalg.norm(d.qpos[0:2] - sc.goal_xy), scenario_lib.clearance(d.qpos[0:2], sc))
         sideways, asym = [], []
-        with collected_mujoco_warnings() as warned:  # a diverging simulation warns in each solver call
+        with collected_warnings() as warned:  # a diverging simulation warns in each solver call
             for step in range(1, cfg.episode_length + 1):
                 obs = self.noisy(self.observe(phase, sc), rng)
                 raw = self.policy(obs)
@@ -495,7 +490,9 @@ def _viewer(runner: MujocoRunner, kind: str, rng) -> int:
 
         while v.is_running():
             sc = make_scenario(kind, runner.cfg, rng)
-            runner.episode(sc, rng, frame_fn=lambda m, d: (v.sync(), time.sleep(runner.cfg.sim.control_dt)))
+            # the state comes back as qpos/qvel: the poses the viewer draws are computed here
+            runner.episode(sc, rng, frame_fn=lambda m, d: (mujoco.mj_kinematics(m, d), v.sync(),
+                                                            time.sleep(runner.cfg.sim.control_dt)))  # fmt: skip
     return 0
 
 

@@ -124,18 +124,27 @@ def check_new_run_dir(output: Path) -> None:
         raise ConfigError("--output", f"{output} cannot be created: {parent} is not a writable directory")
 
 
+# what steps the env, not what the env is: a run may resume on another machine's simulator
+SIMULATOR_FIELDS = ("impl", "threads")
+
+
 def resume_config(output: Path, cfg: Config | None) -> Config:
-    """The run's own config; a resume may change ``train.*`` only."""
+    """The run's own config; a resume may change ``train.*`` and the simulator (``env.sim.impl``, ``threads``)."""
     meta = newest_meta(output / CHECKPOINTS)
     saved = config_from_dict(meta["config"])
     if cfg is None:
         return saved
+    sim = {k: getattr(cfg.env.sim, k) for k in SIMULATOR_FIELDS}
+    saved = dataclasses.replace(
+        saved, env=dataclasses.replace(saved.env, sim=dataclasses.replace(saved.env.sim, **sim))
+    )
     for section in ("env", "ppo", "curriculum"):
         a, b = config_to_dict(getattr(saved, section)), config_to_dict(getattr(cfg, section))
         if a != b:
             raise ConfigError(
                 f"{section}.{_first_difference(a, b)}",
-                "differs from the checkpoint's config; a resume may change train.* only",
+                "differs from the checkpoint's config; a resume may change train.*, env.sim.impl and "
+                "env.sim.threads only",
             )
     return dataclasses.replace(saved, train=cfg.train)
 

@@ -42,7 +42,7 @@ from mjx_biped.curriculum import Curriculum
 from mjx_biped.env import BipedEnv
 from mjx_biped.metrics_log import MetricsLog, Stopwatch, eval_columns, fmt_steps, record_marks
 from mjx_biped.mjx_rollout import evaluation_rates, run_episodes
-from mjx_biped.signals import StopFlag, wait_ready
+from mjx_biped.signals import StopFlag, call_watching
 from mjx_biped.training import Layout
 
 
@@ -142,7 +142,7 @@ def train_seeds(cfg: Config, seeds: list[int], output: str | Path, time_limit_s:
     logs = [MetricsLog(out / f"seed_{s}", target, tensorboard=False) for s in seeds]
     atomic.write_text(out / "config.yaml", dump_config(cfg))
     say(f"{cfg.name}: seeds {seeds}, {t.num_envs:,} envs each ({S * t.num_envs:,} in one batch) on "
-        f"{jax.devices()[0].device_kind}, MJX impl={b.env.impl}; {fmt_steps(target)} env steps per seed")  # fmt: skip
+        f"{jax.devices()[0].device_kind}, {b.env.simulator}; {fmt_steps(target)} env steps per seed")  # fmt: skip
     state = _Loop(b, seeds, out, logs, clock, say)
     try:
         state.run(task, target, time_limit_s)
@@ -175,10 +175,11 @@ class _Loop:
             while done < total_iters:
                 n = min(lay.iterations_per_call, total_iters - done)
                 t0 = time.monotonic()
-                rep, env_state, loss_m, sums = b.chunk(rep, env_state, np.int32(n))
-                if not wait_ready(sums["episodes"], stop):
+                out, finished = call_watching(b.chunk, stop, rep, env_state, np.int32(n))
+                if not finished:
                     self.stopped = stop.why
                     break
+                rep, env_state, loss_m, sums = out
                 self.host_ts, sums, loss_m = jax.device_get((rep, sums, loss_m))
                 self.call_times.append(time.monotonic() - t0)
                 if done == 0:

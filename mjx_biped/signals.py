@@ -1,8 +1,9 @@
-"""A clean stop on SIGTERM or Ctrl-C for long runs, and waiting on a device result while watching for it."""
+"""A clean stop on SIGTERM or Ctrl-C for long runs, and waiting on a compiled call while watching for it."""
 
 from __future__ import annotations
 
 import signal
+import threading
 import time
 
 import jax
@@ -42,13 +43,31 @@ class StopFlag:
             signal.signal(s, old)
 
 
-def wait_ready(x: jax.Array, stop: StopFlag) -> bool:
-    """Wait for ``x`` to be computed, watching for a stop; False when the stop came first (after a grace)."""
+def call_watching(fn, stop: StopFlag, *args):
+    """``(fn(*args), True)`` once its result is computed, watching for a stop meanwhile; ``(None, False)`` when
+    the stop came first (after a grace).
+
+    The call is made on a thread of its own: a program that calls the host (impl=c's physics) is run by
+    JAX within the call itself, not dispatched, so the caller's thread would not see a signal until it
+    ends. A dropped call runs on in its (daemon) thread; its result is not used.
+    """
+    box: dict = {}
+
+    def work():
+        try:
+            box["out"] = jax.block_until_ready(fn(*args))
+        except BaseException as e:  # re-raised on the caller's thread
+            box["error"] = e
+
+    worker = threading.Thread(target=work, name="mjx_biped-call", daemon=True)
+    worker.start()
     grace = None
-    while not x.is_ready():
+    while worker.is_alive():
         if stop.flag and grace is None:
             grace = time.monotonic() + 5.0  # a GPU call ends in seconds: keep it if it does
         if grace is not None and time.monotonic() > grace:
-            return False
-        time.sleep(0.05)
-    return True
+            return None, False
+        worker.join(0.05)
+    if "error" in box:
+        raise box["error"]
+    return box["out"], True

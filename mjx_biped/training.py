@@ -42,9 +42,10 @@ from mjx_biped.curriculum import Curriculum
 from mjx_biped.env import BipedEnv
 from mjx_biped.metrics_log import MetricsLog, Stopwatch, eval_columns, fmt_steps, plural, record_marks
 from mjx_biped.ppo_iteration import AXIS, TrainState, init_train_state, make_networks, make_optimizer, params_of
-from mjx_biped.signals import StopFlag, wait_ready
+from mjx_biped.signals import StopFlag, call_watching
 
-CPU_SPS = 1_600  # env steps/s of the paper config at 2048 envs on a 2-core CPU (RESULTS.md): for the size warning
+# env steps/s of the paper config on a 2-core CPU per simulator (RESULTS.md): for the size warning
+CPU_SPS = {"jax": 1_600, "c": 4_700}
 
 
 @dataclasses.dataclass
@@ -322,17 +323,18 @@ class Trainer:
         cfg, lay, t = self.cfg, self.layout, self.cfg.train
         target = rs.target(lay)
         self._log(
-            f"{cfg.name}: {t.num_envs:,} envs on {lay.num_devices} x {self.devices[0].device_kind}, MJX "
-            f"impl={self.env.impl}, {lay.steps_per_iteration:,} env steps/iteration, "
+            f"{cfg.name}: {t.num_envs:,} envs on {lay.num_devices} x {self.devices[0].device_kind}, "
+            f"{self.env.simulator}, {lay.steps_per_iteration:,} env steps/iteration, "
             f"{plural(lay.iterations_per_call, 'iteration')}/call, {plural(rs.num_calls, 'call')}"
         )
         if target - rs.start_step != max(t.num_timesteps - rs.start_step, 0):
             self._log(f"train.num_timesteps {t.num_timesteps:,} rounds up to whole iterations: {target:,} env steps "
                       f"({plural(rs.total_iters, 'iteration')} of {lay.steps_per_iteration:,})")  # fmt: skip
         todo = rs.total_iters * lay.steps_per_iteration
-        if self.devices[0].platform == "cpu" and todo > 50 * CPU_SPS * 60:
+        sps = CPU_SPS.get(self.env.impl, CPU_SPS["jax"])
+        if self.devices[0].platform == "cpu" and todo > 50 * sps * 60:
             self._log(f"warning: {fmt_steps(todo)} env steps with {t.num_envs:,} envs on a CPU take about "
-                      f"{todo / CPU_SPS / 3600:.0f} h (about {CPU_SPS:,} env steps/s on 2 cores); "
+                      f"{todo / sps / 3600:.0f} h (about {sps:,} env steps/s on 2 cores, impl={self.env.impl}); "
                       "for a quick run use --config smoke")  # fmt: skip
         if self.curriculum.active:
             self._log(f"curriculum: {self.curriculum.describe()} (from {self.curriculum.stage_start:,} env steps)")
@@ -344,11 +346,12 @@ class Trainer:
         if call == 0:
             self._log("compiling the training step and running its first call ...")
         t_call = time.monotonic()
-        rs.rep, rs.env_state, loss_m, sums = self._chunk(rs.rep, rs.env_state, np.int32(n_iters))
-        if not wait_ready(sums["episodes"], stop):
+        out, done = call_watching(self._chunk, stop, rs.rep, rs.env_state, np.int32(n_iters))
+        if not done:
             self._log(f"{stop.why}: stopping; the call in progress is dropped")
             rs.dropped = True
             return None
+        rs.rep, rs.env_state, loss_m, sums = out
         sums, loss_m = jax.device_get((sums, loss_m))
         rs.host_ts = jax.device_get(rs.rep)
         dt = time.monotonic() - t_call

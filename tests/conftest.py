@@ -26,9 +26,12 @@ from pathlib import Path  # noqa: E402
 import pytest  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
+# MJX's jax impl for the trainer's runs: their programs go to the session's compilation cache, so that a
+# resume or a second run loads them (impl=c's steps call the host, and JAX caches no such program)
+JAX = ["--set", "env.sim.impl=jax"]
 TINY = [  # 2500 env steps round up to 4 whole iterations of 640: the smoke run also shows the rounding
     "--set", "train.num_timesteps=2500", "--set", "train.log_every_steps=640",
-    "--set", "train.checkpoint_every_steps=1280", "--set", "env.episode_length=40",
+    "--set", "train.checkpoint_every_steps=1280", "--set", "env.episode_length=40", *JAX,
 ]  # fmt: skip
 
 
@@ -72,10 +75,11 @@ def paper_cfg():
 
 
 @pytest.fixture(scope="session")
-def env(paper_cfg):
-    from mjx_biped import make_env
+def env():
+    """The paper env in MJX (impl=jax: the MJX env's own tests; tests/test_host_sim.py holds impl=c's)."""
+    from mjx_biped import load_config, make_env
 
-    return make_env(paper_cfg)
+    return make_env(load_config("paper", ["env.sim.impl=jax"]))
 
 
 @pytest.fixture(scope="session")
@@ -97,9 +101,8 @@ def stiff_cfg():
     """Paper config with the JVRC-1 description's stiff servo gains (holds the pose alone)."""
     from mjx_biped import load_config
 
-    return load_config(
-        "paper", [("env.sim.kp", [5000, 5000, 5000, 6000, 3000, 3000]), ("env.sim.kd", [30, 30, 30, 50, 20, 20])]
-    )
+    return load_config("paper", [("env.sim.kp", [5000, 5000, 5000, 6000, 3000, 3000]),
+                                 ("env.sim.kd", [30, 30, 30, 50, 20, 20]), "env.sim.impl=jax"])  # fmt: skip
 
 
 @pytest.fixture(scope="session")

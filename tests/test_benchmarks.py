@@ -197,8 +197,13 @@ def test_solver_budget_table_on_policy_states(capsys):
     assert solver_budget.main(["--impl", "jax", "--budget", "20/50", *common]) == 0
     out = capsys.readouterr().out
     rows = {tuple(r.split(" | ")[:2]): r.split(" | ") for r in out.splitlines() if " | " in r and "|" != r[0]}
-    # 20/50 is C MuJoCo's own converged answer, and it converges there
-    assert rows[("C MuJoCo", "20/50")][2:7] == ["0.0e+00 / 0.0e+00"] * 3 + ["0.0%", "-"]
+    # 20/50 is C MuJoCo's own converged answer, and it converges there (from the warm starts impl=c's stepping
+    # leaves, the last substep's change of velocity: a few states end 1e-5 from the 100-iteration answer)
+    c20 = rows[("C MuJoCo", "20/50")]
+    assert c20[5:7] == ["0.0%", "-"]
+    for cell in c20[2:5]:
+        median, p99 = (float(v) for v in cell.split(" / "))
+        assert median == 0.0 and p99 < 1e-4, cell
     one = rows[("C MuJoCo", "1/1")]
     assert 0.0 <= float(one[5].rstrip("%")) <= 100.0 and float(one[3].split(" / ")[1]) > 0  # one iteration is short
     jax_row = rows[("MJX jax", "20/50")]

@@ -32,10 +32,10 @@ def test_capsule_gaps_equal_mujoco_geom_distance_in_numpy_and_jax():
     touching = 0
     for model, data, pairs in _pose_batch(60):
         r, h = model.geom_size[:, 0], model.geom_size[:, 1]
-        gaps = contacts.capsule_gaps(data.geom_xpos, data.geom_xmat, r, h, pairs)
+        gaps = contacts.capsule_gaps(data.geom_xpos, contacts.z_axes(data.geom_xmat), r, h, pairs)
         ref = np.array([mujoco.mj_geomDistance(model, data, a, b, 10.0, None) for a, b in pairs])
         np.testing.assert_allclose(gaps, ref, atol=1e-9)
-        jgaps = contacts.capsule_gaps(jnp.asarray(data.geom_xpos), jnp.asarray(data.geom_xmat).reshape(-1, 3, 3),
+        jgaps = contacts.capsule_gaps(jnp.asarray(data.geom_xpos), contacts.z_axes(jnp.asarray(data.geom_xmat), jnp),
                                       jnp.asarray(r), jnp.asarray(h), pairs, jnp)  # fmt: skip
         np.testing.assert_allclose(np.asarray(jgaps), ref, atol=2e-5)
         touching += int(np.sum(ref < 0))
@@ -88,14 +88,16 @@ def test_distance_detection_gives_the_same_c_mujoco_episodes():
 
 
 @pytest.mark.timeout(900)
-def test_mjx_env_with_contact_detection_ends_at_self_and_obstacle_touches():
-    # the configs use distance (the session env of test_env.py); this is the other mode
+@pytest.mark.parametrize("impl", ["jax", "c"])
+def test_env_with_contact_detection_ends_at_self_and_obstacle_touches(impl):
+    # the configs use distance (the session env of test_env.py); this is the other mode, where the obstacles'
+    # sizes take part in the physics: MJX replaces them per env, C MuJoCo steps each env in a model of its own
     import jax
 
     from mjx_biped import load_config, make_env
     from mjx_biped.robot_model import collision_pairs
 
-    env = make_env(load_config("paper", [("env.termination.detection", "contacts")]))
+    env = make_env(load_config("paper", [("env.termination.detection", "contacts"), f"env.sim.impl={impl}"]))
     info = env.model_info
     pairs = set(collision_pairs(env.mj_model))
     assert info.self_pairs <= pairs and info.obstacle_pairs <= pairs  # legs and obstacles push back here

@@ -335,4 +335,5 @@ def test_warp_is_kept_off_models_it_cannot_step():
     contacts = load_config("paper", ["env.termination.detection=contacts"]).env
     assert warp_can_step(load_config("paper").env) and not warp_can_step(contacts)
     auto = load_config("paper", ["env.termination.detection=contacts", "env.sim.impl=auto"]).env
-    assert resolve_impl(auto.sim, warp_ok=warp_can_step(auto)) == "jax"
+    # on a CPU auto takes C MuJoCo, which resizes obstacles per env (a model each); on a GPU jax (test_gpu.py)
+    assert resolve_impl(auto.sim, warp_ok=warp_can_step(auto)) == "c"

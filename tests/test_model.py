@@ -107,7 +107,7 @@ def test_touches_agree_with_c_mujoco_contact_pairs():
         mujoco.mj_forward(model, d)
         pairs = {tuple(sorted(map(int, c.geom))) for c in d.contact[: d.ncon] if c.dist < 0}
         mujoco_hits = (bool(pairs & info.self_pairs), bool(pairs & info.obstacle_pairs))
-        ours = contacts.touches(d.geom_xpos, d.geom_xmat, model.geom_size[:, 0], model.geom_size[:, 1],
+        ours = contacts.touches(d.geom_xpos, contacts.z_axes(d.geom_xmat), model.geom_size[:, 0], model.geom_size[:, 1],
                                 info.self_pairs, info.obstacle_pairs)  # fmt: skip
         assert tuple(bool(h) for h in ours) == mujoco_hits
         return mujoco_hits

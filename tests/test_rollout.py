@@ -480,7 +480,7 @@ def test_a_diverging_simulation_is_a_fall_in_both_backends(capfd):
     from mjx_biped.env import BipedEnv
     from mjx_biped.rollout import MujocoRunner
 
-    cfg = load_config("paper", [("env.sim.kp", [1e9] * 6)])
+    cfg = load_config("paper", [("env.sim.kp", [1e9] * 6), "env.sim.impl=jax"])
 
     class Push:
         observation_size = 45
@@ -506,11 +506,8 @@ def test_a_diverging_simulation_is_a_fall_in_both_backends(capfd):
     out = jax.jit(env.step)(jax.jit(env.reset)(jax.random.PRNGKey(0)), jnp.ones(12))
     assert float(out.done) == 1.0 and int(out.metrics["outcome"]) == 2  # episode.FALL
     assert int(out.metrics["fall_cause"]) == 2  # episode.FALL_CAUSES: diverged, as in C MuJoCo
-    # the same blow-up with MuJoCo's auto-reset left on: a finite state, nothing to see
-    runner.model.opt.disableflags &= ~int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
-    runner.reset(sc, np.random.default_rng(0))
-    runner.apply(np.ones(12), np.zeros(12))
-    assert np.all(np.isfinite(runner.data.qpos)) and runner.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0
+    # MuJoCo's auto-reset would have hidden it (a finite state, nothing to see): the runner's model has it off
+    assert runner.model.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_AUTORESET
 
 
 @pytest.mark.timeout(900)
@@ -547,7 +544,7 @@ def test_mjx_replays_a_c_mujoco_episode_at_the_configs_gains():
             break
     touch_c = len(actions)
     assert hit and touch_c < 80, "the policy should walk into the obstacle"
-    env = BipedEnv(cfg)
+    env = BipedEnv(dataclasses.replace(cfg, sim=dataclasses.replace(cfg.sim, impl="jax")))  # MJX replays it
     s = env.reset(jax.random.PRNGKey(0), scenario=sc)
     s = s.replace(pipeline_state=s.pipeline_state.replace(qpos=jnp.asarray(q0, jnp.float32)),
                   phase=jnp.asarray(runner.period + phase - touch_c, jnp.int32) % runner.period)  # fmt: skip

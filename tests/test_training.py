@@ -148,10 +148,11 @@ def _flatten(tree, prefix=""):
 def test_sigkill_then_resume_continues(smoke_run, tmp_path):
     out = tmp_path / "run"
     origin, _ = smoke_run  # a warm start, so the resume must also keep where it started from
+    # on C MuJoCo (impl=c), from the MJX smoke run: a killed impl=c run resumes like any other
     args = ["--config", "smoke", "--output", str(out), "--no-export", "--init-from", str(origin),
             "--set", "train.num_timesteps=100000", "--set", "train.log_every_steps=640",
             "--set", "train.checkpoint_every_steps=1280", "--set", "train.keep_checkpoints=10",
-            "--set", "env.episode_length=40"]  # fmt: skip
+            "--set", "env.episode_length=40", "--set", "env.sim.impl=c"]  # fmt: skip
     proc = subprocess.Popen([sys.executable, str(ROOT / "train.py"), *args], cwd=tmp_path,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
     ckdir = out / "checkpoints"
@@ -276,6 +277,7 @@ def test_sigterm_mid_call_stops_within_seconds_with_a_checkpoint_and_a_policy(tm
         "train.iterations_per_call=128",
         "env.episode_length=40",
         "train.checkpoint_every_steps=1",
+        "env.sim.impl=c",  # JAX runs a program that calls the host within the call: the stop must still be seen
     ]
     args = ["--config", "smoke", "--output", str(out), *[a for s in sets for a in ("--set", s)]]
     proc = subprocess.Popen([sys.executable, str(ROOT / "train.py"), *args], cwd=tmp_path, text=True,
