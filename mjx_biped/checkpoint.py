@@ -135,13 +135,25 @@ def checkpoint_dirs(directory: str | Path) -> list[int]:
     return sorted(int(p.name) for p in d.iterdir() if p.is_dir() and p.name.isdigit())
 
 
+def none_found(directory: str | Path) -> CheckpointError:
+    """The error for a checkpoint directory without a finished checkpoint, saying what it holds instead: a
+    checkpoint orbax was still writing when its run stopped (``3840.orbax-checkpoint-tmp...``) cannot be resumed."""
+    d = Path(directory)
+    partial = sorted(p.name for p in d.iterdir() if ".orbax-checkpoint-tmp" in p.name) if d.is_dir() else []
+    if not partial:
+        return CheckpointError(f"no checkpoint found in {d}")
+    return CheckpointError(f"no checkpoint found in {d}: it holds only {', '.join(partial)}, unfinished (the run "
+                           "stopped while writing it) and not resumable; train afresh (another --output, or "
+                           "remove the directory)")  # fmt: skip
+
+
 def read_meta(directory: str | Path, step: int | None = None) -> tuple[int, dict]:
     """(step, meta) of the latest (or given) checkpoint, without loading arrays."""
     ocp = _ocp()
     directory = Path(directory)
     steps = checkpoint_dirs(directory)
     if not steps:
-        raise CheckpointError(f"no checkpoint found in {directory}")
+        raise none_found(directory)
     step = steps[-1] if step is None else step
     if step not in steps:
         raise CheckpointError(f"no checkpoint for step {step} in {directory} (have {steps})")

@@ -395,10 +395,14 @@ def compare_mjx(policy, cfg, base, layouts, episodes, seed, output, rates, rrate
     import jax
     import jax.numpy as jnp
 
+    from mjx_biped import physics
     from mjx_biped.env import BipedEnv
     from mjx_biped.mjx_rollout import run_episodes
 
-    env = BipedEnv(cfg, max_worlds=max(episodes, len(layouts)))
+    # MJX's (auto takes C MuJoCo on a CPU: the other side of the comparison)
+    impl = physics.mjx_impl(cfg.sim, physics.warp_can_step(cfg))
+    env = BipedEnv(dataclasses.replace(cfg, sim=dataclasses.replace(cfg.sim, impl=impl)),
+                   max_worlds=max(episodes, len(layouts)))  # fmt: skip
 
     def pi(obs):
         return policy.forward(obs, jnp, jnp.float32)

@@ -102,6 +102,12 @@ def resolve_impl(sim: SimConfig, warp_ok: bool = True) -> str:
     return "warp" if ok and (sim.impl == "warp" or jax.default_backend() == "gpu") else "jax"
 
 
+def mjx_impl(sim: SimConfig, warp_ok: bool = True) -> str:
+    """The MJX impl (jax or warp) ``sim`` gets here, where the env must be MJX's (c is C MuJoCo)."""
+    impl = resolve_impl(sim, warp_ok)
+    return "jax" if impl == "c" else impl
+
+
 def impl_reason(sim: SimConfig, impl: str, warp_ok: bool = True) -> str:
     """Why ``impl`` steps the env, in a few words (the trainer's first line)."""
     if sim.impl != "auto":

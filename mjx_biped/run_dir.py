@@ -56,7 +56,7 @@ def restore_newest_intact(ckdir: Path, target: TrainState, aside: Path, log) -> 
     """
     steps = ckpt.checkpoint_dirs(ckdir)
     if not steps:
-        raise ckpt.CheckpointError(f"no checkpoint found in {ckdir}")
+        raise ckpt.none_found(ckdir)
     skipped, newest_error = [], None
     for step in reversed(steps):
         try:
@@ -79,7 +79,7 @@ def newest_meta(ckdir: Path) -> dict:
     by :func:`restore_newest_intact`); none: the same error as there."""
     steps = ckpt.checkpoint_dirs(ckdir)
     if not steps:
-        raise ckpt.CheckpointError(f"no checkpoint found in {ckdir}")
+        raise ckpt.none_found(ckdir)
     newest_error = None
     for step in reversed(steps):
         try:

@@ -35,7 +35,7 @@ from brax.training.agents.ppo import networks as ppo_networks
 from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
 
-from mjx_biped import atomic, ppo_iteration, provenance, symmetry
+from mjx_biped import atomic, ppo_iteration, provenance, run_lock, symmetry
 from mjx_biped.brax_adapter import TrainingWrapper
 from mjx_biped.config import Config, ConfigError, dump_config
 from mjx_biped.curriculum import Curriculum
@@ -131,8 +131,19 @@ def train_seeds(cfg: Config, seeds: list[int], output: str | Path, time_limit_s:
     if cfg.train.eval_every_steps <= 0:
         raise ConfigError("train.eval_every_steps", "the seed study measures evaluation success: must be > 0")
     out = Path(output)
-    if out.exists() and any(out.iterdir()):
-        raise ConfigError("--output", f"{out} is not empty: a study writes a directory of its own")
+    lock = run_lock.acquire(out)  # one writer: a second study of this directory stops here
+    try:
+        if any(p.name != run_lock.LOCK_FILE for p in out.iterdir()):
+            raise ConfigError("--output", f"{out} is not empty: a study writes a directory of its own")
+        return _study(cfg, seeds, out, time_limit_s, verbose)
+    except BaseException:
+        lock.release(remove_new=True)
+        raise
+    finally:
+        lock.release()
+
+
+def _study(cfg: Config, seeds: list[int], out: Path, time_limit_s: float | None, verbose: bool) -> SeedStudy:
     clock = Stopwatch()
     say = print if verbose else (lambda *a, **k: None)
     b = _Batched(cfg, seeds)

@@ -34,7 +34,7 @@ from brax.training.agents.ppo import networks as ppo_networks
 from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
 
-from mjx_biped import atomic, faults, ppo_iteration, provenance, run_dir, symmetry
+from mjx_biped import atomic, faults, ppo_iteration, provenance, run_dir, run_lock, symmetry
 from mjx_biped import checkpoint as ckpt
 from mjx_biped.brax_adapter import TrainingWrapper
 from mjx_biped.config import Config, ConfigError, config_to_dict, dump_config
@@ -235,8 +235,15 @@ class Trainer:
 
     # ---------------------------------------------------------- run
     def run(self, on_progress=None) -> TrainResult:
-        """Train to ``train.num_timesteps``: compiled calls, each followed by the host's bookkeeping."""
+        """Train to ``train.num_timesteps``: compiled calls, each followed by the host's bookkeeping; the run
+        directory is this process's alone meanwhile (mjx_biped.run_lock)."""
         rs = self._open()
+        try:
+            return self._train(rs, on_progress)
+        finally:
+            self._release()
+
+    def _train(self, rs: _RunState, on_progress) -> TrainResult:
         self._announce(rs)
         evaluate = self._build_eval() if self.cfg.train.eval_every_steps > 0 else None
         stop = StopFlag(enabled=rs.out is not None)
@@ -268,7 +275,24 @@ class Trainer:
         return self._result(rs, stop.why)
 
     def _open(self) -> _RunState:
-        """The starting state (fresh, warm-started or resumed), the run directory, the env batch."""
+        """The run directory locked (run_lock), then the starting state and the env batch; a failure lets the lock
+        go and leaves no directory the run made."""
+        if self.output is not None and jax.process_index() == 0:  # multi-host: one process writes
+            self._lock = run_lock.acquire(self.output, "--resume" if self.resume else "--output")
+        try:
+            if self.output is not None and not self.resume:
+                run_dir.check_new_run_dir(self.output)  # again, under the lock: one that ended meanwhile
+            return self._open_locked()
+        except BaseException:
+            self._release(remove_new=True)
+            raise
+
+    def _release(self, remove_new: bool = False) -> None:
+        if getattr(self, "_lock", None) is not None:
+            self._lock.release(remove_new)
+            self._lock = None
+
+    def _open_locked(self) -> _RunState:
         cfg, lay, out, t = self.cfg, self.layout, self.output, self.cfg.train
         ts = init_train_state(cfg, self.networks, self.obs_size, self.optimizer, jax.random.PRNGKey(t.seed))
         mngr, start_step, wall_before, marks, earlier = None, 0, 0.0, {}, []
