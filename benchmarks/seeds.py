@@ -1,12 +1,18 @@
-"""Seeds of one config trained together in one process: time to 50 / 90 / 95 % evaluation success per seed.
+"""Seeds and recipes of one config trained together in one process: time to 50 / 90 / 95 % evaluation success
+per member.
 
     python benchmarks/seeds.py --config paper --seeds 0 1 2 3 --num-envs 2048 --output runs/seeds_paper
     python benchmarks/seeds.py --config paper --seeds 0 1 2 --set ppo.policy_std_scale=0.4 --time-limit 560
+    python benchmarks/seeds.py --config paper --seeds 0 1 2 --output runs/pop --recipe base \
+        --recipe std0.4:ppo.policy_std_scale=0.4 --recipe std0.4+sym:ppo.policy_std_scale=0.4,ppo.symmetry=loss
 
-Trains with :func:`mjx_biped.seeds.train_seeds` (the config's first curriculum stage, every seed on one
-flat env batch), then appends a table to benchmarks/RESULTS.md: per seed, the env steps and wall-clock to
-each evaluation mark, the last evaluation and training window, and the aggregate env steps/s. Each
-``OUTPUT/seed_S`` directory is also a run that benchmarks/ablation.py reads.
+Trains with :func:`mjx_biped.seeds.train_seeds` (the config's first curriculum stage, every member on one
+flat env batch: each ``--recipe`` with each seed), then appends a table to benchmarks/RESULTS.md: per
+member, the env steps and wall-clock to each evaluation mark, the last evaluation and training window,
+and the aggregate env steps/s. A recipe may change what the training step takes as traced inputs
+(mjx_biped.recipes: PPO's learning rate, entropy cost, clipping, initial std scale, symmetry; the env's
+task values); anything else is refused in one line. Each ``OUTPUT/[RECIPE/]seed_S`` directory is also a
+run that benchmarks/ablation.py reads.
 """
 
 from __future__ import annotations
@@ -31,16 +37,23 @@ def parse(argv: list[str] | None):
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="a config field")
     ap.add_argument("--output", type=Path, required=True)
     ap.add_argument("--time-limit", type=float, help="stop (and write everything) before this many seconds")
-    ap.add_argument("--name", default="", help="what the RESULTS.md block calls this recipe")
+    ap.add_argument(
+        "--recipe",
+        action="append",
+        default=[],
+        metavar="NAME[:KEY=VALUE,...]",
+        help="a member recipe (repeatable; each with every seed); default: the config alone",
+    )
+    ap.add_argument("--name", default="", help="what the RESULTS.md block calls this study")
     return ap.parse_args(argv)
 
 
 def rows(study) -> list[list]:
     out = []
-    for s, marks, last in zip(study.seeds, study.marks, study.final):
+    for name, marks, last in zip(study.members, study.marks, study.final):
         to = [f"{marks[m]['env_steps'] / 1e6:.1f} M / {marks[m]['wall_time_s']:.0f} s" if m in marks else "not reached"
               for m in MARKS]  # fmt: skip
-        out.append([s, f"{study.env_steps / 1e6:.1f} M", *to, last.get("eval/success_rate"),
+        out.append([name, f"{study.env_steps / 1e6:.1f} M", *to, last.get("eval/success_rate"),
                     last.get("episode/success"), last.get("episode/collision"), last.get("episode/fall")])  # fmt: skip
     return out
 
@@ -48,6 +61,7 @@ def rows(study) -> list[list]:
 def main(argv: list[str] | None = None) -> int:
     args = parse(argv)
     from mjx_biped.config import ConfigError, load_config
+    from mjx_biped.recipes import parse_recipe
     from mjx_biped.seeds import train_seeds
 
     ov = list(args.set)
@@ -57,14 +71,16 @@ def main(argv: list[str] | None = None) -> int:
         ov.append(("train.num_timesteps", int(args.num_timesteps)))
     try:
         cfg = load_config(args.config, ov)
-        study = train_seeds(cfg, args.seeds, args.output, args.time_limit)
+        recipe_list = [parse_recipe(r) for r in args.recipe] or None
+        study = train_seeds(cfg, args.seeds, args.output, args.time_limit, recipe_list=recipe_list)
     except ConfigError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    head = ["seed", "env steps", "to 50 %", "to 90 %", "to 95 %", "last eval success", "training success",
+    head = ["member", "env steps", "to 50 %", "to 90 %", "to 95 %", "last eval success", "training success",
             "collision", "fall"]  # fmt: skip
-    recipe = args.name or ", ".join(args.set) or "as configured"
-    notes = (f"{cfg.name} ({recipe}); {cfg.train.num_envs:,} envs per seed, {len(args.seeds)} seeds in one process "
+    recipe = args.name or ", ".join([*args.set, *args.recipe]) or "as configured"
+    notes = (f"{cfg.name} ({recipe}); {cfg.train.num_envs:,} envs per member, {len(study.members)} members in one "
+             "process "
              f"(impl={study.impl}): {study.steady_sps:,.0f} env steps/s together, first call "
              f"{study.time_to_first_call_s:.0f} s, {study.wall_time_s:.0f} s in all; evaluation: the trainer's, "
              f"{cfg.train.eval_episodes} MJX episodes of the first stage every {cfg.train.eval_every_steps:,} env steps"

@@ -67,10 +67,28 @@ def _cli_overrides(args) -> list:
     return ov
 
 
+def _lock_run(output: Path, resume: bool):
+    """The run directory's lock (one writer: a second stops here, before JAX is imported), then, for a new run,
+    the check that it holds no other (under the lock: one that ended meanwhile counts)."""
+    from mjx_biped import run_lock
+
+    if not resume:
+        run_lock.check_new_run_dir(output)  # before the directory is made: a bad --output leaves nothing
+    lock = run_lock.acquire(output, "--resume" if resume else "--output")
+    try:
+        if not resume:
+            run_lock.check_new_run_dir(output)
+    except ConfigError:
+        lock.release(remove_new=True)
+        raise
+    return lock
+
+
 @closed_stdout_ends_quietly
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    lock = None
     try:
         if args.resume is not None:
             run_dir = args.resume
@@ -82,9 +100,7 @@ def main(argv: list[str] | None = None) -> int:
         else:
             cfg = load_config(args.config, _cli_overrides(args))
             output, resume = args.output or Path("runs") / cfg.name, False
-            from mjx_biped.run_dir import check_new_run_dir
-
-            check_new_run_dir(output)
+        lock = _lock_run(output, resume)
     except ConfigError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
@@ -102,7 +118,7 @@ def main(argv: list[str] | None = None) -> int:
 
     try:
         trainer = Trainer(cfg, output, resume=resume, verbose=not args.quiet, init_from=args.init_from,
-                          export=not args.no_export)  # fmt: skip
+                          export=not args.no_export, lock=lock)  # fmt: skip
         result = trainer.run()
     except (ConfigError, CheckpointError) as e:
         print(f"error: {e}", file=sys.stderr)

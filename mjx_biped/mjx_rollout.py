@@ -28,10 +28,12 @@ def run_episodes(
     scenarios: Scenario | None = None,
     record_path: bool = False,
     task: Task | None = None,
+    tasks: Task | None = None,
 ) -> dict[str, jax.Array]:
     """Run one episode per key (and per scenario, if given, batched on axis 0).
 
-    ``task``: unbatched task values to draw and reward the episodes with (default: the config's).
+    ``task``: unbatched task values to draw and reward the episodes with (default: the config's);
+    ``tasks``: instead, one per episode (batched on axis 0: a population's members each on its own).
     Returns per-episode arrays of :data:`mjx_biped.episode.STAT_KEYS` (outcome codes, reached,
     time_to_reach_s, ...), and path_xy (T + 1, B, 2) with ``record_path``.
     """
@@ -39,9 +41,10 @@ def run_episodes(
     if env.impl == "warp" and batch > env.max_worlds:
         raise ValueError(f"{batch} episodes at once, but this env was built for at most {env.max_worlds} "
                          "(impl=warp sizes its contact buffer by it): BipedEnv(cfg, max_worlds=...)")  # fmt: skip
-    task = env.default_task() if task is None else task
-    reset = env.batched(lambda k, sc: env.reset(k, sc, task))
-    state = reset(keys, scenarios)
+    if tasks is None:
+        task = env.default_task() if task is None else task
+        tasks = jax.tree.map(lambda x: jnp.broadcast_to(x, (batch,) + jnp.shape(x)), task)
+    state = env.batched(env.reset)(keys, scenarios, tasks)
     stats0 = episode.new_stats(state.metrics["distance_to_goal"], state.metrics["min_clearance"], jnp)
     step = env.batched(env.step)
 

@@ -10,9 +10,11 @@ Two shapes of one iteration:
 
 - :func:`make_iteration`: one training state, one batch of envs (``train.py``).
 - :func:`make_seed_iteration`: ``S`` training states stacked on a leading
-  seed axis, stepping one flat batch of ``S * E`` envs (seed-fastest order:
-  env ``g`` belongs to seed ``g % S``), so that ``S`` small runs share the
-  accelerator as one large one; each seed learns from its own envs only.
+  member axis, stepping one flat batch of ``S * E`` envs (member-fastest
+  order: env ``g`` belongs to member ``g % S``), so that ``S`` small runs
+  share the accelerator as one large one; each member learns from its own
+  envs only, with its own PPO values where given (``hps``: the traced
+  :data:`PPO_TRACED` values, per member, of :mod:`mjx_biped.recipes`).
 """
 
 from __future__ import annotations
@@ -42,6 +44,8 @@ from mjx_biped.config import Config
 from mjx_biped.env import PHYSICS_KEYS
 
 AXIS = "devices"
+# PPO values the learner takes as traced inputs (per member of a population: mjx_biped.recipes)
+PPO_TRACED = ("learning_rate", "entropy_cost", "clipping_epsilon", "policy_std_scale", "symmetry_coef")
 ACTIVATIONS = {"relu": linen.relu, "swish": linen.swish, "tanh": linen.tanh, "elu": linen.elu}
 EXTRAS = ("truncation", "episode_metrics", "episode_done", "physics")
 
@@ -66,14 +70,21 @@ def make_networks(cfg: Config, obs_size: int, action_size: int) -> ppo_networks.
         value_hidden_layer_sizes=tuple(p.value_hidden),
         activation=ACTIVATIONS[p.activation],
     )
-    # Brax's own tanh-Gaussian, with its std scaled (var_scale 1: the same distribution)
-    return nets.replace(
-        parametric_action_distribution=distribution.NormalTanhDistribution(action_size, var_scale=p.policy_std_scale)
-    )
+    return with_std_scale(nets, action_size, p.policy_std_scale)
 
 
-def make_optimizer(cfg: Config) -> optax.GradientTransformation:
-    return optax.chain(optax.clip_by_global_norm(cfg.ppo.max_grad_norm), optax.adam(cfg.ppo.learning_rate))
+def with_std_scale(networks: ppo_networks.PPONetworks, action_size: int, scale) -> ppo_networks.PPONetworks:
+    """``networks`` with Brax's own tanh-Gaussian, its std scaled by ``scale`` (1: the same distribution; a
+    traced value for a population's member)."""
+    dist = distribution.NormalTanhDistribution(action_size, var_scale=scale)
+    return networks.replace(parametric_action_distribution=dist)
+
+
+def make_optimizer(cfg: Config, learning_rate=None) -> optax.GradientTransformation:
+    """Adam after global-norm clipping; ``learning_rate`` (default: the config's) may be traced: the state's
+    structure does not depend on it."""
+    lr = cfg.ppo.learning_rate if learning_rate is None else learning_rate
+    return optax.chain(optax.clip_by_global_norm(cfg.ppo.max_grad_norm), optax.adam(lr))
 
 
 def init_train_state(cfg: Config, networks: ppo_networks.PPONetworks, obs_size: int, optimizer, key) -> TrainState:
@@ -92,32 +103,44 @@ def params_of(ts: TrainState) -> tuple:
     return (ts.normalizer, ts.params.policy, ts.params.value)
 
 
-def loss_gradient(cfg: Config, networks, maps: symmetry.Maps) -> Callable:
+def static_values(cfg: Config) -> dict:
+    """The config's :data:`PPO_TRACED` values (Python floats: a run of its own)."""
+    return {k: getattr(cfg.ppo, k) for k in PPO_TRACED}
+
+
+def loss_gradient(cfg: Config, networks, maps: symmetry.Maps, hp: dict | None = None) -> Callable:
     """Brax's PPO loss (GAE, clipped surrogate, value, entropy), with the symmetry loss when asked, and its
-    gradient: ``grad_fn(params, normalizer, data, key) -> ((loss, metrics), grads)``."""
-    p = cfg.ppo
+    gradient: ``grad_fn(params, normalizer, data, key) -> ((loss, metrics), grads)``; ``hp``: the
+    :data:`PPO_TRACED` values (default: the config's)."""
+    p, hp = cfg.ppo, hp or static_values(cfg)
     loss_fn = functools.partial(
         ppo_losses.compute_ppo_loss,
         ppo_network=networks,
-        entropy_cost=p.entropy_cost,
+        entropy_cost=hp["entropy_cost"],
         discounting=p.discounting,
         reward_scaling=p.reward_scaling,
         gae_lambda=p.gae_lambda,
-        clipping_epsilon=p.clipping_epsilon,
+        clipping_epsilon=hp["clipping_epsilon"],
         normalize_advantage=p.normalize_advantage,
     )
     if p.symmetry == "loss":
-        loss_fn = symmetry.with_symmetry_loss(loss_fn, networks.policy_network.apply, maps, p.symmetry_coef)
+        loss_fn = symmetry.with_symmetry_loss(loss_fn, networks.policy_network.apply, maps, hp["symmetry_coef"])
     return gradients.loss_and_pgrad(loss_fn, pmap_axis_name=AXIS, has_aux=True)
 
 
-def make_learner(cfg: Config, networks, optimizer, maps: symmetry.Maps) -> Callable:
+def make_learner(cfg: Config, networks, optimizer, maps: symmetry.Maps, hp: dict | None = None) -> Callable:
     """``learn(ts, data, key) -> (ts, loss_metrics)``: normaliser update and minibatch SGD on one batch.
 
-    ``data``: transitions (batch, T, ...). ``ts.rng`` is left as given.
+    ``data``: transitions (batch, T, ...). ``ts.rng`` is left as given. ``hp``: traced :data:`PPO_TRACED`
+    values (a population's member) in place of the config's; ``networks`` and ``optimizer`` are then
+    rebuilt around them.
     """
     p = cfg.ppo
-    grad_fn = loss_gradient(cfg, networks, maps)
+    if hp is not None:
+        networks = with_std_scale(networks, networks.parametric_action_distribution.param_size // 2,
+                                  hp["policy_std_scale"])  # fmt: skip
+        optimizer = make_optimizer(cfg, hp["learning_rate"])
+    grad_fn = loss_gradient(cfg, networks, maps, hp)
     make_policy = ppo_networks.make_inference_fn(networks)
     augment = p.symmetry == "augment"  # each transition once more in the mirrored world
 
@@ -218,15 +241,25 @@ def make_iteration(cfg: Config, networks, optimizer, env, maps: symmetry.Maps, e
 
 
 def make_seed_iteration(cfg: Config, networks, optimizer, env, maps: symmetry.Maps, envs_per_device: int,
-                        unrolls: int, num_seeds: int) -> Callable:  # fmt: skip
+                        unrolls: int, num_seeds: int, hps: dict | None = None) -> Callable:  # fmt: skip
     """The same iteration for ``num_seeds`` stacked training states over one flat env batch.
 
-    ``envs_per_device`` counts every seed's envs (a multiple of ``num_seeds``). Loss metrics and
-    episode sums come back per seed (leading axis ``num_seeds``).
+    ``envs_per_device`` counts every member's envs (a multiple of ``num_seeds``). Loss metrics and
+    episode sums come back per member (leading axis ``num_seeds``). ``hps``: each member's
+    :data:`PPO_TRACED` values, ``(num_seeds,)`` arrays (default: the config's for all).
     """
-    learn = jax.vmap(make_learner(cfg, networks, optimizer, maps))
-    make_policy = ppo_networks.make_inference_fn(networks)
     S = num_seeds
+    if hps is None:
+        learn = jax.vmap(make_learner(cfg, networks, optimizer, maps))
+        policies = lambda params, hp: ppo_networks.make_inference_fn(networks)(params)  # noqa: E731
+    else:
+        hps = {k: jnp.asarray(v, jnp.float32) for k, v in hps.items()}
+        learner = lambda ts, data, key, hp: make_learner(cfg, networks, optimizer, maps, hp)(ts, data, key)  # noqa: E731
+        learn = lambda ts, data, key: jax.vmap(learner)(ts, data, key, hps)  # noqa: E731
+        size = networks.parametric_action_distribution.param_size // 2
+
+        def policies(params, hp):
+            return ppo_networks.make_inference_fn(with_std_scale(networks, size, hp["policy_std_scale"]))(params)
 
     def iteration(ts: TrainState, env_state):
         keys = jax.vmap(lambda r: jax.random.split(r, 3))(ts.rng)
@@ -236,12 +269,13 @@ def make_seed_iteration(cfg: Config, networks, optimizer, env, maps: symmetry.Ma
         def policy(obs, key):
             by_seed = obs.reshape(-1, S, obs.shape[-1]).swapaxes(0, 1)  # (S, E, obs)
 
-            def one_seed(params, o, ids, s):
-                sample = make_policy(params)
+            def one_seed(params, o, ids, s, hp):
+                sample = policies(params, hp)
                 k = jax.random.fold_in(key, s)
                 return jax.vmap(sample)(o, jax.vmap(lambda i: jax.random.fold_in(k, i))(ids))
 
-            act, extras = jax.vmap(one_seed)(params_of(ts), by_seed, env_ids.T, jnp.arange(S))
+            per = hps if hps is not None else {"policy_std_scale": jnp.zeros(S)}  # unused without hps
+            act, extras = jax.vmap(one_seed)(params_of(ts), by_seed, env_ids.T, jnp.arange(S), per)
             flat = lambda x: x.swapaxes(0, 1).reshape((-1,) + x.shape[2:])  # noqa: E731  (S, E, ...) -> (E * S, ...)
             return flat(act), jax.tree.map(flat, extras)
 

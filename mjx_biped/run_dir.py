@@ -12,7 +12,6 @@ The trainer writes these and both the trainer and the export read them here.
 from __future__ import annotations
 
 import dataclasses
-import os
 import shutil
 from pathlib import Path
 
@@ -23,10 +22,10 @@ from mjx_biped import checkpoint as ckpt
 from mjx_biped.config import Config, ConfigError, config_from_dict, config_to_dict
 from mjx_biped.metrics_log import plural
 from mjx_biped.ppo_iteration import TrainState, init_train_state, make_networks, make_optimizer, params_of
+from mjx_biped.run_lock import RUN_FILES, check_new_run_dir  # noqa: F401  (the run directory's rules, here too)
 
 CHECKPOINTS = "checkpoints"
 DAMAGED = "damaged_checkpoints"
-RUN_FILES = (CHECKPOINTS, "metrics.csv", "policy.npz", "config.yaml")  # any of them: the directory holds a run
 
 
 def stage_policy(out: Path, n: int) -> Path:
@@ -108,20 +107,6 @@ def init_from_dir(path: Path) -> Path:
     if not path.is_dir():
         raise ConfigError("--init-from", f"{path} does not exist")
     return checkpoint_dir(path)
-
-
-def check_new_run_dir(output: Path) -> None:
-    """A new run's directory must not hold another run (checkpoints, logs or a policy)."""
-    if output.exists() and not output.is_dir():
-        raise ConfigError("--output", f"{output} is a file, not a directory")
-    if output.is_dir():
-        taken = [n for n in RUN_FILES if (output / n).exists()]
-        if taken:
-            raise ConfigError("--output", f"{output} already holds a run ({', '.join(taken)}): "
-                                          f"use --resume {output} or another --output")  # fmt: skip
-    parent = next((p for p in (output, *output.parents) if p.exists()), Path("."))
-    if not parent.is_dir() or not os.access(parent, os.W_OK):
-        raise ConfigError("--output", f"{output} cannot be created: {parent} is not a writable directory")
 
 
 # what steps the env, not what the env is: a run may resume on another machine's simulator

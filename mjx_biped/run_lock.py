@@ -3,7 +3,10 @@
 ``RUN/.lock`` names its holder (pid, host, since when) for the message a second writer gets; the lock
 itself is the kernel's (``flock`` on that open file), so it goes with the process that holds it: after a
 SIGKILL, a power cut or a lost machine the file stays but no lock does, and the next writer takes it with
-no manual step. Readers (export, evaluate, rollout, TensorBoard) never take it.
+no manual step. Readers (export, evaluate, rollout, TensorBoard) never take it. And a new run's
+directory must hold no other run (:func:`check_new_run_dir`), checked again under the lock.
+
+No JAX here: ``train.py`` takes the lock before it imports the trainer, so a second writer stops at once.
 """
 
 from __future__ import annotations
@@ -19,6 +22,7 @@ from pathlib import Path
 from mjx_biped.config_rules import ConfigError
 
 LOCK_FILE = ".lock"
+RUN_FILES = ("checkpoints", "metrics.csv", "policy.npz", "config.yaml")  # any of them: the directory holds a run
 
 
 class RunInUse(ConfigError):
@@ -70,3 +74,17 @@ def _read(fd: int) -> str:
         return f"pid {who['pid']} on {who['host']} since {who['since']}"
     except (ValueError, KeyError, OSError):
         return "another process (its record is being written)"
+
+
+def check_new_run_dir(output: Path) -> None:
+    """A new run's directory must not hold another run (checkpoints, logs or a policy)."""
+    if output.exists() and not output.is_dir():
+        raise ConfigError("--output", f"{output} is a file, not a directory")
+    if output.is_dir():
+        taken = [n for n in RUN_FILES if (output / n).exists()]
+        if taken:
+            raise ConfigError("--output", f"{output} already holds a run ({', '.join(taken)}): "
+                                          f"use --resume {output} or another --output")  # fmt: skip
+    parent = next((p for p in (output, *output.parents) if p.exists()), Path("."))
+    if not parent.is_dir() or not os.access(parent, os.W_OK):
+        raise ConfigError("--output", f"{output} cannot be created: {parent} is not a writable directory")

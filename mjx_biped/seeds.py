@@ -1,23 +1,27 @@
-"""Several seeds of one config trained at once, in one process (the training state vmapped over seeds).
+"""A population trained at once, in one process: seeds and recipes as members (the training state vmapped).
 
-``S`` runs of ``E`` envs each step one flat batch of ``S * E`` envs, so the
+``S`` members of ``E`` envs each step one flat batch of ``S * E`` envs, so the
 physics sees one large batch (the card's room: one 8192-env run goes twice
-as fast per env as one of 2048), while each seed keeps its own networks,
+as fast per env as one of 2048), while each member keeps its own networks,
 normaliser, optimizer and exploration noise, and learns only from its own
-envs (:func:`mjx_biped.ppo_iteration.make_seed_iteration`). Every seed starts
-from the same initial weights as ``train.py --seed s``; the env draws differ.
+envs (:func:`mjx_biped.ppo_iteration.make_seed_iteration`). A member is a
+seed and a recipe (:mod:`mjx_biped.recipes`): the recipe's PPO values go
+into the learner as traced inputs, its task values (reward weights, initial
+noise, layout ranges) into its envs' state. Every member starts from the
+initial weights ``train.py --seed s`` starts from; the env draws differ.
 
-What this measures is how a recipe learns across seeds: the config's first
+What this measures is how recipes learn across seeds: the config's first
 curriculum stage only (its task is never changed), an evaluation of every
-seed on the same episodes, the env steps and wall-clock at which each seed's
-evaluation success first reached 50 / 90 / 95 %, and each seed's policy.
+member on the same episodes, the env steps and wall-clock at which each
+member's evaluation success first reached 50 / 90 / 95 %, and its policy.
 No checkpoints: a stop (SIGTERM, Ctrl-C, ``time_limit_s``) ends the study
 after the call in progress, and the policies and tables are written then.
 
-Files under ``output``: ``seed_S/metrics.csv`` and ``seed_S/policy.npz`` (the
-last weights) for each seed, ``seed_S/policy_stage1.npz`` (the weights whose
-evaluation first passed the first stage's threshold, what ``train.py``
-exports when that stage ends), ``seeds.json`` and ``seeds.png``.
+Files under ``output``, per member (``seed_S/``, or ``RECIPE/seed_S/`` when
+recipes are named): ``metrics.csv``, ``policy.npz`` (the last weights),
+``policy_stage1.npz`` (the weights whose evaluation first passed the first
+stage's threshold, what ``train.py`` exports when that stage ends) and
+``summary.json``; ``seeds.json`` and ``seeds.png`` for all.
 """
 
 from __future__ import annotations
@@ -35,7 +39,7 @@ from brax.training.agents.ppo import networks as ppo_networks
 from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
 
-from mjx_biped import atomic, ppo_iteration, provenance, run_lock, symmetry
+from mjx_biped import atomic, ppo_iteration, provenance, recipes, run_lock, symmetry
 from mjx_biped.brax_adapter import TrainingWrapper
 from mjx_biped.config import Config, ConfigError, dump_config
 from mjx_biped.curriculum import Curriculum
@@ -51,25 +55,28 @@ class SeedStudy:
     """What :func:`train_seeds` ran and measured."""
 
     config: Config
-    seeds: list[int]
-    env_steps: int  # per seed
+    seeds: list[int]  # per member
+    env_steps: int  # per member
     wall_time_s: float
     time_to_first_call_s: float
-    steady_sps: float  # env steps/s of all seeds together, compile left out
+    steady_sps: float  # env steps/s of all members together, compile left out
     impl: str
-    marks: list[dict]  # per seed: {"0.5": {"env_steps", "wall_time_s"}, ...}
-    final: list[dict]  # per seed: its last log row
+    marks: list[dict]  # per member: {"0.5": {"env_steps", "wall_time_s"}, ...}
+    final: list[dict]  # per member: its last log row
     stopped: str = ""
+    members: list[str] = dataclasses.field(default_factory=list)  # per member: RECIPE/seed_S or seed_S
 
 
 class _Batched:
-    """The compiled parts for ``len(seeds)`` seeds of ``cfg`` (``cfg.train.num_envs`` envs each)."""
+    """The compiled parts for the ``members`` of a population (``cfg.train.num_envs`` envs each)."""
 
-    def __init__(self, cfg: Config, seeds: list[int]):
-        self.cfg, self.S = cfg, len(seeds)
+    def __init__(self, cfg: Config, members: list[recipes.Member]):
+        self.S, self.members = len(members), members
+        # the program's config: the symmetry loss for all when a member asks for it (weight 0 for the others)
+        self.cfg = cfg = recipes.program_config(cfg, members)
         devices = jax.devices()
         self.mesh = Mesh(np.array(devices), (ppo_iteration.AXIS,))
-        self.layout = Layout.of(cfg, len(devices))  # per seed: unrolls and env steps per iteration
+        self.layout = Layout.of(cfg, len(devices))  # per member: unrolls and env steps per iteration
         t, S = cfg.train, self.S
         self.envs_per_device = S * self.layout.envs_per_device
         worlds = max(self.envs_per_device, S * t.eval_episodes)
@@ -79,17 +86,24 @@ class _Batched:
         self.networks = ppo_iteration.make_networks(cfg, obs, act)
         self.optimizer = ppo_iteration.make_optimizer(cfg)
         maps = symmetry.Maps(cfg.env.obs_mode, self.env.model_info.num_obstacles, act)
-        iteration = ppo_iteration.make_seed_iteration(
-            cfg, self.networks, self.optimizer, train_env, maps, self.envs_per_device, self.layout.unrolls, S
-        )
+        iteration = ppo_iteration.make_seed_iteration(cfg, self.networks, self.optimizer, train_env, maps,
+                                                      self.envs_per_device, self.layout.unrolls, S,
+                                                      recipes.traced_values(cfg, members))  # fmt: skip
         self.chunk, self.reset = ppo_iteration.compile_on(self.mesh, ppo_iteration.make_chunk(iteration),
                                                           train_env.reset)  # fmt: skip
         init = lambda k: ppo_iteration.init_train_state(cfg, self.networks, obs, self.optimizer, k)  # noqa: E731
         self.init = jax.jit(jax.vmap(init))
         self.evaluate = jax.jit(self._evaluate)
+        # each member's first-stage task (its own reward weights, noise, layout ranges), stacked (S, ...)
+        self.tasks = jax.tree.map(lambda *x: np.stack(x), *[Curriculum(m.config).task() for m in members])
 
-    def _evaluate(self, params, key, task):
-        """Every seed's deterministic policy on the same ``eval_episodes`` episodes (episode i is seed i % S)."""
+    def per_env(self, n: int):
+        """The members' tasks for ``n`` envs in member-fastest order (env ``g`` is member ``g % S``)."""
+        return jax.tree.map(lambda x: np.ascontiguousarray(x[np.arange(n) % self.S]), self.tasks)
+
+    def _evaluate(self, params, key):
+        """Every member's deterministic policy on the same ``eval_episodes`` episodes (episode i is member
+        i % S, on its own task)."""
         make_policy, S, n = ppo_networks.make_inference_fn(self.networks), self.S, self.cfg.train.eval_episodes
 
         def policy_fn(obs):
@@ -98,17 +112,17 @@ class _Batched:
             return act.swapaxes(0, 1).reshape(n * S, -1)
 
         keys = jnp.repeat(jax.random.split(key, n), S, axis=0)
-        return evaluation_rates(run_episodes(self.env, policy_fn, keys, task=task), S)
+        return evaluation_rates(run_episodes(self.env, policy_fn, keys, tasks=self.per_env(n * S)), S)
 
-    def start(self, seeds: list[int], task):
-        """Stacked training states (each seed's as ``train.py --seed s`` starts it) and the reset envs."""
+    def start(self):
+        """Stacked training states (each member's as ``train.py --seed s`` starts it) and the reset envs."""
+        seeds = [m.seed for m in self.members]
         ts = self.init(jnp.stack([jax.random.PRNGKey(s) for s in seeds]))
         ts = ts._replace(rng=jax.vmap(lambda r: jax.random.fold_in(r, 1))(ts.rng))
         rep = jax.device_put(jax.device_get(ts), NamedSharding(self.mesh, P()))
         n = self.envs_per_device * len(self.mesh.devices.flat)
         keys = jax.random.split(jax.random.fold_in(jax.random.PRNGKey(seeds[0]), 0), n)
-        batched = jax.tree.map(lambda v: np.broadcast_to(v, (n,) + np.shape(v)).copy(), task)
-        return rep, self.reset(keys, batched)
+        return rep, self.reset(keys, self.per_env(n))
 
 
 def _seed_tree(tree, s: int):
@@ -125,17 +139,20 @@ def check_seeds(seeds: list[int]) -> None:
 
 
 def train_seeds(cfg: Config, seeds: list[int], output: str | Path, time_limit_s: float | None = None,
-                verbose: bool = True) -> SeedStudy:  # fmt: skip
-    """Train ``seeds`` of ``cfg`` together for ``cfg.train.num_timesteps`` env steps each (see the module)."""
+                verbose: bool = True, recipe_list: list[tuple[str, list]] | None = None) -> SeedStudy:  # fmt: skip
+    """Train every recipe of ``recipe_list`` (``(name, overrides)``, :func:`mjx_biped.recipes.parse_recipe`;
+    default: ``cfg`` alone, unnamed) with every seed of ``seeds``, together, for ``cfg.train.num_timesteps``
+    env steps each (see the module)."""
     check_seeds(seeds)
     if cfg.train.eval_every_steps <= 0:
         raise ConfigError("train.eval_every_steps", "the seed study measures evaluation success: must be > 0")
+    members = recipes.members(cfg, recipe_list or [("", [])], seeds)
     out = Path(output)
     lock = run_lock.acquire(out)  # one writer: a second study of this directory stops here
     try:
         if any(p.name != run_lock.LOCK_FILE for p in out.iterdir()):
             raise ConfigError("--output", f"{out} is not empty: a study writes a directory of its own")
-        return _study(cfg, seeds, out, time_limit_s, verbose)
+        return _study(cfg, members, out, time_limit_s, verbose)
     except BaseException:
         lock.release(remove_new=True)
         raise
@@ -143,20 +160,23 @@ def train_seeds(cfg: Config, seeds: list[int], output: str | Path, time_limit_s:
         lock.release()
 
 
-def _study(cfg: Config, seeds: list[int], out: Path, time_limit_s: float | None, verbose: bool) -> SeedStudy:
+def _study(cfg: Config, members: list[recipes.Member], out: Path, time_limit_s: float | None,
+           verbose: bool) -> SeedStudy:  # fmt: skip
     clock = Stopwatch()
     say = print if verbose else (lambda *a, **k: None)
-    b = _Batched(cfg, seeds)
-    S, lay, t = len(seeds), b.layout, cfg.train
-    task = Curriculum(cfg).task()  # the first stage's
+    b = _Batched(cfg, members)
+    S, lay, t = len(members), b.layout, cfg.train
     target = lay.iterations(t.num_timesteps) * lay.steps_per_iteration
-    logs = [MetricsLog(out / f"seed_{s}", target, tensorboard=False) for s in seeds]
+    logs = [MetricsLog(out / m.name, target, tensorboard=False) for m in members]
     atomic.write_text(out / "config.yaml", dump_config(cfg))
-    say(f"{cfg.name}: seeds {seeds}, {t.num_envs:,} envs each ({S * t.num_envs:,} in one batch) on "
-        f"{jax.devices()[0].device_kind}, {b.env.simulator}; {fmt_steps(target)} env steps per seed")  # fmt: skip
-    state = _Loop(b, seeds, out, logs, clock, say)
+    for m in members:
+        atomic.write_text(out / m.name / "config.yaml", dump_config(m.config))
+    say(f"{cfg.name}: {S} members ({', '.join(m.name for m in members)}), {t.num_envs:,} envs each "
+        f"({S * t.num_envs:,} in one batch) on {jax.devices()[0].device_kind}, {b.env.simulator}; "
+        f"{fmt_steps(target)} env steps per member")  # fmt: skip
+    state = _Loop(b, out, logs, clock, say)
     try:
-        state.run(task, target, time_limit_s)
+        state.run(time_limit_s)
     finally:
         for log in logs:
             log.close()
@@ -166,19 +186,20 @@ def _study(cfg: Config, seeds: list[int], out: Path, time_limit_s: float | None,
 class _Loop:
     """The study's host loop: calls, evaluations, marks, logs, exports."""
 
-    def __init__(self, b: _Batched, seeds: list[int], out: Path, logs: list[MetricsLog], clock, say):
-        self.b, self.seeds, self.out, self.logs, self.clock, self.say = b, seeds, out, logs, clock, say
-        self.marks: list[dict] = [{} for _ in seeds]
-        self.final: list[dict] = [{} for _ in seeds]
-        self.passed = [False] * len(seeds)  # first stage's threshold passed (policy_stage1.npz written)
+    def __init__(self, b: _Batched, out: Path, logs: list[MetricsLog], clock, say):
+        self.b, self.members, self.out, self.logs, self.clock, self.say = b, b.members, out, logs, clock, say
+        n = len(self.members)
+        self.marks: list[dict] = [{} for _ in range(n)]
+        self.final: list[dict] = [{} for _ in range(n)]
+        self.passed = [False] * n  # first stage's threshold passed (policy_stage1.npz written)
         self.steps, self.first_call_s, self.call_times, self.stopped = 0, float("nan"), [], ""
         self.host_ts = None
         cur = Curriculum(b.cfg)  # the first stage's end, as train.py would see it (0.9 without a curriculum)
         self.threshold = cur.stages[0].success if cur.active and cur.stages[0].success > 0 else 0.9
 
-    def run(self, task, target: int, time_limit_s: float | None) -> None:
+    def run(self, time_limit_s: float | None) -> None:
         b, lay, t = self.b, self.b.layout, self.b.cfg.train
-        rep, env_state = b.start(self.seeds, task)
+        rep, env_state = b.start()
         eval_key, last_eval = jax.random.PRNGKey(t.seed + 7919), 0
         total_iters, done = lay.iterations(t.num_timesteps), 0
         stop = StopFlag(enabled=True)
@@ -201,8 +222,8 @@ class _Loop:
                 self.steps += n * lay.steps_per_iteration
                 ev = None
                 if self.steps - last_eval >= t.eval_every_steps or done == total_iters:
-                    ev, last_eval = jax.device_get(b.evaluate(ppo_iteration.params_of(rep), eval_key, task)), self.steps
-                self._record(n * lay.steps_per_iteration * len(self.seeds) / self.call_times[-1], sums, loss_m, ev)
+                    ev, last_eval = jax.device_get(b.evaluate(ppo_iteration.params_of(rep), eval_key)), self.steps
+                self._record(n * lay.steps_per_iteration * len(self.members) / self.call_times[-1], sums, loss_m, ev)
                 if stop.flag or (time_limit_s and self.clock() + 1.5 * self.call_times[-1] > time_limit_s):
                     self.stopped = stop.why or f"time limit {time_limit_s:.0f} s"
                     break
@@ -210,56 +231,59 @@ class _Loop:
             stop.restore()
 
     def _record(self, sps: float, sums: dict, loss_m: dict, ev: dict | None) -> None:
-        """Each seed's row, marks and first-stage export; one progress line for all."""
+        """Each member's row, marks and first-stage export; one progress line for all."""
         wall, parts = self.clock(), []
-        threshold = self.threshold
-        for i, s in enumerate(self.seeds):
+        for i, m in enumerate(self.members):
             row = ppo_iteration.metrics_row(self.steps, wall, sps, _seed_tree(sums, i), _seed_tree(loss_m, i))
             if ev is not None:
                 row.update(eval_columns(_seed_tree(ev, i)))
                 success = row["eval/success_rate"]
                 record_marks(self.marks[i], success, self.steps, wall)
-                if success >= threshold and not self.passed[i]:
+                if success >= self.threshold and not self.passed[i]:
                     self.passed[i] = True
-                    self._export(i, self.out / f"seed_{s}" / "policy_stage1.npz", success)
+                    self._export(i, self.out / m.name / "policy_stage1.npz", success)
             self.logs[i].write(row)
             self.final[i] = row
             ev_txt = f" eval {row['eval/success_rate']:.2f}" if ev is not None else ""
-            parts.append(f"seed {s}: success {row['episode/success']:.2f} fall {row['episode/fall']:.2f}{ev_txt}")
-        self.say(f"{fmt_steps(self.steps)} env steps/seed, {fmt_steps(sps)} sps, {wall:.0f} s | " + " | ".join(parts))
+            parts.append(f"{m.name}: success {row['episode/success']:.2f} fall {row['episode/fall']:.2f}{ev_txt}")
+        self.say(f"{fmt_steps(self.steps)} env steps/member, {fmt_steps(sps)} sps, {wall:.0f} s | " + " | ".join(parts))
 
     def _export(self, i: int, path: Path, eval_success: float | None) -> None:
         from mjx_biped.export import export_policy
 
+        m = self.members[i]
         meta = {"env_steps": self.steps, "wall_time_s": self.clock(), "impl": self.b.env.impl, **provenance.record(),
-                "seed": self.seeds[i], "trained_with": f"seed study of seeds {self.seeds}"}  # fmt: skip
+                "seed": m.seed, "recipe": m.recipe,
+                "trained_with": f"population of {', '.join(x.name for x in self.members)}"}  # fmt: skip
         if eval_success is not None and math.isfinite(eval_success):
             meta["eval_success"] = eval_success
-        cfg = dataclasses.replace(self.b.cfg, train=dataclasses.replace(self.b.cfg.train, seed=self.seeds[i]))
-        export_policy(ppo_iteration.params_of(_seed_tree(self.host_ts, i)), cfg, path, meta)
+        export_policy(ppo_iteration.params_of(_seed_tree(self.host_ts, i)), m.config, path, meta)
 
     def finish(self, cfg: Config) -> SeedStudy:
         from mjx_biped.plotting import success_curves
 
         if self.host_ts is not None:
-            for i, s in enumerate(self.seeds):
-                self._export(i, self.out / f"seed_{s}" / "policy.npz", self.final[i].get("eval/success_rate"))
-        lay, calls = self.b.layout, self.call_times[1:]
-        steady = lay.steps_per_call * len(self.seeds) / float(np.median(calls)) if calls else float("nan")
-        study = SeedStudy(cfg, self.seeds, self.steps, self.clock(), self.first_call_s, steady, self.b.env.impl,
-                          self.marks, self.final, self.stopped)  # fmt: skip
-        for i, s in enumerate(self.seeds):  # what benchmarks/ablation.py reads of a run directory
-            one = {"seed": s, "eval_success_first_reached": self.marks[i], **provenance.record()}
-            atomic.write_text(self.out / f"seed_{s}" / "summary.json", json.dumps(one, indent=2))
+            for i, m in enumerate(self.members):
+                self._export(i, self.out / m.name / "policy.npz", self.final[i].get("eval/success_rate"))
+        lay, calls, names = self.b.layout, self.call_times[1:], [m.name for m in self.members]
+        steady = lay.steps_per_call * len(self.members) / float(np.median(calls)) if calls else float("nan")
+        study = SeedStudy(cfg, [m.seed for m in self.members], self.steps, self.clock(), self.first_call_s, steady,
+                          self.b.env.impl, self.marks, self.final, self.stopped, names)  # fmt: skip
+        for i, m in enumerate(self.members):  # what benchmarks/ablation.py reads of a run directory
+            one = {
+                "seed": m.seed,
+                "recipe": m.recipe,
+                "eval_success_first_reached": self.marks[i],
+                **provenance.record(),
+            }
+            atomic.write_text(self.out / m.name / "summary.json", json.dumps(one, indent=2))
         summary = {k: v for k, v in dataclasses.asdict(study).items() if k != "config"}
-        summary.update(provenance.record(), config=cfg.name, num_envs_per_seed=cfg.train.num_envs)
+        summary.update(provenance.record(), config=cfg.name, num_envs_per_seed=cfg.train.num_envs,
+                       recipes={m.recipe: recipes.describe(m) for m in self.members})  # fmt: skip
         atomic.write_text(self.out / "seeds.json", json.dumps(summary, indent=2, default=_finite_or_none))
         if self.steps:
-            success_curves(
-                {f"seed {s}": self.out / f"seed_{s}" / "metrics.csv" for s in self.seeds},
-                self.out / "seeds.png",
-                title=f"{cfg.name}: {cfg.train.num_envs:,} envs per seed",
-            )
+            success_curves({n: self.out / n / "metrics.csv" for n in names}, self.out / "seeds.png",
+                           title=f"{cfg.name}: {cfg.train.num_envs:,} envs per member")  # fmt: skip
         self.say(f"seed study: {self.out}/seeds.json" + (f" (stopped: {self.stopped})" if self.stopped else ""))
         return study
 

@@ -160,8 +160,12 @@ class Trainer:
         verbose: bool = True,
         init_from: str | Path | None = None,
         export: bool = True,
+        lock: run_lock.RunLock | None = None,
     ):
+        """``lock``: ``output``'s lock when the caller took it already (train.py does, before the heavy imports);
+        else :meth:`run` takes it."""
         self._clock = Stopwatch()  # time to first step counts env build and compile
+        self._lock = lock
         self.verbose = verbose
         self.export = export
         self.output = Path(output) if output is not None else None
@@ -277,7 +281,7 @@ class Trainer:
     def _open(self) -> _RunState:
         """The run directory locked (run_lock), then the starting state and the env batch; a failure lets the lock
         go and leaves no directory the run made."""
-        if self.output is not None and jax.process_index() == 0:  # multi-host: one process writes
+        if self.output is not None and self._lock is None and jax.process_index() == 0:  # multi-host: one writes
             self._lock = run_lock.acquire(self.output, "--resume" if self.resume else "--output")
         try:
             if self.output is not None and not self.resume:
@@ -288,7 +292,7 @@ class Trainer:
             raise
 
     def _release(self, remove_new: bool = False) -> None:
-        if getattr(self, "_lock", None) is not None:
+        if self._lock is not None:
             self._lock.release(remove_new)
             self._lock = None
 

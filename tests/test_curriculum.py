@@ -138,7 +138,8 @@ def test_curriculum_run_logs_stages_evaluates_and_resumes_in_its_stage(smoke_run
     far = {**STAGES[1], "set": {**STAGES[1]["set"], "reward.start_weight": -50.0}}  # pays every step near the start
     cfg_path = tmp_path / "cur.yaml"
     cfg_path.write_text(yaml.safe_dump({
-        "base": "smoke", "env": {"episode_length": 40}, "curriculum": {"stages": [STAGES[0], far, STAGES[2]]},
+        "base": "smoke", "env": {"episode_length": 40, "sim": {"impl": "jax"}},
+        "curriculum": {"stages": [STAGES[0], far, STAGES[2]]},
         "train": {"num_timesteps": 1920, "log_every_steps": 640, "checkpoint_every_steps": 640,
                   "eval_every_steps": 640, "eval_episodes": 4},
     }))  # fmt: skip

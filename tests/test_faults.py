@@ -4,11 +4,11 @@ import json
 
 import numpy as np
 import pytest
-from conftest import csv_rows, run_train
+from conftest import JAX, csv_rows, run_train
 
 ARGS = ["--config", "smoke", "--set", "train.num_timesteps=5120", "--set", "train.log_every_steps=640",
         "--set", "train.checkpoint_every_steps=1280", "--set", "train.keep_checkpoints=3",
-        "--set", "env.episode_length=40"]  # fmt: skip
+        "--set", "env.episode_length=40", *JAX]  # fmt: skip
 # (fault, what it hits): a call, a checkpoint's file list, a file's rename, the export, a full disk
 FAULTS = [("call:3", "a finished call"), ("checkpoint:1", "orbax done, file list not"),
           ("write@policy.npz:1", "the export's rename"), ("write:3:enospc", "a full disk")]  # fmt: skip

@@ -11,7 +11,7 @@ import time
 
 import numpy as np
 import pytest
-from conftest import ROOT, run_train
+from conftest import JAX, ROOT, run_train
 from test_faults import _whole
 
 
@@ -20,7 +20,7 @@ def test_six_kills_at_random_moments_then_resumed_to_the_same_end(tmp_path):
     """SIGKILL at a random moment of 6 sessions (inside calls, checkpoints, logs, the export), each resumed."""
     out, total = tmp_path / "run", 25600
     args = ["--config", "smoke", "--set", f"train.num_timesteps={total}", "--set", "train.log_every_steps=640",
-            "--set", "train.checkpoint_every_steps=1280", "--set", "env.episode_length=40",
+            "--set", "train.checkpoint_every_steps=1280", "--set", "env.episode_length=40", *JAX,
             "--output", str(out)]  # fmt: skip
     rng = np.random.default_rng(7)
     kills = 0

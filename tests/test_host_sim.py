@@ -10,6 +10,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+from conftest import ROOT
 
 pytestmark = pytest.mark.timeout(600)
 
@@ -153,3 +154,35 @@ def test_auto_takes_c_on_a_cpu_and_says_why(c_env):
     assert sim.impl == "auto" and resolve_impl(sim) == "c"
     assert "C MuJoCo" in impl_reason(sim, "c") and "faster" in impl_reason(sim, "c")
     assert c_env.simulator == "C MuJoCo on 2 threads (impl=c: as configured)"
+
+
+@pytest.mark.timeout(900)
+def test_a_policys_episodes_end_alike_in_impl_c_and_mjx():
+    """A shipped policy on the same 12 unseen layouts and keys, batched in the training env: C MuJoCo's and
+    MJX's outcome rates agree within evaluate's noise (z <= 3)."""
+    import jax
+    import jax.numpy as jnp
+
+    from mjx_biped import episode
+    from mjx_biped import scenario as scenario_lib
+    from mjx_biped.env import BipedEnv
+    from mjx_biped.evaluate import agreement
+    from mjx_biped.mjx_rollout import run_episodes
+    from mjx_biped.numpy_policy import NumpyPolicy
+
+    policy = NumpyPolicy(ROOT / "assets" / "policies" / "random_relative_wide_324M.npz")
+    cfg = policy.config().env
+    rng = np.random.default_rng(11)
+    layouts = [scenario_lib.sample_random_numpy(rng, cfg.scenario) for _ in range(12)]
+    scs = jax.tree.map(lambda *x: jnp.stack([jnp.asarray(v) for v in x]), *layouts)
+    keys = jax.random.split(jax.random.PRNGKey(5), len(layouts))
+    rates = {}
+    for impl in ("c", "jax"):
+        env = BipedEnv(dataclasses.replace(cfg, sim=dataclasses.replace(cfg.sim, impl=impl)), max_worlds=12)
+        stats = jax.jit(lambda k, s, env=env: run_episodes(env, lambda o: policy.forward(o, jnp, jnp.float32), k, s))
+        rates[impl] = episode.summarize(jax.device_get(stats(keys, scs)))
+    c, m = rates["c"], rates["jax"]
+    assert c["episodes"] == m["episodes"] == 12
+    z, verdict = agreement(c["success_rate"], 12, m["success_rate"], 12)
+    assert verdict == "agree within noise", (c, m)
+    assert c["success_rate"] >= 0.75  # it walks there in C MuJoCo, as its evaluation says (95 % of 200)

@@ -19,7 +19,8 @@ from mjx_biped import load_config
 # plain SGD: Adam turns the float-rounding noise of a near-zero gradient entry into a full step
 tr.make_optimizer = lambda cfg: optax.chain(optax.clip_by_global_norm(1.0), optax.sgd(1e-3))
 sets = ["train.log_every_steps=160", "ppo.num_minibatches=1", "ppo.normalize_advantage=false",
-        "env.episode_length=40", "ppo.unroll_length=10", "env.obs_mode=relative", "env.scenario.kind=random"]
+        "env.episode_length=40", "ppo.unroll_length=10", "env.obs_mode=relative", "env.scenario.kind=random",
+        "env.sim.impl=jax"]
 run = sys.argv[2] if len(sys.argv) > 2 else None  # a run directory: also write it, then resume it
 t = tr.Trainer(load_config("smoke", sets + ["train.num_timesteps=320"]), run, export=False)
 r = t.run()

@@ -29,7 +29,8 @@ def test_last_call_is_shorter_and_success_marks_survive_a_resume(tmp_path, monke
     out = tmp_path / "run"
     # 3 iterations of 640 env steps, 2 per call: the second call runs 1 (a traced count, no second program)
     cfg = load_config("smoke", ["train.num_timesteps=1920", "train.log_every_steps=1280", "train.eval_every_steps=640",
-                                "env.episode_length=40", "train.checkpoint_every_steps=640"])  # fmt: skip
+                                "env.episode_length=40", "train.checkpoint_every_steps=640",
+                                "env.sim.impl=jax"])  # fmt: skip
     monkeypatch.setattr(Trainer, "_build_eval", _fake_eval([0.6, 0.93]))
     result = Trainer(cfg, out, verbose=False, export=False).run()
     assert [r["env_steps"] for r in result.history] == [1280.0, 1920.0] and result.env_steps == 1920
@@ -47,8 +48,8 @@ def test_last_call_is_shorter_and_success_marks_survive_a_resume(tmp_path, monke
 
     assert opt_count(1920) == 3 * 4 * 2
     # a resume keeps the first times (a later, higher success adds 0.95, moves none of the others)
-    cfg2 = load_config("smoke", ["train.num_timesteps=3200", "train.log_every_steps=1280",
-                                 "train.eval_every_steps=640", "env.episode_length=40"])  # fmt: skip
+    cfg2 = load_config("smoke", ["train.num_timesteps=3200", "train.log_every_steps=1280", "train.eval_every_steps=640",
+                                 "env.episode_length=40", "env.sim.impl=jax"])  # fmt: skip
     monkeypatch.setattr(Trainer, "_build_eval", _fake_eval([0.97, 0.99]))
     Trainer(cfg2, out, resume=True, verbose=False, export=False).run()
     again = json.loads((out / "summary.json").read_text())["eval_success_first_reached"]

@@ -1,4 +1,5 @@
-"""Seeds trained together (mjx_biped.seeds): each learns from its own envs only, and the study's files."""
+"""Seeds and recipes trained together (mjx_biped.seeds, recipes): each member learns from its own envs only, with
+its own traced recipe, and the study's files."""
 
 import json
 import sys
@@ -20,9 +21,10 @@ def cfg():
 
 @pytest.fixture(scope="module")
 def batched(cfg):
+    from mjx_biped.recipes import members
     from mjx_biped.seeds import _Batched
 
-    return _Batched(cfg, [0, 5])
+    return _Batched(cfg, members(cfg, [("", [])], [0, 5]))
 
 
 @pytest.mark.timeout(600)
@@ -30,13 +32,10 @@ def test_each_seed_learns_from_its_own_envs_only(cfg, batched):
     """Changing seed 5's envs (odd flat indices) changes its update and leaves seed 0's bit-identical."""
     import jax
 
-    from mjx_biped.curriculum import Curriculum
     from mjx_biped.ppo_iteration import init_train_state
 
-    task = Curriculum(cfg).task()
-
     def one_call(touch_odd: bool):
-        rep, env_state = batched.start([0, 5], task)
+        rep, env_state = batched.start()
         if touch_odd:
             env_state = env_state.replace(obs=env_state.obs.at[1::2].add(0.5))
         ts, _, loss_m, sums = batched.chunk(rep, env_state, np.int32(1))
@@ -49,7 +48,7 @@ def test_each_seed_learns_from_its_own_envs_only(cfg, batched):
         np.testing.assert_array_equal(a, b)
     assert any(not np.array_equal(a, b) for a, b in zip(leaves(plain, 1), leaves(touched, 1)))
     # each seed starts from the weights train.py --seed s starts from
-    rep, _ = batched.start([0, 5], task)
+    rep, _ = batched.start()
     single = init_train_state(cfg, batched.networks, batched.env.observation_size, batched.optimizer,
                               jax.random.PRNGKey(5))  # fmt: skip
     for a, b in zip(leaves(rep.params.policy, 1), jax.tree.leaves(single.params.policy)):
@@ -98,6 +97,63 @@ def test_seed_study_refuses_bad_inputs(cfg, tmp_path):
 
     with pytest.raises(ConfigError, match="eval_every_steps"):
         train_seeds(load_config("smoke"), [0], tmp_path / "y")
+
+
+@pytest.mark.timeout(900)
+def test_a_members_recipe_is_traced_and_changes_that_member_only(cfg):
+    """A population of the base and a learning-rate recipe, against the same two members with the rate in the
+    config itself (nothing traced): one call gives each member the same update (float32 tolerance), and the
+    base member's update is bit-identical to a plain seed study's."""
+    import jax
+
+    from mjx_biped.config import load_config
+    from mjx_biped.recipes import members
+    from mjx_biped.seeds import _Batched
+
+    fast = ("ppo.learning_rate", 4 * cfg.ppo.learning_rate)
+    traced = _Batched(cfg, members(cfg, [("base", []), ("fast", [fast])], [0]))
+    assert traced.chunk is not None and traced.members[1].config.ppo.learning_rate == fast[1]
+    static = _Batched(load_config("smoke", [*SET, fast]), members(load_config("smoke", [*SET, fast]),
+                                                                  [("a", []), ("b", [])], [0]))  # fmt: skip
+    plain = _Batched(cfg, members(cfg, [("a", []), ("b", [])], [0]))
+
+    def one_call(b):
+        rep, env_state = b.start()
+        ts, _, _, _ = b.chunk(rep, env_state, np.int32(1))
+        return [np.asarray(x) for x in jax.tree.leaves(jax.device_get(ts.params.policy))]
+
+    t, s, p = one_call(traced), one_call(static), one_call(plain)
+    for a, b, c in zip(t, s, p):
+        np.testing.assert_array_equal(a[0], c[0])  # the base member: the same program's answer
+        np.testing.assert_allclose(a[1], b[1], rtol=1e-5, atol=1e-6)  # the fast member: traced = configured
+        assert a.shape[0] == 2
+    assert any(not np.allclose(a[1], c[1]) for a, c in zip(t, p))  # and the rate did change it
+
+
+def test_recipes_refuse_what_cannot_be_traced_in_one_line(cfg):
+    from mjx_biped.config import ConfigError
+    from mjx_biped.recipes import members, parse_recipe
+
+    name, pairs = parse_recipe("std0.4+sym:ppo.policy_std_scale=0.4,ppo.symmetry=loss,env.reward.w_distance=2")
+    assert name == "std0.4+sym" and pairs == [("ppo.policy_std_scale", 0.4), ("ppo.symmetry", "loss"),
+                                              ("env.reward.w_distance", 2)]  # fmt: skip
+    refused = [("wide:ppo.policy_hidden=[512,512]", "ppo.policy_hidden"), ("n:train.num_envs=64", "train.num_envs"),
+               ("o:env.obs_mode=relative", "env.obs_mode"), ("bad name:", "--recipe")]  # fmt: skip
+    for bad, field in refused:
+        with pytest.raises(ConfigError) as e:
+            parse_recipe(bad)
+        assert e.value.field == field and "\n" not in str(e.value)
+    with pytest.raises(ConfigError, match="each recipe name once"):
+        members(cfg, [("a", []), ("a", [])], [0])
+    with pytest.raises(ConfigError, match="ppo.learning_rate"):
+        members(cfg, [("a", [("ppo.learning_rate", -1.0)])], [0])  # each member's config validated
+    ms = members(cfg, [("base", []), ("sym", [("ppo.symmetry", "loss")])], [0, 1])
+    assert [m.name for m in ms] == ["base/seed_0", "base/seed_1", "sym/seed_0", "sym/seed_1"]
+    from mjx_biped.recipes import program_config, traced_values
+
+    prog = program_config(cfg, ms)
+    assert prog.ppo.symmetry == "loss" and list(traced_values(prog, ms)["symmetry_coef"]) == [0, 0, 1, 1]
+    assert traced_values(cfg, members(cfg, [("", [])], [0, 1])) is None  # a seed study: nothing traced
 
 
 def test_evaluation_rates_per_group_against_numpy():

@@ -213,7 +213,10 @@ def test_resume_rejects_changed_env(smoke_run, tmp_path):
     shutil.copytree(src, run)
     r = _train(["--resume", str(run), "--set", "env.episode_length=99"], cwd=tmp_path, timeout=300)
     assert r.returncode == 2
-    assert "env.episode_length" in r.stderr and "train.* only" in r.stderr
+    assert (
+        "env.episode_length" in r.stderr
+        and "a resume may change train.*, env.sim.impl and env.sim.threads only" in r.stderr
+    )
 
 
 def test_corrupted_checkpoint_is_a_clear_error(smoke_run, tmp_path):
