@@ -48,7 +48,7 @@ class SimConfig:
     # target = smoothing * action + (1 - smoothing) * previous action
     target_smoothing: float = field(0.5, gt=0, le=1)
     # the simulator: MJX's "jax" or "warp", or C MuJoCo ("c", on the host's cores); "auto" takes warp on a
-    # CUDA GPU when warp-lang is installed (jax there otherwise), c on a CPU (~9x faster than MJX there)
+    # CUDA GPU when warp-lang is installed (jax there otherwise), c on a CPU (training ~4x faster than MJX there)
     impl: Literal["auto", "jax", "warp", "c"] = "auto"
     # impl=c's threads (0: every core this process may use)
     threads: int = field(0, **_NONNEG)

@@ -4,8 +4,8 @@ Everything that differs between the backends lives here, so the env and the
 trainer are written once:
 
 - ``impl``: ``env.sim.impl`` resolved once (``auto`` takes warp on a CUDA GPU
-  when warp-lang imports, c on a CPU, where C MuJoCo steps this model ~9x
-  faster than MJX); :func:`impl_reason` says why.
+  when warp-lang imports, c on a CPU, where training on C MuJoCo runs ~4x
+  faster than on MJX: docs/cpu.md); :func:`impl_reason` says why.
 - ``c``: C MuJoCo on the host's cores (:class:`mjx_biped.host_sim.HostBatch`),
   called from the jitted step through ``jax.pure_callback`` with a batched
   vmap method (one call per control step for the whole batch). The env's state
@@ -113,7 +113,7 @@ def impl_reason(sim: SimConfig, impl: str, warp_ok: bool = True) -> str:
     if sim.impl != "auto":
         return "as configured"
     if impl == "c":
-        return f"auto on a {jax.default_backend().upper()}: C MuJoCo steps this model ~9x faster than MJX there"
+        return f"auto on a {jax.default_backend().upper()}: C MuJoCo trains ~4x faster than MJX there"
     if impl == "jax" and not warp_ok:
         return "auto: warp cannot resize obstacles per env (termination.detection: contacts)"
     return f"auto: {warp_status()[1]}" if impl == "warp" else f"auto: warp unusable ({warp_status()[1]})"

@@ -35,9 +35,14 @@ from pathlib import Path
 import jax
 import jax.numpy as jnp
 import numpy as np
-from brax.training.agents.ppo import networks as ppo_networks
 from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
+
+# before brax, which imports MJX too: physics imports it without its "Failed to import warp" prints
+from mjx_biped import physics  # noqa: F401
+
+# isort: split
+from brax.training.agents.ppo import networks as ppo_networks
 
 from mjx_biped import atomic, ppo_iteration, provenance, recipes, run_lock, symmetry
 from mjx_biped.brax_adapter import TrainingWrapper

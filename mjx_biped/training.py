@@ -30,9 +30,14 @@ from pathlib import Path
 
 import jax
 import numpy as np
-from brax.training.agents.ppo import networks as ppo_networks
 from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
+
+# before brax, which imports MJX too: physics imports it without its "Failed to import warp" prints
+from mjx_biped import physics  # noqa: F401
+
+# isort: split
+from brax.training.agents.ppo import networks as ppo_networks
 
 from mjx_biped import atomic, faults, ppo_iteration, provenance, run_dir, run_lock, symmetry
 from mjx_biped import checkpoint as ckpt

@@ -16,7 +16,8 @@
 #   MODE trainbg NAME SECS ARGS... the same in the background (runs share the GPU); MODE wait waits for them
 #   MODE collect SECS     (a later call) wait up to SECS s for a detached session, then bring its files to $OUT
 #   MODE queue [N]        the first N (default: all) lines of scripts/gpu_queue.txt, the runs any session makes
-#                         the moment a GPU comes, most valuable first; a failing line does not stop the next
+#                         the moment a GPU comes, most valuable first; a failing line does not stop the next;
+#                         a line's leading NAME=VALUE words are its environment
 #   MODE caches           Warp's compiled kernels and JAX's compiled programs to $OUT/caches.tgz; carried
 #                         back as .in/caches.tgz, setup puts them in place, so a fresh machine starts warm
 #   detach MODES...       as first word: run the modes in a session of their own, which outlives this call
@@ -129,7 +130,13 @@ run_mode() {
         [ ${#line[@]} -eq 0 ] || [[ ${line[0]} == \#* ]] && continue
         n=$((n + 1)); [ -n "${1:-}" ] && [ "$n" -gt "$1" ] && break
         echo "queue $n: ${line[*]}"
-        run_mode "${line[@]}" </dev/null || echo "queue $n: exit $? (${line[*]}); on to the next"
+        local vars=()  # leading NAME=VALUE words: that line's environment (JAX_PLATFORMS=cpu, ...)
+        while [[ ${line[0]} == [A-Z_]*=* ]]; do vars+=("${line[0]}"); line=("${line[@]:1}"); done
+        if [ ${#vars[@]} -gt 0 ]; then
+          (export "${vars[@]}"; run_mode "${line[@]}") </dev/null || echo "queue $n: exit $? (${line[*]}); on to the next"
+        else
+          run_mode "${line[@]}" </dev/null || echo "queue $n: exit $? (${line[*]}); on to the next"
+        fi
       done < "${GPU_QUEUE:-scripts/gpu_queue.txt}" ;;
     collect)
       local t=0
