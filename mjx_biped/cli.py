@@ -13,7 +13,8 @@ from mjx_biped.config import ConfigError, load_config
 EPILOG = """inputs:
   --config NAME|FILE   a config in configs/ (paper, navigate, smoke, random_relative) or a YAML file
   --output DIR         a new run's directory (default runs/CONFIG); one that holds a run needs --resume
-  --resume DIR         a run directory (config.yaml, checkpoints/); a resume may change train.* only
+  --resume DIR         a run directory (config.yaml, checkpoints/); a resume may change train.* and the
+                       simulator (env.sim.impl, env.sim.threads) only; one process writes a run at a time
   --init-from DIR      another run's directory or checkpoints/ with the same observation and action sizes
   --num-envs N         N >= 1, a multiple of the device count, dividing ppo.batch_size * ppo.num_minibatches
   --num-timesteps N    N >= 0 env steps, rounded up to whole PPO iterations (the run says so)
@@ -30,7 +31,10 @@ examples:
                                                     # fine-tune a trained policy on a changed task
 
 Any config field can be overridden with --set SECTION.FIELD=VALUE (YAML syntax
-for the value, e.g. env.sim.kp=[200,200,200,250,80,80])."""
+for the value, e.g. env.sim.kp=[200,200,200,250,80,80]).
+
+environment:
+  MJX_BIPED_COMPILE_CACHE=DIR|off   compiled programs kept for the next start (default ~/.cache/mjx_biped/jax)"""
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -113,6 +117,11 @@ def main(argv: list[str] | None = None) -> int:
 
         jax.distributed.initialize(args.coordinator, num_processes=args.num_processes, process_id=args.process_id)
 
+    from mjx_biped import compile_cache
+
+    _, where = compile_cache.enable()  # before the first compile: a resume or a rerun loads its programs
+    if not args.quiet:
+        print(where)
     from mjx_biped.checkpoint import CheckpointError
     from mjx_biped.training import Trainer
 
