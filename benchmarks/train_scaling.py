@@ -8,6 +8,7 @@ instead reads a finished run's metrics.csv and reports the wall-clock until
 the evaluation success rate first reached the threshold.
 
     python benchmarks/train_scaling.py --num-envs 2048 8192 32768 --impl jax warp --calls 3 --plot scaling.png
+    python benchmarks/train_scaling.py --config paper --num-envs 8 256 --impl c --calls 2   # a CPU: minutes
     python benchmarks/train_scaling.py --time-to-success runs/paper --threshold 0.9
 """
 
@@ -33,24 +34,25 @@ def sized(config: str, num_envs: int, overrides: list[str]) -> list:
     return ov
 
 
-def train_config(config: str, calls: int, overrides: list):
-    """The config a throughput run trains: ``calls`` compiled calls, no evaluation and no curriculum (stages
-    change task values, not the cost of a step; a stage that ends on evaluation success needs evaluations)."""
+def train_config(config: str, calls: int, overrides: list, iterations: int = 1):
+    """The config a throughput run trains: ``calls`` compiled calls of ``iterations`` PPO iterations each
+    (not the config's log interval, which is millions of env steps: a small batch on a CPU would train for
+    an hour), no evaluation and no curriculum (stages change task values, not the cost of a step; a stage
+    that ends on evaluation success needs evaluations)."""
     import jax
 
     from mjx_biped.config import load_config
     from mjx_biped.training import Layout
 
-    probe = load_config(config, [*overrides, ("curriculum.stages", [])])
-    steps = Layout.of(probe, jax.local_device_count()).steps_per_call * calls
-    return load_config(config, [*overrides, ("train.num_timesteps", steps), ("train.eval_every_steps", 0),
-                                ("curriculum.stages", [])])  # fmt: skip
+    ov = [*overrides, ("curriculum.stages", []), ("train.iterations_per_call", iterations)]
+    steps = Layout.of(load_config(config, ov), jax.local_device_count()).steps_per_call * calls
+    return load_config(config, [*ov, ("train.num_timesteps", steps), ("train.eval_every_steps", 0)])
 
 
-def train_rate(config: str, num_envs: int, calls: int, overrides: list) -> dict:
+def train_rate(config: str, num_envs: int, calls: int, overrides: list, iterations: int = 1) -> dict:
     from mjx_biped.training import Trainer
 
-    cfg = train_config(config, calls, overrides)
+    cfg = train_config(config, calls, overrides, iterations)
     times = []
     trainer = Trainer(cfg, None, verbose=False, export=False)
     result = trainer.run(on_progress=lambda row: times.append(row["sps"]))
@@ -77,7 +79,7 @@ def scaling_plot(rows: list[list], out: Path) -> None:
 
     plt = _plt()
     fig, ax = plt.subplots(figsize=(7, 4.5))
-    for impl, ls in (("jax", "--"), ("warp", "-")):
+    for impl, ls in (("jax", "--"), ("warp", "-"), ("c", ":")):
         sel = [r for r in rows if r[0] == impl]
         if not sel:
             continue
@@ -96,8 +98,9 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--config", default="paper")
     p.add_argument("--num-envs", type=int, nargs="+", default=[1024, 2048, 4096, 8192])
-    p.add_argument("--impl", nargs="+", default=["auto"], choices=["auto", "jax", "warp"], help="env.sim.impl")
+    p.add_argument("--impl", nargs="+", default=["auto"], choices=["auto", "jax", "warp", "c"], help="env.sim.impl")
     p.add_argument("--calls", type=int, default=3, help="compiled training calls per size (the first is compile)")
+    p.add_argument("--iterations", type=int, default=1, help="PPO iterations per call (train.iterations_per_call)")
     p.add_argument("--env-steps", type=int, default=20, help="control steps per timed env-only call")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="config override")
     p.add_argument("--plot", type=Path, help="write the scaling curves to this PNG")
@@ -105,6 +108,8 @@ def main(argv=None) -> int:
     p.add_argument("--threshold", type=float, default=0.9)
     p.add_argument("--no-record", action="store_true")
     args = p.parse_args(argv)
+    if args.calls < 2 or args.iterations < 1:
+        p.error("--calls must be >= 2 (the first is the compile) and --iterations >= 1")
 
     if args.time_to_success is not None:
         hit = time_to_success(args.time_to_success, args.threshold)
@@ -126,7 +131,7 @@ def main(argv=None) -> int:
             ov = sized(args.config, n, [*args.set, f"env.sim.impl={impl}"])
             cfg = load_config(args.config, ov)
             env = bench_env(cfg, n, args.env_steps, repeats=3)
-            tr = train_rate(args.config, n, args.calls, ov)
+            tr = train_rate(args.config, n, args.calls, ov, args.iterations)
             projected = tr["first_step_s"] + 96e6 / tr["sps"]
             rows.append([tr["impl"], n, env["ctrl_sps"], tr["sps"], tr["sps"] / env["ctrl_sps"], tr["first_step_s"],
                          projected, tr["batch"]])  # fmt: skip
@@ -140,7 +145,8 @@ def main(argv=None) -> int:
         scaling_plot(rows, args.plot)
     if not args.no_record:
         append_results("Training throughput vs num_envs (benchmarks/train_scaling.py)", table,
-                       f"config {args.config}; steady rate = median of the calls after the first")  # fmt: skip
+                       f"config {args.config}; {args.iterations} PPO iteration(s) per call; steady rate = median of "
+                       "the calls after the first")  # fmt: skip
     return 0
 
 

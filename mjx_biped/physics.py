@@ -176,10 +176,10 @@ def _host_physics(mj_model: mujoco.MjModel, info, env_cfg, max_worlds: int) -> P
     host = HostBatch(mj_model, info, sim.substeps, sim.threads, push=env_cfg.perturb.push_on)
     d = mujoco.MjData(mj_model)
     f32 = lambda x: jnp.asarray(x, jnp.float32)  # noqa: E731
-    reads = readout_lib.of_sensordata(np.zeros(mj_model.nsensordata), host.layout)
+    shapes = readout_lib.of_sensordata(np.zeros(mj_model.nsensordata), host.layout)  # no step yet: zeros
     data0 = HostData(qpos=f32(d.qpos), qvel=f32(d.qvel), qacc_warmstart=f32(d.qacc_warmstart), ctrl=f32(d.ctrl),
                      mocap_pos=f32(d.mocap_pos), xfrc_applied=f32(d.xfrc_applied),
-                     reads=jax.tree.map(f32, reads))  # fmt: skip
+                     reads=jax.tree.map(lambda x: jnp.zeros(np.shape(x), jnp.float32), shapes))  # fmt: skip
     need_con, need_rows = buffer_sizes(mj_model)
     return Physics("c", None, data0, max_worlds, need_con, need_rows, host)
 

@@ -303,7 +303,10 @@ def test_train_scaling_builds_a_run_for_every_shipped_config(config):
     for n in (1024, 8192):
         cfg = train_scaling.train_config(config, 2, train_scaling.sized(config, n, []))
         assert cfg.train.num_envs == n and cfg.train.eval_every_steps == 0 and not cfg.curriculum.stages
-        assert cfg.train.num_timesteps > 0
+        # a call is one PPO iteration whatever the config's log interval: a small CPU run takes minutes, not hours
+        assert cfg.train.iterations_per_call == 1
+        per_iteration = cfg.ppo.batch_size * cfg.ppo.num_minibatches * cfg.ppo.unroll_length
+        assert cfg.train.num_timesteps == 2 * per_iteration
 
 
 def test_robustness_table_reads_each_evaluations_physics_section(tmp_path, capsys):
