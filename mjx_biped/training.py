@@ -24,6 +24,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import re
 import shutil
 import time
 from pathlib import Path
@@ -503,7 +504,7 @@ class Trainer:
         return export_policy(params, checkpoint_stage_config(self.cfg, meta), path, extra)
 
     def _warn_physics(self, row: dict, warned: set) -> None:
-        """Warp's overflows, once each, with how often they happen (never silently)."""
+        """Warp's overflows and C MuJoCo's warnings, once each, with how often they happen (never silently)."""
         notes = {
             "physics/buffer_overflow": "contact or constraint buffers overflowed (contacts dropped): raise "
                                        "env.sim.naconmax / env.sim.njmax",
@@ -518,6 +519,16 @@ class Trainer:
                 warned.add(key)
                 self._log(f"{'warning' if 'buffer' in key else 'note'}: {text} in {rate:.1%} of control steps "
                           "(metrics.csv column " + key + ")")  # fmt: skip
+        host = self.env.physics.host  # impl=c: C MuJoCo's warnings, counted instead of printed
+        kinds: dict[str, int] = {}
+        for msg, n in host.warnings.items() if host is not None else ():
+            kind = re.sub(r" at DOF \d+|\s*Time = .*$", "", msg)  # one note per kind, not per DOF and time
+            kinds[kind] = kinds.get(kind, 0) + n
+        for kind, n in kinds.items():
+            if kind not in warned:
+                warned.add(kind)
+                self._log(f"note: C MuJoCo warned '{kind}' ({n} so far): a diverging env, whose episode ends as a "
+                          "fall (cause diverged)")  # fmt: skip
 
     def _warm_start(self, ts: TrainState) -> tuple[TrainState, int]:
         """``ts`` with the networks, normaliser and optimizer of ``init_from`` (this run's RNG kept)."""

@@ -186,3 +186,24 @@ def test_a_policys_episodes_end_alike_in_impl_c_and_mjx():
     z, verdict = agreement(c["success_rate"], 12, m["success_rate"], 12)
     assert verdict == "agree within noise", (c, m)
     assert c["success_rate"] >= 0.75  # it walks there in C MuJoCo, as its evaluation says (95 % of 200)
+
+
+def test_the_trainer_says_once_what_c_mujoco_warned(capsys):
+    """C MuJoCo's warnings (a diverging env) are counted, not printed per step: the trainer notes each kind once."""
+    from mjx_biped.config import load_config
+    from mjx_biped.training import Trainer
+
+    trainer = Trainer(load_config("smoke", ["env.sim.impl=c"]), None)
+    host = trainer.env.physics.host
+    host.warnings.update(
+        {
+            "Nan, Inf or huge value in QACC at DOF 0. The simulation is unstable. Time = 0.0050.": 2,
+            "Nan, Inf or huge value in QACC at DOF 3. The simulation is unstable. Time = 1.2500.": 1,
+        }
+    )
+    warned = set()
+    trainer._warn_physics({}, warned)
+    trainer._warn_physics({}, warned)
+    lines = [ln for ln in capsys.readouterr().out.splitlines() if "C MuJoCo warned" in ln]
+    assert lines == ["note: C MuJoCo warned 'Nan, Inf or huge value in QACC. The simulation is unstable.' (3 so far): "
+                     "a diverging env, whose episode ends as a fall (cause diverged)"]  # fmt: skip
