@@ -413,6 +413,7 @@ class Trainer:
             record_marks(rs.marks, evaluated, rs.steps, rs.wall())
         row.update(self.curriculum.row())
         self._warn_physics(row, rs.warned)
+        self._note_host_warnings(rs.warned)
         rs.metrics = row
         rs.history.append(row)
         if rs.log is not None:
@@ -504,7 +505,7 @@ class Trainer:
         return export_policy(params, checkpoint_stage_config(self.cfg, meta), path, extra)
 
     def _warn_physics(self, row: dict, warned: set) -> None:
-        """Warp's overflows and C MuJoCo's warnings, once each, with how often they happen (never silently)."""
+        """Warp's overflows, once each, with how often they happen (never silently)."""
         notes = {
             "physics/buffer_overflow": "contact or constraint buffers overflowed (contacts dropped): raise "
                                        "env.sim.naconmax / env.sim.njmax",
@@ -519,10 +520,13 @@ class Trainer:
                 warned.add(key)
                 self._log(f"{'warning' if 'buffer' in key else 'note'}: {text} in {rate:.1%} of control steps "
                           "(metrics.csv column " + key + ")")  # fmt: skip
-        host = self.env.physics.host  # impl=c: C MuJoCo's warnings, counted instead of printed
+
+    def _note_host_warnings(self, warned: set) -> None:
+        """impl=c: C MuJoCo's warnings (counted, not printed), one note per kind (not per DOF and time)."""
+        host = self.env.physics.host
         kinds: dict[str, int] = {}
         for msg, n in host.warnings.items() if host is not None else ():
-            kind = re.sub(r" at DOF \d+|\s*Time = .*$", "", msg)  # one note per kind, not per DOF and time
+            kind = re.sub(r" at DOF \d+|\s*Time = .*$", "", msg)
             kinds[kind] = kinds.get(kind, 0) + n
         for kind, n in kinds.items():
             if kind not in warned:

@@ -19,6 +19,12 @@ if "JAX_COMPILATION_CACHE_DIR" not in os.environ:
     atexit.register(shutil.rmtree, os.environ["JAX_COMPILATION_CACHE_DIR"], True)
     os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
 
+# The suite is compile-bound (tiny batches, many programs): XLA's CPU backend optimising less compiles them
+# faster (the whole suite 23.3 -> 15.9 min on 2 cores). The few runs that train for long instead run with
+# OPTIMISED (their programs ~3x slower otherwise: a 40 k-step smoke run 53 -> 173 s)
+OPTIMISED = {"XLA_FLAGS": os.environ.get("XLA_FLAGS", "")}
+os.environ.setdefault("XLA_FLAGS", "--xla_backend_optimization_level=0 --xla_llvm_disable_expensive_passes=true")
+
 import subprocess  # noqa: E402
 import sys  # noqa: E402
 from pathlib import Path  # noqa: E402

@@ -11,7 +11,7 @@ import time
 
 import numpy as np
 import pytest
-from conftest import JAX, ROOT, run_train
+from conftest import JAX, OPTIMISED, ROOT, run_train
 from test_faults import _whole
 
 
@@ -27,7 +27,7 @@ def test_six_kills_at_random_moments_then_resumed_to_the_same_end(tmp_path):
     for _ in range(6):  # each session is a start (~15 s on 2 cores): six cover calls, checkpoints and logs
         cmd = [sys.executable, str(ROOT / "train.py"), *(args if not out.exists() else ["--resume", str(out)])]
         proc = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
-                                env=dict(os.environ))  # fmt: skip
+                                env={**os.environ, **OPTIMISED})  # fmt: skip
         # the compile is over (the first session: its first checkpoint is written): kill while it works
         ready = "first call done" if out.joinpath("checkpoints").is_dir() else "checkpoint 1,280"
         for line in proc.stdout:
@@ -39,7 +39,7 @@ def test_six_kills_at_random_moments_then_resumed_to_the_same_end(tmp_path):
         proc.stdout.close()
         _whole(out)  # whatever the moment, every file that exists reads whole
     assert kills >= 5  # most sessions were still working when killed
-    r = run_train(["--resume", str(out)], cwd=tmp_path)
+    r = run_train(["--resume", str(out)], cwd=tmp_path, env=OPTIMISED)  # most of the run's steps: optimised
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-3000:]
     steps = _whole(out)
     assert steps == [640.0 * k for k in range(1, total // 640 + 1)]

@@ -202,8 +202,8 @@ def test_the_trainer_says_once_what_c_mujoco_warned(capsys):
         }
     )
     warned = set()
-    trainer._warn_physics({}, warned)
-    trainer._warn_physics({}, warned)
+    trainer._note_host_warnings(warned)
+    trainer._note_host_warnings(warned)
     lines = [ln for ln in capsys.readouterr().out.splitlines() if "C MuJoCo warned" in ln]
     assert lines == ["note: C MuJoCo warned 'Nan, Inf or huge value in QACC. The simulation is unstable.' (3 so far): "
                      "a diverging env, whose episode ends as a fall (cause diverged)"]  # fmt: skip

@@ -20,7 +20,7 @@ from mjx_biped import load_config
 tr.make_optimizer = lambda cfg: optax.chain(optax.clip_by_global_norm(1.0), optax.sgd(1e-3))
 sets = ["train.log_every_steps=160", "ppo.num_minibatches=1", "ppo.normalize_advantage=false",
         "env.episode_length=40", "ppo.unroll_length=10", "env.obs_mode=relative", "env.scenario.kind=random",
-        "env.sim.impl=jax"]
+        "env.sim.impl=c"]
 run = sys.argv[2] if len(sys.argv) > 2 else None  # a run directory: also write it, then resume it
 t = tr.Trainer(load_config("smoke", sets + ["train.num_timesteps=320"]), run, export=False)
 r = t.run()
@@ -48,7 +48,8 @@ def test_two_virtual_devices_match_one_write_once_and_resume(tmp_path):
     script.write_text(EQUIV)
     out, run = {}, tmp_path / "multi"
     for n in (1, 2):
-        env = {**os.environ, "JAX_PLATFORMS": "cpu", "XLA_FLAGS": f"--xla_force_host_platform_device_count={n}"}
+        flags = f"{os.environ.get('XLA_FLAGS', '')} --xla_force_host_platform_device_count={n}"  # conftest's too
+        env = {**os.environ, "JAX_PLATFORMS": "cpu", "XLA_FLAGS": flags}
         args = [str(tmp_path / f"{n}.npz"), *([str(run)] if n == 2 else [])]
         r = subprocess.run([sys.executable, str(script), *args], capture_output=True, text=True, timeout=900,
                            env=env, cwd=tmp_path)  # fmt: skip

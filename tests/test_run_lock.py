@@ -9,7 +9,7 @@ import subprocess
 import sys
 
 import pytest
-from conftest import JAX, ROOT, csv_rows, run_train
+from conftest import JAX, OPTIMISED, ROOT, csv_rows, run_train
 
 pytestmark = pytest.mark.timeout(600)
 
@@ -60,7 +60,8 @@ def test_a_concurrent_resume_is_refused_while_the_run_goes_on_and_ends_whole(tmp
     sets = ["train.num_timesteps=40000", "train.log_every_steps=640", "env.episode_length=40", *JAX[1::2]]
     args = ["--config", "smoke", "--output", str(out), *[a for s in sets for a in ("--set", s)]]
     first = subprocess.Popen([sys.executable, str(ROOT / "train.py"), *args], cwd=tmp_path, text=True,
-                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT)  # fmt: skip
+                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                             env={**os.environ, **OPTIMISED})  # fmt: skip
     lines = []
     try:
         for line in first.stdout:

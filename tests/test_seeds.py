@@ -100,10 +100,10 @@ def test_seed_study_refuses_bad_inputs(cfg, tmp_path):
 
 
 @pytest.mark.timeout(900)
-def test_a_members_recipe_is_traced_and_changes_that_member_only(cfg):
+def test_a_members_recipe_is_traced_and_changes_that_member_only(cfg, batched):
     """A population of the base and a learning-rate recipe, against the same two members with the rate in the
     config itself (nothing traced): one call gives each member the same update (float32 tolerance), and the
-    base member's update is bit-identical to a plain seed study's."""
+    base member's update is bit-identical to a plain seed study's (seed 0 of seeds 0 and 5: the same envs)."""
     import jax
 
     from mjx_biped.config import load_config
@@ -115,19 +115,22 @@ def test_a_members_recipe_is_traced_and_changes_that_member_only(cfg):
     assert traced.chunk is not None and traced.members[1].config.ppo.learning_rate == fast[1]
     static = _Batched(load_config("smoke", [*SET, fast]), members(load_config("smoke", [*SET, fast]),
                                                                   [("a", []), ("b", [])], [0]))  # fmt: skip
-    plain = _Batched(cfg, members(cfg, [("a", []), ("b", [])], [0]))
+    plain = batched  # seeds 0 and 5 of the base: member 0 has the same start, envs and keys
 
     def one_call(b):
         rep, env_state = b.start()
+        start = [np.asarray(x) for x in jax.tree.leaves(jax.device_get(rep.params.policy))]
         ts, _, _, _ = b.chunk(rep, env_state, np.int32(1))
-        return [np.asarray(x) for x in jax.tree.leaves(jax.device_get(ts.params.policy))]
+        return start, [np.asarray(x) for x in jax.tree.leaves(jax.device_get(ts.params.policy))]
 
-    t, s, p = one_call(traced), one_call(static), one_call(plain)
+    (w0, t), (_, s), (_, p) = one_call(traced), one_call(static), one_call(plain)
     for a, b, c in zip(t, s, p):
         np.testing.assert_array_equal(a[0], c[0])  # the base member: the same program's answer
         np.testing.assert_allclose(a[1], b[1], rtol=1e-5, atol=1e-6)  # the fast member: traced = configured
         assert a.shape[0] == 2
-    assert any(not np.allclose(a[1], c[1]) for a, c in zip(t, p))  # and the rate did change it
+    # both start from seed 0's weights; Adam's steps scale with the rate: the fast member moved ~4x as far
+    moved = [sum(float(np.linalg.norm(a[i] - w[i])) for a, w in zip(t, w0)) for i in (0, 1)]
+    assert 2.5 * moved[0] < moved[1] < 6 * moved[0], moved
 
 
 def test_recipes_refuse_what_cannot_be_traced_in_one_line(cfg):

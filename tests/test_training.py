@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import ROOT, csv_rows
+from conftest import JAX, ROOT, csv_rows
 from conftest import run_train as _train
 
 
@@ -148,7 +148,8 @@ def _flatten(tree, prefix=""):
 def test_sigkill_then_resume_continues(smoke_run, tmp_path):
     out = tmp_path / "run"
     origin, _ = smoke_run  # a warm start, so the resume must also keep where it started from
-    # on C MuJoCo (impl=c), from the MJX smoke run: a killed impl=c run resumes like any other
+    # on C MuJoCo (impl=c), from the MJX smoke run: a killed impl=c run resumes like any other, here on MJX
+    # (a resume may change the simulator; MJX's programs load from the session's cache, impl=c's compile)
     args = ["--config", "smoke", "--output", str(out), "--no-export", "--init-from", str(origin),
             "--set", "train.num_timesteps=100000", "--set", "train.log_every_steps=640",
             "--set", "train.checkpoint_every_steps=1280", "--set", "train.keep_checkpoints=10",
@@ -181,7 +182,7 @@ def test_sigkill_then_resume_continues(smoke_run, tmp_path):
     assert count_before == _opt_count(origin / "checkpoints", 2560) + per_iter * (killed_at // 640)
 
     total = killed_at + 1280
-    r = _train(["--resume", str(out), "--no-export", "--num-timesteps", str(total)], cwd=tmp_path)
+    r = _train(["--resume", str(out), "--no-export", "--num-timesteps", str(total), *JAX], cwd=tmp_path)
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-3000:]
     assert f"resumed {ckdir}" in r.stdout and f"at {killed_at:,} env steps" in r.stdout
     final = sorted(int(p.name) for p in ckdir.iterdir() if p.name.isdigit())[-1]
@@ -325,7 +326,8 @@ def test_library_train_follows_the_cli_rules(smoke_run, tmp_path):
     with pytest.raises(ConfigError, match="is a file"):
         train(load_config("smoke"), output=out / "policy.npz", verbose=False)
     # the smoke run's env (conftest.TINY): its compiled programs come from the session's cache
-    cfg = load_config("smoke", ["train.num_timesteps=640", "train.log_every_steps=640", "env.episode_length=40"])
+    cfg = load_config("smoke", ["train.num_timesteps=640", "train.log_every_steps=640", "env.episode_length=40",
+                                *JAX[1::2]])  # fmt: skip
     result = train(cfg, output=tmp_path / "lib", verbose=False)
     assert result.policy_path == tmp_path / "lib" / "policy.npz" and result.policy_path.is_file()
     for name in ("config.yaml", "metrics.csv", "summary.json", "learning_curves.png"):
@@ -339,7 +341,7 @@ def test_a_run_also_checkpoints_by_wall_clock(smoke_run, tmp_path):
     def saved(every_s, steps, name):
         sets = [f"train.num_timesteps={steps}", "train.log_every_steps=640", "env.episode_length=40",
                 "train.checkpoint_every_steps=1000000", "train.keep_checkpoints=5",
-                f"train.checkpoint_every_s={every_s}"]  # fmt: skip
+                f"train.checkpoint_every_s={every_s}", *JAX[1::2]]  # fmt: skip
         train(load_config("smoke", sets), output=tmp_path / name, verbose=False, export=False)
         return sorted(int(p.name) for p in (tmp_path / name / "checkpoints").iterdir() if p.name.isdigit())
 
