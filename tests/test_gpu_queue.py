@@ -1,0 +1,76 @@
+"""The GPU queue (scripts/gpu_queue.txt): every line a mode that exists, arguments its script accepts and
+configs and recipes that load. A typo found on the GPU costs minutes of a machine that comes rarely."""
+
+import argparse
+import importlib
+import re
+import shlex
+import sys
+
+import pytest
+from conftest import ROOT
+
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+# queue mode -> (module whose main parses the arguments, how many words the mode takes before them)
+MODES = {"bench": ("env_step", 0), "scaling": ("train_scaling", 0), "breakdown": ("step_breakdown", 0),
+         "variants": ("variants", 0), "solver": ("solver_budget", 0), "seeds": ("seeds", 2),
+         "train": ("mjx_biped.cli", 2), "trainbg": ("mjx_biped.cli", 2)}  # fmt: skip
+
+
+class _Parsed(Exception):
+    """Raised by the patched parser with what it parsed: the run itself never starts."""
+
+
+def _queue() -> list[list[str]]:
+    """Each line's words, without its leading NAME=VALUE environment words."""
+    lines = (ROOT / "scripts" / "gpu_queue.txt").read_text().splitlines()
+    out = []
+    for words in (shlex.split(ln) for ln in lines if ln.strip() and not ln.lstrip().startswith("#")):
+        while words and re.fullmatch(r"[A-Z_][A-Z0-9_]*=\S*", words[0]):
+            words = words[1:]
+        out.append(words)
+    return out
+
+
+def _args_of(words: list[str]) -> list[str]:
+    """The script's own arguments, as scripts/gpu_session.sh hands them on."""
+    mode, rest = words[0], words[1:]
+    skip = MODES[mode][1]
+    if mode == "seeds":
+        return ["--output", f"runs/{rest[0]}", "--time-limit", rest[1], *rest[skip:]]
+    if mode in ("train", "trainbg"):
+        return ["--output", f"runs/{rest[0]}", *rest[skip:]]
+    return rest
+
+
+def _parsed(mode: str, argv: list[str], monkeypatch) -> argparse.Namespace:
+    original = argparse.ArgumentParser.parse_args
+
+    def parse_then_stop(self, args=None, namespace=None):
+        raise _Parsed(original(self, args, namespace))
+
+    monkeypatch.setattr(argparse.ArgumentParser, "parse_args", parse_then_stop)
+    with pytest.raises(_Parsed) as got:
+        importlib.import_module(MODES[mode][0]).main(argv)
+    return got.value.args[0]
+
+
+def test_the_queue_is_not_empty_and_its_environment_words_are_stripped():
+    queue = _queue()
+    assert queue and all(line[0] in MODES for line in queue), [line[0] for line in queue]
+
+
+@pytest.mark.timeout(120)
+@pytest.mark.parametrize("words", _queue(), ids=lambda w: " ".join(w)[:60])
+def test_each_line_parses_and_its_config_and_recipes_load(words, monkeypatch):
+    from mjx_biped.config import load_config
+    from mjx_biped.recipes import parse_recipe
+
+    ns = _parsed(words[0], _args_of(words), monkeypatch)
+    overrides = list(getattr(ns, "set", None) or [])
+    cfg = load_config(ns.config or "paper", overrides)
+    for text in getattr(ns, "recipe", None) or []:
+        _, pairs = parse_recipe(text)
+        load_config(ns.config, [*overrides, *pairs])  # every key a field, every value of its type
+    assert cfg.train.num_envs > 0
