@@ -108,3 +108,19 @@ def test_a_seed_study_takes_the_lock_too(tmp_path, paper_cfg):
             train_seeds(paper_cfg, [0, 1], tmp_path / "study", verbose=False)
     finally:
         lock.release()
+
+
+def test_readers_work_on_a_run_that_is_being_written(tmp_path, smoke_run):
+    """The lock is the writers': exporting a live run's latest checkpoint (or evaluating it) is not refused."""
+    import shutil
+
+    from mjx_biped import export, run_lock
+
+    run = tmp_path / "live"
+    shutil.copytree(smoke_run[0], run)
+    lock = run_lock.acquire(run)  # a writer holds it (a second acquire, even in this process, is refused)
+    try:
+        assert export.main([str(run), "-o", str(tmp_path / "policy.npz")]) == 0
+        assert (tmp_path / "policy.npz").is_file()
+    finally:
+        lock.release()
