@@ -12,10 +12,9 @@ from conftest import ROOT
 
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-# queue mode -> (module whose main parses the arguments, how many words the mode takes before them)
-MODES = {"bench": ("env_step", 0), "scaling": ("train_scaling", 0), "breakdown": ("step_breakdown", 0),
-         "variants": ("variants", 0), "solver": ("solver_budget", 0), "seeds": ("seeds", 2),
-         "train": ("mjx_biped.cli", 2), "trainbg": ("mjx_biped.cli", 2)}  # fmt: skip
+# queue mode -> the module whose main parses its arguments
+MODES = {"bench": "env_step", "scaling": "train_scaling", "breakdown": "step_breakdown", "variants": "variants",
+         "solver": "solver_budget", "seeds": "seeds", "train": "mjx_biped.cli", "trainbg": "mjx_biped.cli"}  # fmt: skip
 
 
 class _Parsed(Exception):
@@ -36,11 +35,10 @@ def _queue() -> list[list[str]]:
 def _args_of(words: list[str]) -> list[str]:
     """The script's own arguments, as scripts/gpu_session.sh hands them on."""
     mode, rest = words[0], words[1:]
-    skip = MODES[mode][1]
-    if mode == "seeds":
-        return ["--output", f"runs/{rest[0]}", "--time-limit", rest[1], *rest[skip:]]
-    if mode in ("train", "trainbg"):
-        return ["--output", f"runs/{rest[0]}", *rest[skip:]]
+    if mode == "seeds":  # NAME SECS ARGS
+        return ["--output", f"runs/{rest[0]}", "--time-limit", rest[1], *rest[2:]]
+    if mode in ("train", "trainbg"):  # NAME SECS ARGS (SECS is the shell's timeout)
+        return ["--output", f"runs/{rest[0]}", *rest[2:]]
     return rest
 
 
@@ -52,11 +50,11 @@ def _parsed(mode: str, argv: list[str], monkeypatch) -> argparse.Namespace:
 
     monkeypatch.setattr(argparse.ArgumentParser, "parse_args", parse_then_stop)
     with pytest.raises(_Parsed) as got:
-        importlib.import_module(MODES[mode][0]).main(argv)
+        importlib.import_module(MODES[mode]).main(argv)
     return got.value.args[0]
 
 
-def test_the_queue_is_not_empty_and_its_environment_words_are_stripped():
+def test_the_queue_is_not_empty_and_every_line_starts_with_a_mode():
     queue = _queue()
     assert queue and all(line[0] in MODES for line in queue), [line[0] for line in queue]
 
@@ -69,7 +67,7 @@ def test_each_line_parses_and_its_config_and_recipes_load(words, monkeypatch):
 
     ns = _parsed(words[0], _args_of(words), monkeypatch)
     overrides = list(getattr(ns, "set", None) or [])
-    cfg = load_config(ns.config or "paper", overrides)
+    cfg = load_config(ns.config, overrides)
     for text in getattr(ns, "recipe", None) or []:
         _, pairs = parse_recipe(text)
         load_config(ns.config, [*overrides, *pairs])  # every key a field, every value of its type
