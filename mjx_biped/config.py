@@ -121,6 +121,13 @@ class RewardConfig:
     # share of the progress paid in an episode that a fall or collision takes back (0: none; 1: all, so that
     # falling forward or walking into an obstacle pays nothing for the ground it covered)
     progress_forfeit: float = field(0.0, **_SHARE)
+    # standing still far from the destination: stall_weight (<= 0) per step with the base slower than stall_speed
+    # (m/s) and farther than the success radius from it (0 = off, as in the paper)
+    stall_weight: float = field(0.0, le=0)
+    stall_speed: float = field(0.1, **_POSITIVE)
+    # where the episode ends: late_weight / (1 + d^2) per step of its last late_window_s seconds (0 = off)
+    late_weight: float = field(0.0, **_NONNEG)
+    late_window_s: float = field(1.0, **_POSITIVE)
     target_height: float = field(0.80, **_POSITIVE)
     # commanded speed for the height dead zone (0.01 + 0.05 * speed)
     nominal_speed: float = field(0.3, **_NONNEG)

@@ -296,6 +296,12 @@ class BipedEnv:
         terms["progress"] = rcfg.progress_weight * rewards.progress_score(
             prev_xy, qpos[0:2], sc.goal_xy, self.dt, rcfg.progress_max_speed
         )
+        distance = jnp.linalg.norm(qpos[0:2] - sc.goal_xy)
+        radius = self.config.scenario.success_radius
+        terms["stall"] = rcfg.stall_weight * rewards.stall_score(qvel[0:2], distance, radius, rcfg.stall_speed)
+        episode_s = self.config.episode_length * self.dt
+        time_s = (state.step_count + 1) * self.dt  # this step's end
+        terms["late"] = rcfg.late_weight * rewards.late_position_score(time_s, episode_s, rcfg.late_window_s, distance)
         return terms
 
     def step(self, state: EnvState, action: jax.Array) -> EnvState:

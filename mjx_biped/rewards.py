@@ -19,7 +19,7 @@ LOCOMOTION_TERMS = (
     "foot_force", "foot_velocity", "orientation", "height", "upper_body",
     "action_rate", "torque", "base_acceleration", "sideways",
 )  # fmt: skip
-DISTANCE_TERMS = ("goal", "arrival", "obstacles", "start", "progress")
+DISTANCE_TERMS = ("goal", "arrival", "obstacles", "start", "progress", "stall", "late")
 
 
 def _clock_score(clock: jnp.ndarray, normalized: jnp.ndarray) -> jnp.ndarray:
@@ -149,6 +149,26 @@ def progress_paid(start_xy: jnp.ndarray, xy: jnp.ndarray, goal_xy: jnp.ndarray, 
     with the start's potential at a fall or collision: progress counts only for a robot that stays up.
     """
     return (jnp.linalg.norm(start_xy - goal_xy, axis=-1) - jnp.linalg.norm(xy - goal_xy, axis=-1)) / dt
+
+
+def stall_score(base_vel_xy: jnp.ndarray, distance: jnp.ndarray, radius: float, min_speed: float) -> jnp.ndarray:
+    """1 where the base is slower than ``min_speed`` (m/s) and farther than ``radius`` from the destination, else 0.
+
+    Weighted below 0 (``stall_weight``), a stand anywhere but at the destination costs, so standing before
+    obstacles no longer keeps the gait terms' pay for free (Rudin et al. 2022's stall penalty; not in the paper).
+    ``base_vel_xy``: (..., 2) horizontal base velocity; ``distance``: (...) to the destination (m).
+    """
+    slow = jnp.linalg.norm(base_vel_xy, axis=-1) < min_speed
+    return jnp.where(slow & (distance > radius), 1.0, 0.0)
+
+
+def late_position_score(time_s: jnp.ndarray, episode_s: float, window_s: float, distance: jnp.ndarray) -> jnp.ndarray:
+    """1 / (1 + d^2) in the episode's last ``window_s`` seconds (``time_s > episode_s - window_s``), else 0.
+
+    Pays for where the robot stands when the episode ends, not for how it got there (Rudin et al. 2022's
+    task reward), so a route is free to leave the straight line; an episode that ends early never earns it.
+    """
+    return jnp.where(time_s > episode_s - window_s, 1.0 / (1.0 + distance**2), 0.0)
 
 
 def total_reward(terms: Mapping[str, jnp.ndarray], cfg) -> jnp.ndarray:

@@ -1,5 +1,6 @@
 """Each reward term against an independent NumPy evaluation of its formula."""
 
+import dataclasses
 import math
 
 import jax
@@ -127,6 +128,23 @@ def test_progress_paid_is_what_progress_score_sums_to():
     close(steps.sum(0), ref, tol=2e-3)
 
 
+def test_stall_score():
+    vel = RNG.normal(size=(N, 2)) * 0.15
+    dist = RNG.uniform(0, 1, N)
+    speed = np.hypot(vel[:, 0], vel[:, 1])
+    ref = np.where((speed < 0.1) & (dist > 0.3), 1.0, 0.0)
+    assert 0 < ref.sum() < N and ((speed < 0.1) & (dist <= 0.3)).any()  # both sides of both limits drawn
+    close(jax.jit(rewards.stall_score, static_argnums=(2, 3))(vel, dist, 0.3, 0.1), ref)
+
+
+def test_late_position_score():
+    time_s = RNG.uniform(0, 10, N)
+    dist = RNG.uniform(0, 4, N)
+    ref = np.array([1 / (1 + d * d) if t > 10 - 1.5 else 0.0 for t, d in zip(time_s, dist)])
+    assert 0 < (ref > 0).sum() < N
+    close(jax.jit(rewards.late_position_score, static_argnums=(1, 2))(time_s, 10.0, 1.5, dist), ref)
+
+
 def test_distance_terms():
     cfg = RewardConfig()
     base = RNG.uniform(-1, 4, (N, 2))
@@ -148,11 +166,11 @@ def test_total_reward_weights():
     weights = {"foot_force": 0.11, "foot_velocity": 0.13, "orientation": 0.17, "height": 0.19, "upper_body": 0.23,
                "action_rate": 0.29, "torque": 0.31, "base_acceleration": 0.37, "sideways": 0.41}  # fmt: skip
     cfg = RewardConfig(w_locomotion=2.0, w_distance=0.5, **weights)
-    names = [*weights, "goal", "arrival", "obstacles", "start", "progress"]
+    names = [*weights, "goal", "arrival", "obstacles", "start", "progress", "stall", "late"]
     assert sorted(names) == sorted(rewards.LOCOMOTION_TERMS + rewards.DISTANCE_TERMS)
     terms = {k: RNG.uniform(-1, 1, N) for k in names}
     expect = 2.0 * sum(w * terms[k] for k, w in weights.items())
-    expect += 0.5 * (terms["goal"] + terms["arrival"] + terms["obstacles"] + terms["start"] + terms["progress"])
+    expect += 0.5 * sum(terms[k] for k in ("goal", "arrival", "obstacles", "start", "progress", "stall", "late"))
     close(rewards.total_reward(terms, cfg), expect)
 
 
@@ -168,10 +186,14 @@ def test_env_step_reward_terms_recomputed_from_the_mjx_state(env, jit_reset, jit
     for k in range(6):  # a few steps in, so both feet carry weight and move
         s = jit_step(s, jax.random.uniform(jax.random.PRNGKey(k), (12,), minval=-0.3, maxval=0.3))
     action = jax.random.uniform(jax.random.PRNGKey(9), (12,), minval=-0.5, maxval=0.5)
+    # the stall and late terms on (off in the paper config), through the traced task values: a stall speed
+    # no step reaches and a window over the whole episode make both non-zero here
+    extra = {"stall_weight": -0.3, "stall_speed": 50.0, "late_weight": 2.0, "late_window_s": 20.0}
+    s = s.replace(task=dict(s.task, reward=dict(s.task["reward"], **{k: jnp.float32(v) for k, v in extra.items()})))
     out = jit_step(s, action)
     m = env.mj_model
     d = mjx.get_data(m, out.pipeline_state)  # the step's MJX state as a C MjData
-    rc = cfg.reward
+    rc = dataclasses.replace(cfg.reward, **extra)
     phase = int(s.phase)  # the clock value the step was rewarded with
     force = [d.sensordata[m.sensor_adr[m.sensor(n).id]] for n in ("rf_touch", "lf_touch")]
     fmax = info.robot_mass * 9.81 / 2
@@ -209,11 +231,15 @@ def test_env_step_reward_terms_recomputed_from_the_mjx_state(env, jit_reset, jit
     before = mjx.get_data(m, s.pipeline_state).qpos[:2]  # the base before the step
     closing = (np.linalg.norm(before - sc.goal_xy) - np.linalg.norm(base - sc.goal_xy)) / cfg.sim.control_dt
     want["progress"] = rc.progress_weight * min(max(closing, -rc.progress_max_speed), rc.progress_max_speed)
+    to_goal = np.linalg.norm(base - sc.goal_xy)
+    assert to_goal > cfg.scenario.success_radius  # so the stall term is on
+    want["stall"] = rc.stall_weight
+    want["late"] = rc.late_weight / (1 + to_goal**2)
     for k, v in want.items():
         np.testing.assert_allclose(float(out.metrics[k]), v, rtol=2e-3, atol=2e-4, err_msg=k)
     assert max(force) > 1.0 and max(speeds) > 1e-3  # the terms were not trivially 0
     loco = sum(getattr(rc, k) * want[k] for k in ("foot_force", "foot_velocity", "orientation", "height", "upper_body"))
-    dist = sum(want[k] for k in ("goal", "arrival", "obstacles", "start", "progress"))
+    dist = sum(want[k] for k in ("goal", "arrival", "obstacles", "start", "progress", "stall", "late"))
     total = rc.w_locomotion * loco + rc.w_distance * dist
     np.testing.assert_allclose(float(out.reward), total, rtol=2e-3, atol=2e-4)
     assert jnp.isfinite(out.reward)
