@@ -134,6 +134,10 @@ class RewardConfig:
     max_foot_speed: float = field(0.2, **_POSITIVE)
 
 
+# room the robot needs at its start beyond an obstacle's radius (m): its feet and legs reach about this far
+START_CLEARANCE = 0.2
+
+
 @dataclasses.dataclass(frozen=True)
 class ScenarioConfig:
     """Obstacle layout, destination and start (SPEC section 6)."""
@@ -184,6 +188,25 @@ class ScenarioConfig:
                 "paper_obstacles",
                 f"paper layout has {len(self.paper_obstacles)} obstacles but max_obstacles={self.max_obstacles}",
             )
+            self._check_jitter_reach()
+
+    def _check_jitter_reach(self) -> None:
+        """Refuse a paper jitter that can put an obstacle over the destination or over the robot at its start.
+
+        Each coordinate of every obstacle and of the destination moves by up to +-paper_jitter, so two points
+        come as close as their gap less 2 x jitter along each axis; the start (origin) does not move.
+        """
+        j, r, goal = self.paper_jitter, self.obstacle_radius, self.paper_destination
+        for i, ob in enumerate(self.paper_obstacles):
+            for what, to, moves, need in (
+                ("the destination", goal, 2, r),
+                ("the start", (0.0, 0.0), 1, r + START_CLEARANCE),
+            ):
+                gap = math.hypot(*(max(0.0, abs(a - b) - moves * j) for a, b in zip(ob, to)))
+                _require(gap > need, "paper_jitter",
+                         f"+-{j:g} m can put obstacle {i} ({ob[0]:g}, {ob[1]:g}) on {what} ({to[0]:g}, {to[1]:g}): "
+                         f"its centre may come {gap:.2f} m from it, and needs more than {need:.2f} m (a smaller "
+                         "jitter, or move the obstacle)")  # fmt: skip
 
 
 @dataclasses.dataclass(frozen=True)

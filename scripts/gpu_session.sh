@@ -46,7 +46,7 @@ setup() {
     --target /tmp/site .whl/*.whl >"$OUT/pip.log" 2>&1 || { tail -5 "$OUT/pip.log"; return 1; }
   if [ -d .wB ] && [ ! -f /tmp/site/warp/bin/warp.so ]; then
     [ -f /tmp/wp/warp.so.xz.partaa ] || { echo "warp: first half missing (run MODE warpA in the call before)"; return 9; }
-    (cd /tmp/site && tar xJf "$R/.wB/warp_slim.tar.xz") && cat /tmp/wp/warp.so.xz.partaa .wB/warp.so.xz.part* | xz -d > /tmp/site/warp/bin/warp.so || return 9
+    (cd /tmp/site && tar xJf "$R/.wB/warp_slim.tar.xz") && cat /tmp/wp/warp.so.xz.part* .wB/warp.so.xz.part* | xz -d > /tmp/site/warp/bin/warp.so || return 9
   fi
   if [ -f .in/caches.tgz ] && [ ! -d /tmp/caches ]; then
     mkdir -p /tmp/caches && tar xzf .in/caches.tgz -C /tmp/caches &&
