@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 from mjx_biped.cli_common import OneLineParser, closed_stdout_ends_quietly
-from mjx_biped.config import ConfigError, load_config
+from mjx_biped.config import ConfigError, check_trainable, load_config
 
 EPILOG = """inputs:
   --config NAME|FILE   a config in configs/ (paper, navigate, smoke, random_relative) or a YAML file
@@ -104,6 +104,7 @@ def main(argv: list[str] | None = None) -> int:
         else:
             cfg = load_config(args.config, _cli_overrides(args))
             output, resume = args.output or Path("runs") / cfg.name, False
+        check_trainable(cfg)
         lock = _lock_run(output, resume)
     except ConfigError as e:
         print(f"error: {e}", file=sys.stderr)

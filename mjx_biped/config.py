@@ -188,10 +188,12 @@ class ScenarioConfig:
                 "paper_obstacles",
                 f"paper layout has {len(self.paper_obstacles)} obstacles but max_obstacles={self.max_obstacles}",
             )
-            self._check_jitter_reach()
 
-    def _check_jitter_reach(self) -> None:
+    def check_reach(self) -> None:
         """Refuse a paper jitter that can put an obstacle over the destination or over the robot at its start.
+
+        A training check (:func:`check_trainable`), not part of :meth:`validate`: configs stored with policies
+        trained before it existed (``paper_jitter_252M``: +-0.5 m) still load for rollouts and evaluations.
 
         Each coordinate of every obstacle and of the destination moves by up to +-paper_jitter, so two points
         come as close as their gap less 2 x jitter along each axis; the start (origin) does not move.
@@ -460,6 +462,22 @@ class Config:
             "env.sim.impl",
             "warp needs env.termination.detection=distance (the obstacles take no part in its physics)",
         )
+
+
+def check_trainable(cfg: Config) -> None:
+    """What a training run needs beyond :meth:`Config.validate`: every stage's layouts keep the destination
+    and the start clear of obstacles (ConfigError naming the field and the stage)."""
+    if cfg.env.scenario.kind != "paper":
+        return
+    try:
+        cfg.env.scenario.check_reach()
+    except ConfigError as e:
+        raise ConfigError(f"env.scenario.{e.field}", e.message) from None
+    for i in range(len(cfg.curriculum.stages)):
+        try:
+            stage_env(cfg.env, cfg.curriculum, i).scenario.check_reach()
+        except ConfigError as e:
+            raise ConfigError(f"curriculum.stages[{i}].set.scenario.{e.field}", e.message) from None
 
 
 def stage_env(env: EnvConfig, curriculum: CurriculumConfig, stage: int) -> EnvConfig:

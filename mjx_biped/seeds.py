@@ -46,7 +46,7 @@ from brax.training.agents.ppo import networks as ppo_networks
 
 from mjx_biped import atomic, ppo_iteration, provenance, recipes, run_lock, symmetry
 from mjx_biped.brax_adapter import TrainingWrapper
-from mjx_biped.config import Config, ConfigError, dump_config
+from mjx_biped.config import Config, ConfigError, check_trainable, dump_config
 from mjx_biped.curriculum import Curriculum
 from mjx_biped.env import BipedEnv
 from mjx_biped.metrics_log import MetricsLog, Stopwatch, eval_columns, fmt_steps, record_marks
@@ -152,6 +152,8 @@ def train_seeds(cfg: Config, seeds: list[int], output: str | Path, time_limit_s:
     if cfg.train.eval_every_steps <= 0:
         raise ConfigError("train.eval_every_steps", "the seed study measures evaluation success: must be > 0")
     members = recipes.members(cfg, recipe_list or [("", [])], seeds)
+    for m in members:
+        check_trainable(m.config)
     out = Path(output)
     lock = run_lock.acquire(out)  # one writer: a second study of this directory stops here
     try:

@@ -237,3 +237,17 @@ def test_a_config_extends_its_base_and_is_named_for_its_own_file(tmp_path, monke
     (tmp_path / "d.yaml").mkdir()
     with pytest.raises(ConfigError, match="not found: d.yaml [(]it is a folder[)]"):
         load_config("d.yaml")
+
+
+def test_a_jitter_that_can_cover_the_destination_is_refused_for_training_only():
+    from mjx_biped.config import check_trainable
+
+    check_trainable(load_config("paper", ["env.scenario.paper_jitter=0.3"]))  # 0.2 m from it at worst: fine
+    with pytest.raises(ConfigError, match=r"env.scenario.paper_jitter: \+-0.5 m can put obstacle 2 \(2.3, 0.5\) on the "
+                                          r"destination"):  # fmt: skip
+        check_trainable(load_config("paper", ["env.scenario.paper_jitter=0.5"]))
+    staged = {"stages": [{"name": "a", "max_steps": 10}, {"name": "b", "set": {"scenario.paper_jitter": 1.6}}]}
+    with pytest.raises(ConfigError, match=r"curriculum.stages\[1\].set.scenario.paper_jitter: .* on the destination"):
+        check_trainable(config_from_dict(dict(config_to_dict(load_config("paper")), curriculum=staged)))
+    # a policy's stored config from before the rule (paper_jitter_252M trained at +-0.5 m) still loads
+    assert load_config("paper", ["env.scenario.paper_jitter=0.5"]).env.scenario.paper_jitter == 0.5
