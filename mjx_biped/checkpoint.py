@@ -70,13 +70,13 @@ def _ocp():
 def manager(directory: str | Path, keep: int = 3, read_only: bool = False):
     ocp = _ocp()
     kw = dict(enable_async_checkpointing=False)
-    if read_only:  # every process may read
+    if jax.process_count() > 1:  # a multi-process job: its process 0 alone reads and writes (the state is replicated)
+        kw["multiprocessing_options"] = ocp.options.MultiprocessingOptions(primary_host=0, active_processes={0})
+    if read_only:
         options = ocp.CheckpointManagerOptions(
             read_only=True, create=False, save_interval_steps=0, max_to_keep=None, **kw
         )
         return ocp.CheckpointManager(Path(directory).resolve(), options=options)
-    if jax.process_count() > 1:  # multi-host: the main process alone writes (the state is replicated)
-        kw["multiprocessing_options"] = ocp.options.MultiprocessingOptions(primary_host=0, active_processes={0})
     options = ocp.CheckpointManagerOptions(max_to_keep=keep, create=True, **kw)
     return ocp.CheckpointManager(Path(directory).resolve(), options=options)
 
@@ -84,11 +84,23 @@ def manager(directory: str | Path, keep: int = 3, read_only: bool = False):
 def save(mngr, step: int, state: Any, meta: dict) -> None:
     ocp = _ocp()
     meta = dict(meta, format_version=FORMAT_VERSION)
-    state = jax.tree.map(np.asarray, state)
+    state = _plain(state)
     mngr.save(step, args=ocp.args.Composite(state=ocp.args.StandardSave(state), meta=ocp.args.JsonSave(meta)))
     mngr.wait_until_finished()
     faults.point("checkpoint", str(step))
     write_manifest(Path(mngr.directory) / str(step))
+
+
+def _plain(tree: Any) -> Any:
+    """``tree`` with NumPy leaves and Brax's UInt64 counters as ``{"hi", "lo"}`` dicts (the same leaves in the same
+    order, under the same names in the checkpoint). UInt64's constructor turns NumPy halves back into jax arrays,
+    and orbax saves no host-local jax array in a multi-process job, where process 0 alone saves."""
+    from brax.training.types import UInt64
+
+    def one(x):
+        return {"hi": np.asarray(x.hi), "lo": np.asarray(x.lo)} if isinstance(x, UInt64) else np.asarray(x)
+
+    return jax.tree.map(one, tree, is_leaf=lambda x: isinstance(x, UInt64))
 
 
 MANIFEST = "files.sha256.json"
@@ -183,7 +195,7 @@ def restore(directory: str | Path, target: Any, step: int | None = None) -> tupl
     step, meta = read_meta(directory, step)
     # an explicit sharding: without it orbax reuses the saved one, so a GPU checkpoint would not load on a CPU
     here = jax.sharding.SingleDeviceSharding(jax.local_devices()[0])
-    abstract = jax.tree.map(lambda x: jax.ShapeDtypeStruct(np.shape(x), np.asarray(x).dtype, sharding=here), target)
+    abstract = jax.tree.map(lambda x: jax.ShapeDtypeStruct(np.shape(x), x.dtype, sharding=here), _plain(target))
     mngr = manager(directory, read_only=True)
     try:
         restored = mngr.restore(step, args=ocp.args.Composite(state=ocp.args.StandardRestore(abstract)))
@@ -195,7 +207,7 @@ def restore(directory: str | Path, target: Any, step: int | None = None) -> tupl
     finally:
         mngr.close()
     # host arrays: the restored layout must not leak into the trainer's device placement
-    state = jax.tree.map(np.asarray, restored["state"])
+    state = jax.tree.unflatten(jax.tree.structure(target), [np.asarray(x) for x in jax.tree.leaves(restored["state"])])
     want = jax.tree.map(np.shape, target)
     got = jax.tree.map(np.shape, state)
     if jax.tree.structure(want) != jax.tree.structure(got) or want != got:

@@ -27,7 +27,7 @@ examples:
   python train.py --config navigate                 # GPU: the whole task, from scratch, 400 M env steps
   python train.py --num-envs 4096 --set ppo.learning_rate=1e-4 --set env.obs_mode=relative
   python train.py --resume runs/paper               # continue a killed run
-  python train.py --config paper --set env.scenario.paper_jitter=0.5 --init-from runs/paper --output runs/paperj
+  python train.py --config paper --set env.scenario.paper_jitter=0.3 --init-from runs/paper --output runs/paperj
                                                     # fine-tune a trained policy on a changed task
 
 Any config field can be overridden with --set SECTION.FIELD=VALUE (YAML syntax
@@ -58,6 +58,8 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--coordinator", metavar="HOST:PORT", help="address of process 0 (jax.distributed.initialize)")
     g.add_argument("--num-processes", type=int, help="number of processes (hosts) in the job")
     g.add_argument("--process-id", type=int, help="this process's index, 0 .. num_processes-1")
+    g.add_argument("--join-timeout", type=int, default=120, metavar="S",
+                   help="seconds to wait for the coordinator and the other processes (default 120)")  # fmt: skip
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     return p
 
@@ -88,35 +90,74 @@ def _lock_run(output: Path, resume: bool):
     return lock
 
 
+def _load(args) -> tuple:
+    """(config, run directory, resume?, lock) from the flags: the config checked for training, the run locked."""
+    if args.resume is not None:
+        run_dir = args.resume
+        saved = run_dir / "config.yaml"
+        if not saved.exists():
+            raise ConfigError("--resume", f"{run_dir} is not a run directory (no config.yaml)")
+        cfg = load_config(saved, _cli_overrides(args))
+        output, resume = run_dir, True
+    else:
+        cfg = load_config(args.config, _cli_overrides(args))
+        output, resume = args.output or Path("runs") / cfg.name, False
+    check_trainable(cfg)
+    return cfg, output, resume, _lock_run(output, resume)
+
+
+def _join(args) -> bool:
+    """A multi-process job joined (JAX imported for it: the lock then comes after); False for a plain run."""
+    from mjx_biped import distributed
+
+    distributed.check_args(args.coordinator, args.num_processes, args.process_id)
+    if args.coordinator is None:
+        return False
+    distributed.initialize(args.coordinator, args.num_processes, args.process_id, args.join_timeout)
+    return True
+
+
+def _start(args) -> tuple:
+    """(config, output, resume?, lock, init_from) for this process. In a job, process 0 loads and locks and the
+    others take its config (they neither read nor write a run directory); one's error stops every process."""
+    from mjx_biped import distributed
+
+    if not _join(args):
+        return (*_load(args), args.init_from)
+    import json
+
+    import yaml
+
+    from mjx_biped.config import config_from_dict, dump_config
+
+    got = None
+    if args.process_id == 0:
+        try:
+            cfg, output, resume, lock = _load(args)
+            got = {"config": dump_config(cfg), "resume": resume}
+        except ConfigError as e:
+            got = {"error": str(e)}
+    got = json.loads(distributed.share(json.dumps(got)))
+    if "error" in got:
+        raise ConfigError("", got["error"] if args.process_id == 0 else f"process 0 stopped: {got['error']}")
+    if args.process_id == 0:
+        return cfg, output, resume, lock, args.init_from
+    return config_from_dict(yaml.safe_load(got["config"])), None, got["resume"], None, None
+
+
 @closed_stdout_ends_quietly
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    lock = None
+    from mjx_biped import distributed
+    from mjx_biped.distributed import DistributedError
+
     try:
-        if args.resume is not None:
-            run_dir = args.resume
-            saved = run_dir / "config.yaml"
-            if not saved.exists():
-                raise ConfigError("--resume", f"{run_dir} is not a run directory (no config.yaml)")
-            cfg = load_config(saved, _cli_overrides(args))
-            output, resume = run_dir, True
-        else:
-            cfg = load_config(args.config, _cli_overrides(args))
-            output, resume = args.output or Path("runs") / cfg.name, False
-        check_trainable(cfg)
-        lock = _lock_run(output, resume)
-    except ConfigError as e:
+        cfg, output, resume, lock, init_from = _start(args)
+    except (ConfigError, DistributedError) as e:
         print(f"error: {e}", file=sys.stderr)
+        distributed.leave()
         return 2
-
-    if args.coordinator is not None:
-        if args.num_processes is None or args.process_id is None:
-            print("error: --coordinator needs --num-processes and --process-id", file=sys.stderr)
-            return 2
-        import jax
-
-        jax.distributed.initialize(args.coordinator, num_processes=args.num_processes, process_id=args.process_id)
 
     from mjx_biped import compile_cache
 
@@ -127,11 +168,12 @@ def main(argv: list[str] | None = None) -> int:
     from mjx_biped.training import Trainer
 
     try:
-        trainer = Trainer(cfg, output, resume=resume, verbose=not args.quiet, init_from=args.init_from,
+        trainer = Trainer(cfg, output, resume=resume, verbose=not args.quiet, init_from=init_from,
                           export=not args.no_export, lock=lock)  # fmt: skip
         result = trainer.run()
     except (ConfigError, CheckpointError) as e:
         print(f"error: {e}", file=sys.stderr)
+        distributed.leave()
         return 2
     except OSError as e:  # a full disk, a directory gone: what was written before stays whole (atomic.py)
         print(f"error: could not write the run's files: {e}", file=sys.stderr)
@@ -140,10 +182,17 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
+    except Exception as e:  # noqa: BLE001 - in a job: a collective whose peer died (XLA's runtime errors)
+        if args.coordinator is None:
+            raise
+        first = (str(e).strip().splitlines() or [type(e).__name__])[0][:300]
+        print(f"error: {distributed.lost(first)}", file=sys.stderr, flush=True)
+        os._exit(3)  # the runtime's shutdown barrier would wait for the dead process, then abort with a trace
     how = f"stopped ({result.stopped})" if result.stopped else "done"
     print(f"{how}: {result.env_steps:,} env steps in {result.wall_time_s:.1f} s "
           f"(first step after {result.time_to_first_step_s:.1f} s); outputs in {output}")  # fmt: skip
     code = 130 if result.stopped == "interrupted" else 0
+    distributed.leave()
     if result.stopped:
         # every output is written; a normal exit would wait in XLA's teardown for a dropped call to end
         sys.stdout.flush()

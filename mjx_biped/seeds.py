@@ -149,6 +149,9 @@ def train_seeds(cfg: Config, seeds: list[int], output: str | Path, time_limit_s:
     default: ``cfg`` alone, unnamed) with every seed of ``seeds``, together, for ``cfg.train.num_timesteps``
     env steps each (see the module)."""
     check_seeds(seeds)
+    if jax.process_count() > 1:
+        raise ConfigError("--coordinator", "a seed study trains its members in one process (on all its local "
+                                           "devices); run it on one host, or train.py across hosts")  # fmt: skip
     if cfg.train.eval_every_steps <= 0:
         raise ConfigError("train.eval_every_steps", "the seed study measures evaluation success: must be > 0")
     members = recipes.members(cfg, recipe_list or [("", [])], seeds)
@@ -260,7 +263,7 @@ class _Loop:
 
         m = self.members[i]
         meta = {"env_steps": self.steps, "wall_time_s": self.clock(), "impl": self.b.env.impl, **provenance.record(),
-                "seed": m.seed, "recipe": m.recipe,
+                "seed": m.seed, "recipe": m.recipe, "init_from": None, "init_env_steps": None,  # from scratch
                 "trained_with": f"population of {', '.join(x.name for x in self.members)}"}  # fmt: skip
         if eval_success is not None and math.isfinite(eval_success):
             meta["eval_success"] = eval_success

@@ -43,9 +43,9 @@ class StopFlag:
             signal.signal(s, old)
 
 
-def call_watching(fn, stop: StopFlag, *args):
+def call_watching(fn, stop: StopFlag, *args, drop: bool = True):
     """``(fn(*args), True)`` once its result is computed, watching for a stop meanwhile; ``(None, False)`` when
-    the stop came first (after a grace).
+    the stop came first (after a grace) and ``drop`` allows it (a multi-process job's calls always end whole).
 
     The call is made on a thread of its own: a program that calls the host (impl=c's physics) is run by
     JAX within the call itself, not dispatched, so the caller's thread would not see a signal until it
@@ -65,7 +65,7 @@ def call_watching(fn, stop: StopFlag, *args):
     while worker.is_alive():
         if stop.flag and grace is None:
             grace = time.monotonic() + 5.0  # a GPU call ends in seconds: keep it if it does
-        if grace is not None and time.monotonic() > grace:
+        if drop and grace is not None and time.monotonic() > grace:
             return None, False
         worker.join(0.05)
     if "error" in box:

@@ -40,7 +40,7 @@ from mjx_biped import physics  # noqa: F401
 # isort: split
 from brax.training.agents.ppo import networks as ppo_networks
 
-from mjx_biped import atomic, faults, ppo_iteration, provenance, run_dir, run_lock, symmetry
+from mjx_biped import atomic, distributed, faults, ppo_iteration, provenance, run_dir, run_lock, symmetry
 from mjx_biped import checkpoint as ckpt
 from mjx_biped.brax_adapter import TrainingWrapper
 from mjx_biped.config import Config, ConfigError, config_to_dict, dump_config
@@ -93,14 +93,16 @@ class Layout:
         return math.ceil(max(num_timesteps - done_steps, 0) / self.steps_per_iteration)
 
     @staticmethod
-    def of(cfg: Config, num_devices: int) -> Layout:
+    def of(cfg: Config, num_devices: int, processes: int = 1) -> Layout:
+        """``num_devices``: this process's; ``processes``: how many such processes each take ``train.num_envs`` envs
+        and the whole batch into one update (a multi-process job: its env steps count every process's)."""
         p, t = cfg.ppo, cfg.train
         if t.num_envs % num_devices:
             raise ConfigError("train.num_envs", f"{t.num_envs} envs cannot be split over {num_devices} devices")
         if p.batch_size % num_devices:
             raise ConfigError("ppo.batch_size", f"{p.batch_size} cannot be split over {num_devices} devices")
         unrolls = p.batch_size * p.num_minibatches // t.num_envs
-        steps = p.batch_size * p.num_minibatches * p.unroll_length
+        steps = p.batch_size * p.num_minibatches * p.unroll_length * processes
         k = t.iterations_per_call or max(1, t.log_every_steps // steps)
         return Layout(num_devices, t.num_envs // num_devices, p.batch_size // num_devices, unrolls, steps, k)
 
@@ -182,17 +184,18 @@ class Trainer:
         self.init_from = run_dir.init_from_dir(Path(init_from)) if init_from is not None else None
         self._origin: dict = {"init_from": None, "init_env_steps": None}  # warm-start source, kept across resumes
         self._sessions: list[dict] = []  # each train.py session of this run (resumes): its commit, device, start
-        if resume:
+        # multi-process: the others take process 0's config (train.py shares it) and never read the run directory
+        if resume and distributed.is_writer():
             if self.output is None:
                 raise ConfigError("", "--resume needs the run directory")
             cfg = run_dir.resume_config(self.output, cfg)
-        elif self.output is not None:
+        elif self.output is not None and distributed.is_writer():
             run_dir.check_new_run_dir(self.output)
         self.cfg = cfg
         devices = jax.devices()
         self.devices = devices
         self.mesh = Mesh(np.array(devices), (AXIS,))
-        self.layout = Layout.of(cfg, jax.local_device_count())
+        self.layout = Layout.of(cfg, jax.local_device_count(), jax.process_count())
         t = cfg.train
         # Warp sizes its contact buffer by the most worlds one device steps at once
         worlds = max(self.layout.envs_per_device, t.eval_episodes if t.eval_every_steps > 0 else 1)
@@ -217,15 +220,16 @@ class Trainer:
         self._chunk, self._reset = ppo_iteration.compile_on(self.mesh, chunk, env.reset)
 
     def _env_reset(self, key: jax.Array, task) -> object:
+        # the whole job's envs, the same keys on every process: each process makes its own devices' shards
         n = self.cfg.train.num_envs * jax.process_count()
-        keys = jax.random.split(key, n)
-        batched = jax.tree.map(lambda v: np.broadcast_to(v, (n,) + np.shape(v)).copy(), task)
-        return self._reset(keys, batched)
+        keys = np.asarray(jax.random.split(key, n))
+        batched = jax.tree.map(lambda v: np.broadcast_to(v, (n,) + np.shape(v)), task)
+        return self._reset(*distributed.put((keys, batched), NamedSharding(self.mesh, P(AXIS))))
 
     def _set_task(self, env_state, task):
         """Every env's task values set to ``task`` (same shapes and shardings: nothing recompiles)."""
         new = jax.tree.map(
-            lambda old, v: jax.device_put(np.broadcast_to(v, old.shape).astype(old.dtype), old.sharding),
+            lambda old, v: distributed.put(np.broadcast_to(v, old.shape).astype(old.dtype), old.sharding),
             env_state.task, task,
         )  # fmt: skip
         return env_state.replace(task=new)
@@ -256,7 +260,8 @@ class Trainer:
     def _train(self, rs: _RunState, on_progress) -> TrainResult:
         self._announce(rs)
         evaluate = self._build_eval() if self.cfg.train.eval_every_steps > 0 else None
-        stop = StopFlag(enabled=rs.out is not None)
+        # in a job every process takes SIGTERM as a stop of the job (the processes agree on it after each call)
+        stop = StopFlag(enabled=rs.out is not None or jax.process_count() > 1)
         try:
             for call in range(rs.num_calls):
                 got = self._call(rs, call, stop)
@@ -267,6 +272,8 @@ class Trainer:
                     on_progress(row)
                 if self.curriculum.update(rs.steps, evaluated):
                     self._next_stage(rs, evaluated)
+                if jax.process_count() > 1 and distributed.any_process(stop.flag) and not stop.flag:
+                    stop.flag, stop.why = True, "another process of the job stopped"
                 self._checkpoint_if_due(rs, last=call == rs.num_calls - 1 or stop.flag)
                 if stop.flag:
                     self._log(f"{stop.why}: checkpoint saved, stopping")
@@ -287,10 +294,10 @@ class Trainer:
     def _open(self) -> _RunState:
         """The run directory locked (run_lock), then the starting state and the env batch; a failure lets the lock
         go and leaves no directory the run made."""
-        if self.output is not None and self._lock is None and jax.process_index() == 0:  # multi-host: one writes
+        if self.output is not None and self._lock is None and distributed.is_writer():  # multi-process: one writes
             self._lock = run_lock.acquire(self.output, "--resume" if self.resume else "--output")
         try:
-            if self.output is not None and not self.resume:
+            if self.output is not None and not self.resume and distributed.is_writer():
                 run_dir.check_new_run_dir(self.output)  # again, under the lock: one that ended meanwhile
             return self._open_locked()
         except BaseException:
@@ -303,30 +310,46 @@ class Trainer:
             self._lock = None
 
     def _open_locked(self) -> _RunState:
-        cfg, lay, out, t = self.cfg, self.layout, self.output, self.cfg.train
+        cfg, out, t = self.cfg, self.output, self.cfg.train
         ts = init_train_state(cfg, self.networks, self.obs_size, self.optimizer, jax.random.PRNGKey(t.seed))
-        mngr, start_step, wall_before, marks, earlier = None, 0, 0.0, {}, []
+        mngr, where = None, {"start_step": 0, "wall_before": 0.0, "marks": {}, "earlier": [], "curriculum": None}
+        if distributed.is_writer():  # multi-process: process 0 reads, restores and writes; the others get its state
+            ts, where = self._starting_state(ts, where)
+            if out is not None:
+                out.mkdir(parents=True, exist_ok=True)
+                atomic.write_text(out / "config.yaml", dump_config(cfg))
+                mngr = ckpt.manager(out / run_dir.CHECKPOINTS, keep=t.keep_checkpoints)
+        else:
+            out = None
+        ts, where = distributed.from_writer(ts, {**where, "origin": self._origin})
+        self._origin = where.pop("origin")
+        if where["curriculum"] is not None:
+            self.curriculum.restore(where["curriculum"])
+        return self._run_state(ts, out, mngr, where)
+
+    def _starting_state(self, ts: TrainState, where: dict) -> tuple[TrainState, dict]:
+        """The run's first state: fresh, warm-started (--init-from) or restored (--resume), and where it stands."""
+        out = self.output
         # before the run's directory is made: a source that cannot be read leaves nothing behind
         if self.init_from is not None and not self.resume:
             ts, init_steps = self._warm_start(ts)
             self._origin = {"init_from": str(self.init_from), "init_env_steps": init_steps}
-        if out is not None:
+        if out is not None and self.resume:
             ckdir = out / run_dir.CHECKPOINTS
-            if self.resume:
-                ts, meta = run_dir.restore_newest_intact(ckdir, ts, out / run_dir.DAMAGED, self._log)
-                start_step, wall_before = int(meta["env_steps"]), float(meta.get("wall_time_s", 0.0))
-                # a resumed warm start still names the run it started from
-                self._origin = {k: meta.get(k) for k in ("init_from", "init_env_steps")}
-                earlier = list(meta.get("sessions") or [])
-                self.curriculum.restore(meta.get("curriculum"))
-                marks = dict(meta.get("success_marks") or {})
-                self._log(f"resumed {ckdir} at {start_step:,} env steps ({wall_before:.0f} s of training before)")
-            if jax.process_index() == 0:  # multi-host: every process restores, one logs and checkpoints
-                out.mkdir(parents=True, exist_ok=True)
-                atomic.write_text(out / "config.yaml", dump_config(cfg))
-                mngr = ckpt.manager(ckdir, keep=t.keep_checkpoints)
-            else:
-                out = None
+            ts, meta = run_dir.restore_newest_intact(ckdir, ts, out / run_dir.DAMAGED, self._log)
+            where = {"start_step": int(meta["env_steps"]), "wall_before": float(meta.get("wall_time_s", 0.0)),
+                     "marks": dict(meta.get("success_marks") or {}), "earlier": list(meta.get("sessions") or []),
+                     "curriculum": meta.get("curriculum")}  # fmt: skip
+            # a resumed warm start still names the run it started from
+            self._origin = {k: meta.get(k) for k in ("init_from", "init_env_steps")}
+            self._log(f"resumed {ckdir} at {where['start_step']:,} env steps ({where['wall_before']:.0f} s of "
+                      "training before)")  # fmt: skip
+        return ts, where
+
+    def _run_state(self, ts: TrainState, out: Path | None, mngr, where: dict) -> _RunState:
+        cfg, lay, t = self.cfg, self.layout, self.cfg.train
+        start_step, wall_before, marks = where["start_step"], where["wall_before"], where["marks"]
+        earlier = where["earlier"]
         # a run resumed on other machines or commits says so (the top-level commit and device are this session's)
         started = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
         self._sessions = [*earlier, {"from_env_steps": start_step, "started": started, "impl": self.env.impl,
@@ -345,11 +368,12 @@ class Trainer:
         rs.history = list(log.rows) if log is not None else []
         if log is not None:
             log.total = rs.target(lay)
-        # one shared stream; each process folds in its index for its envs
-        env_key = jax.random.fold_in(jax.random.fold_in(ts.rng, start_step), jax.process_index())
-        rs.rep = jax.device_put(_strong(ts._replace(rng=jax.random.fold_in(ts.rng, 1))), NamedSharding(self.mesh, P()))
+        # one stream for the whole job's envs (each env's draws from its global index): a single process's
+        # stream as it was before jobs (the 0 once was the process index), so runs and resumes draw alike
+        env_key = jax.random.fold_in(jax.random.fold_in(ts.rng, start_step), 0)
+        rs.rep = distributed.put(_strong(ts._replace(rng=jax.random.fold_in(ts.rng, 1))), NamedSharding(self.mesh, P()))
         rs.env_state = self._env_reset(env_key, rs.task)
-        rs.host_ts = jax.device_get(rs.rep)  # the last finished call's state: what a stop or a crash checkpoints
+        rs.host_ts = distributed.fetch(rs.rep)  # the last finished call's state: what a stop or a crash checkpoints
         return rs
 
     def _announce(self, rs: _RunState) -> None:
@@ -357,8 +381,9 @@ class Trainer:
         cfg, lay, t = self.cfg, self.layout, self.cfg.train
         target = rs.target(lay)
         self._log(
-            f"{cfg.name}: {t.num_envs:,} envs on {lay.num_devices} x {self.devices[0].device_kind}, "
-            f"{self.env.simulator}, {lay.steps_per_iteration:,} env steps/iteration, "
+            f"{cfg.name}: {t.num_envs:,} envs on {lay.num_devices} x {self.devices[0].device_kind}"
+            + (f" in each of {jax.process_count()} processes" if jax.process_count() > 1 else "")
+            + f", {self.env.simulator}, {lay.steps_per_iteration:,} env steps/iteration, "
             f"{plural(lay.iterations_per_call, 'iteration')}/call, {plural(rs.num_calls, 'call')}"
         )
         if target - rs.start_step != max(t.num_timesteps - rs.start_step, 0):
@@ -380,14 +405,19 @@ class Trainer:
         if call == 0:
             self._log("compiling the training step and running its first call ...")
         t_call = time.monotonic()
-        out, done = call_watching(self._chunk, stop, rs.rep, rs.env_state, np.int32(n_iters))
+        # several processes finish every call together (a call one of them dropped would hold the others), and a
+        # call that waits on a process that died ends the job in one line
+        limit = distributed.call_limit(max(rs.call_times, default=None))
+        with distributed.Watchdog(limit, distributed.lost(f"training call {call + 1} did not end within {limit} s")):
+            out, done = call_watching(self._chunk, stop, rs.rep, rs.env_state, np.int32(n_iters),
+                                      drop=jax.process_count() == 1)  # fmt: skip
         if not done:
             self._log(f"{stop.why}: stopping; the call in progress is dropped")
             rs.dropped = True
             return None
         rs.rep, rs.env_state, loss_m, sums = out
-        sums, loss_m = jax.device_get((sums, loss_m))
-        rs.host_ts = jax.device_get(rs.rep)
+        sums, loss_m = distributed.fetch((sums, loss_m))
+        rs.host_ts = distributed.fetch(rs.rep)
         dt = time.monotonic() - t_call
         rs.call_times.append(dt)
         rs.done_iters += n_iters
@@ -407,7 +437,8 @@ class Trainer:
             row = _without_episodes(row)
         evaluated = None
         if evaluate is not None and (rs.steps - rs.last_eval >= t.eval_every_steps or call == rs.num_calls - 1):
-            ev = jax.device_get(evaluate(params_of(rs.rep), rs.eval_key(t.seed), rs.task))
+            key_task = distributed.put((rs.eval_key(t.seed), rs.task), NamedSharding(self.mesh, P()))
+            ev = distributed.fetch(evaluate(params_of(rs.rep), *key_task))
             row.update(eval_columns(ev))
             evaluated, rs.last_eval = float(ev["success"]), rs.steps
             record_marks(rs.marks, evaluated, rs.steps, rs.wall())

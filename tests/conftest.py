@@ -47,7 +47,8 @@ TINY = [  # 2500 env steps round up to 4 whole iterations of 640: the smoke run 
 # starts on a file that needs none of the smoke run's programs (no wait on its lock while the first worker
 # compiles them on one core) and is handed the third at once: by the time it starts, the smoke run is there
 SLOWEST_FIRST = [
-    "test_training.py", "test_multi_device.py", "test_faults_random.py", "test_inputs.py", "test_rollout.py",
+    "test_training.py", "test_multi_process.py", "test_multi_device.py", "test_faults_random.py", "test_inputs.py",
+    "test_rollout.py",
     "test_curriculum.py", "test_seeds.py", "test_benchmarks.py", "test_host_sim.py", "test_run_lock.py",
     "test_env.py", "test_perturb.py",
     "test_faults.py", "test_contacts.py", "test_package.py", "test_atomic.py", "test_run_loop.py",
