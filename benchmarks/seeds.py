@@ -45,6 +45,9 @@ def parse(argv: list[str] | None):
         help="a member recipe (repeatable; each with every seed); default: the config alone",
     )
     ap.add_argument("--name", default="", help="what the RESULTS.md block calls this study")
+    ap.add_argument("--report-episodes", type=int, default=20,
+                    help="then each member's C-MuJoCo paths and failures (mjx_biped.study_report), this many "
+                         "episodes per set on every CPU core (0: none)")  # fmt: skip
     return ap.parse_args(argv)
 
 
@@ -60,6 +63,9 @@ def rows(study) -> list[list]:
 
 def main(argv: list[str] | None = None) -> int:
     args = parse(argv)
+    if args.report_episodes < 0:
+        print("error: --report-episodes must be >= 0", file=sys.stderr)
+        return 2
     from mjx_biped.config import ConfigError, load_config
     from mjx_biped.recipes import parse_recipe
     from mjx_biped.seeds import train_seeds
@@ -88,6 +94,14 @@ def main(argv: list[str] | None = None) -> int:
     append_results(f"Seeds trained together (benchmarks/seeds.py): {cfg.name}, {recipe}",
                    markdown_table(head, rows(study)), notes)  # fmt: skip
     print(markdown_table(head, rows(study)))
+    if args.report_episodes > 0:
+        import os
+
+        from mjx_biped import study_report
+
+        report = study_report.report(args.output, args.report_episodes, workers=os.cpu_count() or 1)
+        append_results(f"Seed study's members in C MuJoCo (mjx_biped.study_report): {args.output}",
+                       study_report.table(report), f"{args.report_episodes} episodes per member and set")  # fmt: skip
     return 0
 
 

@@ -1,7 +1,8 @@
 # The paper's setup (Hamze et al.): fixed layout of 4 obstacles, world-frame
 # obstacle and destination positions in the observation, 2 x 256 ReLU actor
 # and critic with tanh actions, 400-step episodes, 96 M env steps.
-# Values not given by the paper are ours and marked "chosen".
+# Values not given by the paper are ours and marked "chosen". Every episode is the layout jittered by
+# +-0.25 m with the start turned +-30 deg, so that one route learned by heart does not fit them all.
 # `python train.py --num-envs 2048` trains it from scratch in one run.
 env:
   episode_length: 400
@@ -36,18 +37,25 @@ env:
     goal_k: 0.6              # chosen: pull over the whole course, 0.57 per m near the goal (0.25 walks past it, RESULTS.md)
     obstacle_k: 4.0          # chosen: obstacle push is local (e^-1 at 0.25 m)
     start_k: 1.5             # chosen: leaving the start pays within ~1 m
-    arrival_weight: 0.5      # chosen: a sharp second destination term (e^-1 at 0.2 m): arrive and stay there
+    arrival_weight: 1.5      # chosen: a sharp second destination term (e^-1 at 0.2 m): arrive and stay there; 0.5
+                             # left seeds 1 and 2 hovering just outside the success circle (RESULTS.md, screen 1)
     arrival_k: 5.0
     termination_penalty: -20.0  # chosen: near the start the paper's terms sum to about -0.1 per step, so falling
                                # early paid; with it the same episode lengths came 2.5x sooner (RESULTS.md)
-    progress_weight: 0.5     # chosen: pays the closing speed on the destination (m/s, clipped at 0.5); with it the
-                             # robot walked towards it from the start, 1.77 m short at 13.8 M env steps (2.62 with the penalty alone)
+    progress_weight: 1.0     # chosen: pays the closing speed on the destination (m/s, clipped at 0.5); with it the
+                             # robot walked towards it from the start, 1.77 m short at 13.8 M env steps (2.62 with the penalty alone);
+                             # 1.0 with the arrival at 1.5 ("+dest" of screen 1): 3 seeds of 3 arrive by 96 M (0.5: 1 of 3)
   scenario:
     kind: paper
     max_obstacles: 4
     # chosen layout: the straight start-goal line hits obstacle 0
     paper_obstacles: [[1.5, 0.0], [1.0, -0.7], [2.3, 0.5], [2.3, -0.6]]
     paper_destination: [3.0, 0.0]
+    # chosen: every episode differs from the first step (screen 1 of 2026-12-23, RESULTS.md): the layout jittered
+    # +-0.25 m, the start turned +-30 deg. On the fixed layout each seed learned one route by heart and 2 of 3 never
+    # turned onto the destination; with the variation all 3 learn to steer onto it
+    paper_jitter: 0.25
+    start_heading_deg: 30.0
     obstacle_radius: 0.1
     success_radius: 0.3
   termination:
@@ -71,6 +79,8 @@ ppo:
   num_updates_per_batch: 4
   normalize_observations: true
   obs_std_eps: 0.01        # constant inputs (the fixed layout) keep std >= 0.1
+  policy_std_scale: 0.4    # chosen: the initial action noise the reference code starts from (RESULTS.md, 2026-12-20)
+  symmetry: loss           # chosen: a mirror-symmetry loss on the policy's mean (mjx_biped.symmetry), as the navigator
 train:
   num_envs: 2048
   num_timesteps: 96000000
@@ -80,23 +90,5 @@ train:
   keep_checkpoints: 3
   eval_every_steps: 4000000
   eval_episodes: 128
-# Once the policy arrives and stays in 90 % of the evaluation episodes, the layout
-# moves by up to +-0.25 m every episode: robustness to the paper's displacements.
-curriculum:
-  stages:
-    - name: paper layout
-      success: 0.9
-    # chosen: the jitter grows in steps, each after 90 % evaluation success on the one before. A jump from the
-    # fixed layout to +-0.25 m made the 82.6 M policy fall (training success 0.85 -> 0.00 in 4 M env steps);
-    # from the same checkpoint +-0.05 m kept 0.56 and rose to 0.65 within 4 M (RESULTS.md)
-    - name: jitter 0.05 m
-      set:
-        scenario.paper_jitter: 0.05
-      success: 0.9
-    - name: jitter 0.1 m
-      set:
-        scenario.paper_jitter: 0.1
-      success: 0.9
-    - name: jitter 0.25 m
-      set:
-        scenario.paper_jitter: 0.25
+# No curriculum: the jitter stages it had (+-0.05, 0.1, 0.25 m after 90 % success each) are on from the first
+# step (env.scenario above); a jump to +-0.25 m from a fixed-layout policy had made it fall (RESULTS.md).

@@ -23,6 +23,7 @@ import yaml
 from mjx_biped.config_rules import ConfigError, check_rules, field
 from mjx_biped.config_rules import require as _require
 from mjx_biped.perturb import MAX_DELAY
+from mjx_biped.scenario import START_CLEARANCE
 
 __all__ = ["ConfigError", "Config", "load_config", "config_from_dict", "config_to_dict", "dump_config"]
 
@@ -134,10 +135,6 @@ class RewardConfig:
     max_foot_speed: float = field(0.2, **_POSITIVE)
 
 
-# room the robot needs at its start beyond an obstacle's radius (m): its feet and legs reach about this far
-START_CLEARANCE = 0.2
-
-
 @dataclasses.dataclass(frozen=True)
 class ScenarioConfig:
     """Obstacle layout, destination and start (SPEC section 6)."""
@@ -199,6 +196,8 @@ class ScenarioConfig:
         come as close as their gap less 2 x jitter along each axis; the start (origin) does not move.
         """
         j, r, goal = self.paper_jitter, self.obstacle_radius, self.paper_destination
+        if self.keep_clear >= START_CLEARANCE:  # the sampler pushes every obstacle that far from both
+            return
         for i, ob in enumerate(self.paper_obstacles):
             for what, to, moves, need in (
                 ("the destination", goal, 2, r),
@@ -208,7 +207,8 @@ class ScenarioConfig:
                 _require(gap > need, "paper_jitter",
                          f"+-{j:g} m can put obstacle {i} ({ob[0]:g}, {ob[1]:g}) on {what} ({to[0]:g}, {to[1]:g}): "
                          f"its centre may come {gap:.2f} m from it, and needs more than {need:.2f} m (a smaller "
-                         "jitter, or move the obstacle)")  # fmt: skip
+                         f"jitter, move the obstacle, or keep_clear >= {START_CLEARANCE:g}: obstacles pushed clear of "
+                         "both)")  # fmt: skip
 
 
 @dataclasses.dataclass(frozen=True)

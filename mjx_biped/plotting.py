@@ -235,6 +235,24 @@ def layouts_grid(cases: Sequence[tuple], out_png: str | Path, success_radius: fl
     return _save(fig, out_png, 100, layout=False)
 
 
+def paths_grid(panels: Sequence[tuple], out_png: str | Path, cols: int, title: str = "",
+               xlim: tuple = (-0.8, 4.5), ylim: tuple = (-2.0, 2.0)) -> Path:  # fmt: skip
+    """Panels on one scale, ``cols`` a row, each (title, scenario, paths, outcomes): many episodes per layout."""
+    plt = _plt()
+    rows = -(-max(len(panels), 1) // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(4.6 * cols, 3.4 * rows), squeeze=False)
+    for ax, (panel, sc, paths, outcomes) in zip(axes.ravel(), panels):
+        draw_layout(ax, sc, [np.asarray(p) for p in paths], outcomes, title=panel, legend=False)
+        ax.set_xlim(*xlim)
+        ax.set_ylim(*ylim)
+    for ax in axes.ravel()[len(panels) :]:
+        ax.set_visible(False)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout(rect=(0, 0, 1, 1 - 0.3 / (3.4 * rows)))  # room for the title above the first row
+    return _save(fig, out_png, 80, layout=False)
+
+
 def robustness_plot(rows: Sequence[dict], out_png: str | Path, title: str = "") -> Path:
     """One panel per displaced target and axis: the share of each outcome against the displacement."""
     plt = _plt()

@@ -166,10 +166,24 @@ def jitter_paper(scenario: Scenario, u_obstacles, u_goal, amount: float) -> Scen
     return displaced(scenario, (2.0 * u_obstacles - 1.0) * amount, (2.0 * u_goal - 1.0) * amount)
 
 
+def pushed_clear(obstacles_xy, radius, point_xy, clear, xp=np):
+    """Obstacles whose surface comes within ``clear`` of ``point_xy`` moved straight away from it until it is
+    ``clear`` away (one on the point itself: along +y); the others as they are. (N, 2); MJX and NumPy."""
+    v = obstacles_xy - point_xy
+    d = xp.linalg.norm(v, axis=-1, keepdims=True)
+    away = xp.where(d > 1e-6, v / xp.maximum(d, 1e-6), xp.asarray([0.0, 1.0], dtype=v.dtype))
+    need = (radius + clear)[..., None] if np.ndim(radius) else radius + clear
+    return xp.where((d < need) & (clear > 0), point_xy + away * need, obstacles_xy)
+
+
 def paper_episode(paper: Scenario, u_obstacles, u_goal, u_heading, cfg, xp=np) -> Scenario:
-    """An episode of the paper layout: jittered by up to +-``cfg.paper_jitter``, the start turned from the
+    """An episode of the paper layout: jittered by up to +-``cfg.paper_jitter``, obstacles then kept
+    ``cfg.keep_clear`` from the destination and the start (:func:`pushed_clear`), the start turned from the
     destination's bearing by up to +-``cfg.start_heading_deg`` (uniform draws in [0, 1); MJX and NumPy)."""
     sc = jitter_paper(paper, u_obstacles, u_goal, cfg.paper_jitter)
+    obs = pushed_clear(sc.obstacles_xy, sc.obstacle_radius, sc.goal_xy, cfg.keep_clear, xp)
+    obs = pushed_clear(obs, sc.obstacle_radius, sc.start_xy, cfg.keep_clear, xp)
+    sc = sc._replace(obstacles_xy=obs.astype(xp.float32))
     to_goal = sc.goal_xy - sc.start_xy
     turn = DEG * cfg.start_heading_deg * (2.0 * u_heading - 1.0)
     return sc._replace(start_yaw=(xp.arctan2(to_goal[1], to_goal[0]) + turn).astype(xp.float32))
@@ -240,7 +254,7 @@ def from_json(data: Any, where: str = "scenario") -> Scenario:
     yaw = data.get("start_yaw", 0.0)
     if isinstance(yaw, bool) or not isinstance(yaw, (int, float)) or not np.isfinite(yaw):
         raise ScenarioFileError(f"{where}: field 'start_yaw' must be a number (rad), got {yaw!r}")
-    return Scenario(
+    sc = Scenario(
         obstacles_xy=obstacles,
         obstacle_radius=radius,
         obstacle_active=np.asarray(active, dtype=bool).reshape(n),
@@ -248,6 +262,27 @@ def from_json(data: Any, where: str = "scenario") -> Scenario:
         start_xy=_numbers(data, "start_xy", (2,), where, [0.0, 0.0]),
         start_yaw=np.float32(yaw),
     )
+    _check_clear(sc, where)
+    return sc
+
+
+# room the robot needs beyond an obstacle's radius at its start (m): its feet and legs reach about this far
+START_CLEARANCE = 0.2
+
+
+def _check_clear(sc: Scenario, where: str) -> None:
+    """ScenarioFileError when the destination lies inside an active obstacle or the start touches one."""
+    for i, (xy, r, on) in enumerate(zip(sc.obstacles_xy, sc.obstacle_radius, sc.obstacle_active)):
+        if not on:
+            continue
+        for what, p, need in (("destination", sc.goal_xy, r), ("start", sc.start_xy, r + START_CLEARANCE)):
+            gap = float(np.hypot(*(np.asarray(p) - xy)))
+            if gap <= need:
+                why = "the robot cannot reach it" if what == "destination" else "the robot cannot stand there"
+                at, centre = [round(float(v), 3) for v in p], [round(float(v), 3) for v in xy]
+                raise ScenarioFileError(f"{where}: the {what} {at} is {gap:.2f} m from the centre of obstacle {i} "
+                                        f"{centre} (radius {float(r):g}): it needs more than {need:.2f} m, else "
+                                        f"{why}")  # fmt: skip
 
 
 def load_scenario_file(path: str | Path, num_slots: int) -> Scenario:

@@ -16,16 +16,24 @@ tree=$( (git ls-files -z; git ls-files -z --others --exclude-standard) | xargs -
 whl=$(du -sb .whl 2>/dev/null | cut -f1); whl=${whl:-0}
 slim=$(stat -c %s .wB/warp_slim.tar.xz)
 tmp=$(mktemp); trap 'rm -f "$tmp"' EXIT
-cat .wA/warp.so.xz.part* .wB/warp.so.xz.part* > "$tmp"
+# every part, in the order of their names (aa, ab, ...), whichever folder holds it
+for f in .wA*/warp.so.xz.part* .wB/warp.so.xz.part*; do if [ -f "$f" ]; then echo "${f##*.part} $f"; fi; done | sort |
+  cut -d' ' -f2 | xargs cat > "$tmp"
 xz -t "$tmp"  # the parts must join into one whole archive
 total=$(stat -c %s "$tmp")
-first=$((limit - margin - tree))                      # the most call A can take
-least=$((total - (limit - margin - tree - whl - slim)))  # the least call A must take so that call B fits
-if [ "$first" -lt "$least" ]; then
-  echo "cannot fit: tree $tree B, .whl $whl B, warp $total B need two calls of more than 64 MiB" >&2; exit 1
-fi
-part=$(((first + least) / 2))  # the same slack in both calls
-rm -f .wA/warp.so.xz.part* .wB/warp.so.xz.part*
-head -c "$part" "$tmp" > .wA/warp.so.xz.partaa
-tail -c +"$((part + 1))" "$tmp" > .wB/warp.so.xz.partab
-echo "call A: $((tree + part)) B, call B: $((tree + total - part + slim + whl)) B (limit $limit B)"
+first=$((limit - margin - tree))                      # the most one A call can take
+bmax=$((limit - margin - tree - whl - slim))          # the most call B can take beside the wheels
+[ "$bmax" -gt 0 ] && [ "$first" -gt 0 ] || { echo "cannot fit: tree $tree B and .whl $whl B leave no room" >&2; exit 1; }
+# as few A calls as fit (.wA, .wA2, ...: each its own call, `warpA` mode), the rest in call B, the A parts equal
+nA=$(( (total - bmax + first - 1) / first )); [ "$nA" -ge 1 ] || nA=1
+part=$(( (total - bmax + nA - 1) / nA )); [ "$part" -le "$first" ] || part=$first
+rm -rf .wA .wA[0-9]*; rm -f .wB/warp.so.xz.part*
+names=(aa ab ac ad ae af)
+for i in $(seq 0 $((nA - 1))); do
+  d=.wA; [ "$i" -gt 0 ] && d=.wA$((i + 1))
+  mkdir -p "$d"; grep -qx "/$d/" .git/info/exclude 2>/dev/null || echo "/$d/" >> .git/info/exclude
+  dd if="$tmp" of="$d/warp.so.xz.part${names[$i]}" bs=1M iflag=skip_bytes,count_bytes skip=$((i * part)) \
+    count="$part" status=none
+done
+dd if="$tmp" of=".wB/warp.so.xz.part${names[$nA]}" bs=1M iflag=skip_bytes skip=$((nA * part)) status=none
+echo "$nA A call(s) of $((tree + part)) B (.wA$( [ "$nA" -gt 1 ] && echo " .. .wA$nA")), call B: $((tree + total - nA * part + slim + whl)) B (limit $limit B)"

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # One device call: install, check, benchmark, train, export; logs under $OUT.
 # Usage (on the GPU machine, repo root):  bash scripts/gpu_session.sh MODE [ARGS...] [-- MODE ARGS...]
-#   MODE warpA            first half of warp-lang (carry .wA; a call of its own, see ../shared/device/fetch-warp)
+#   MODE warpA            a first part of warp-lang (carry .wA, then .wA2 ... in calls of their own: fit_warp_parts.sh)
 #   MODE setup            install the wheels (.whl) and, when .wB is carried, warp-lang (needs warpA before)
 #   MODE check            the GPU tests (tests/test_gpu.py): warp against jax, resets, overflow reports
 #   MODE bench ARGS...    env throughput table (benchmarks/env_step.py ARGS)
@@ -96,7 +96,7 @@ train() {
 run_mode() {
   local mode=$1; shift
   case "$mode" in
-    warpA) mkdir -p /tmp/wp && cp .wA/* /tmp/wp/ && ls -la /tmp/wp ;;
+    warpA) mkdir -p /tmp/wp && cp .wA*/warp.so.xz.part* /tmp/wp/ && ls -la /tmp/wp ;;  # whichever .wA* is carried
     caches) caches ;;
     setup) setup ;;
     check) JAX_PLATFORMS=cuda python3 -m pytest -q -p no:cacheprovider tests/test_gpu.py 2>&1 | tee "$OUT/check.log" ;;  # conftest defaults to the CPU

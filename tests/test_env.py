@@ -277,6 +277,37 @@ def test_random_layouts(sampler):
 
 
 @pytest.mark.timeout(120)
+def test_keep_clear_pushes_jittered_obstacles_off_the_destination_and_the_start():
+    """+-0.5 m can put obstacle 2 on the destination; with keep_clear every obstacle's surface stays that far
+    from it and from the start, in NumPy and in JAX alike, and the training check then allows the jitter."""
+    from mjx_biped import load_config
+    from mjx_biped.config import check_trainable
+
+    cfg = load_config("paper", ["env.scenario.paper_jitter=0.5", "env.scenario.keep_clear=0.3"])
+    check_trainable(cfg)  # refused without keep_clear (tests/test_config.py)
+    sc_cfg = cfg.env.scenario
+    paper = scenario_lib.paper_scenario(sc_cfg)
+    rng = np.random.default_rng(0)
+    draw = jax.jit(lambda *u: scenario_lib.paper_episode(jax.tree.map(jnp.asarray, paper), *u, sc_cfg, jnp))
+    near = 0
+    for _ in range(200):
+        u = rng.random(paper.obstacles_xy.shape), rng.random(2), rng.random()
+        a = scenario_lib.paper_episode(paper, *u, sc_cfg, np)
+        for x, y in zip(a, draw(*u)):
+            np.testing.assert_allclose(np.asarray(x), np.asarray(y), atol=1e-5)
+        for point in (a.goal_xy, a.start_xy):
+            surface = np.linalg.norm(a.obstacles_xy - point, axis=-1) - a.obstacle_radius
+            assert surface.min() >= 0.3 - 1e-5
+        jittered = scenario_lib.jitter_paper(paper, u[0], u[1], 0.5)
+        moved = np.linalg.norm(jittered.obstacles_xy - a.obstacles_xy, axis=-1) > 1e-6
+        near += int(moved.any())
+        # an obstacle that was pushed ends exactly keep_clear from the destination or the start
+        for k in np.flatnonzero(moved):
+            gaps = [np.linalg.norm(a.obstacles_xy[k] - p) - a.obstacle_radius[k] for p in (a.goal_xy, a.start_xy)]
+            assert min(abs(g - 0.3) for g in gaps) < 1e-4
+    assert 0 < near < 200  # some draws pushed, most not
+
+
 def test_jittered_paper_layouts_are_drawn_alike_in_the_env_and_in_numpy():
     """The evaluation's NumPy draws of a paper policy's training layouts follow the env's rule."""
     from mjx_biped import load_config
@@ -300,7 +331,7 @@ def test_jittered_paper_layouts_are_drawn_alike_in_the_env_and_in_numpy():
         assert abs(np.angle(np.exp(1j * (sc.start_yaw - bearing)))) <= np.deg2rad(30) + 1e-5
     again = evaluation_layouts(cfg, 40)
     assert all(np.array_equal(x.obstacles_xy, y.obstacles_xy) for x, y in zip(lays, again))  # fixed seeds
-    fixed = evaluation_layouts(load_config("paper").env.scenario, 3)  # no jitter: the paper layout itself
+    fixed = evaluation_layouts(load_config("paper", ["env.scenario.paper_jitter=0"]).env.scenario, 3)  # no jitter
     assert all(np.allclose(sc.obstacles_xy, paper.obstacles_xy) for sc in fixed)
     # and the env draws within the same bounds
     from mjx_biped.env import BipedEnv

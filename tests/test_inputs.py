@@ -41,6 +41,9 @@ def _scenario(tmp_path, text):
         ('{"goal_xy": [1, 2], "speed": 3}', ["unknown field 'speed'"]),
         ('{"goal_xy": [1, 2], "obstacles_xy": [[0, 1], [1, 1], [2, 1], [3, 1], [4, 1]]}',
          ["5 obstacles", "4 obstacle slots"]),
+        ('{"goal_xy": [1.05, 0], "obstacles_xy": [[1, 0]]}',
+         ["s.json", "the destination [1.05, 0.0] is 0.05 m from the centre of obstacle 0", "cannot reach it"]),
+        ('{"goal_xy": [3, 0], "obstacles_xy": [[0.25, 0]]}', ["the start [0.0, 0.0] is 0.25 m", "cannot stand there"]),
     ],
 )  # fmt: skip
 def test_rollout_scenario_files(tmp_path, content, needles):

@@ -1,0 +1,180 @@
+"""What each member of a seed study does in C MuJoCo: its paths on the evaluation layouts, and how it fails.
+
+    python -m mjx_biped.study_report runs/STUDY [--episodes 20] [--displacement 0.5] [--workers 2]
+
+A study's own number (the trainer's MJX evaluation on each member's training task) says how often a
+member succeeds, not what the robot does when it does not. This runs every member's exported policy
+in plain C MuJoCo on two sets of episodes, the same for every member:
+
+- ``paper``: the config's paper layout, as the evaluation runs it (start heading noise only);
+- ``moved``: the same with every obstacle moved +-``displacement`` m along x (sagittal, a random sign
+  each: the paper's own failure case).
+
+and writes, in the study directory, ``report.json`` (per member and set: the outcome rates and a
+:func:`failure_line`), ``report.md`` (the table) and ``paths.png`` (one panel per member and set, every
+episode's path coloured by its outcome). NumPy and MuJoCo only: no JAX.
+"""
+
+from __future__ import annotations
+
+import json
+import multiprocessing
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from mjx_biped import atomic
+from mjx_biped import scenario as scenario_lib
+from mjx_biped.cli_common import OneLineParser
+from mjx_biped.plotting import paths_grid
+
+SETS = ("paper", "moved")
+REPORT_SEED = 20_000  # episode noise: never a training stream
+
+
+def members_of(study: Path) -> list[Path]:
+    """Every member directory (``seed_S`` or ``RECIPE/seed_S``) that holds an exported ``policy.npz``."""
+    found = sorted(p.parent for p in study.glob("**/policy.npz") if p.parent.name.startswith("seed_"))
+    if not found:
+        raise FileNotFoundError(f"{study}: no member policy (seed_S/policy.npz or RECIPE/seed_S/policy.npz)")
+    return found
+
+
+def layouts(env_cfg, which: str, episodes: int, displacement: float) -> list:
+    """The episodes' layouts of set ``which``: the paper layout, or its obstacles moved along x."""
+    from mjx_biped.evaluate import displaced_layout
+
+    base = scenario_lib.paper_scenario(env_cfg.scenario)
+    if which == "paper":
+        return [base] * episodes
+    rng = np.random.default_rng(REPORT_SEED + 1)
+    return [displaced_layout(base, "obstacles", "sagittal", displacement, rng) for _ in range(episodes)]
+
+
+def failure_line(results) -> str:
+    """How the failed episodes fail, in words: falls and collisions with where they happened, timeouts
+    split into those that never reached the destination (where they ended) and those that reached it and
+    left again."""
+    parts = []
+    for outcome in ("fall", "collision"):
+        eps = [r for r in results if r.outcome == outcome]
+        if eps:
+            along = np.median([r.path_length for r in eps])
+            parts.append(f"{outcome} {len(eps)} (median {along:.1f} m along its path)")
+    timeouts = [r for r in results if r.outcome == "timeout"]
+    left = [r for r in timeouts if r.reached]
+    never = [r for r in timeouts if not r.reached]
+    if never:
+        end = np.median([r.path_xy[-1] for r in never], axis=0)
+        dist = np.median([r.final_distance for r in never])
+        moved = np.median([r.path_length for r in never])
+        what = "stands" if moved < 1.0 else "walks"
+        parts.append(f"timeout {len(never)} never reached ({what}: {moved:.1f} m walked, ends {dist:.2f} m "
+                     f"from it at x {end[0]:.2f}, y {end[1]:.2f})")  # fmt: skip
+    if left:
+        parts.append(
+            f"timeout {len(left)} reached and left (ends {np.median([r.final_distance for r in left]):.2f} m from it)"
+        )
+    return "; ".join(parts) or "no failure"
+
+
+def run_member(job: tuple) -> dict:
+    """One member's episodes of every set (a worker's job: ``(member_dir, episodes, displacement)``)."""
+    from mjx_biped.numpy_policy import NumpyPolicy
+    from mjx_biped.rollout import MujocoRunner, rates
+
+    member, episodes, displacement = job
+    policy = NumpyPolicy(member / "policy.npz")
+    env_cfg = policy.config().env
+    runner = MujocoRunner(env_cfg, policy)
+    out = {"member": str(member), "sets": {}}
+    for which in SETS:
+        rng = np.random.default_rng(REPORT_SEED)
+        results = [runner.episode(sc, rng) for sc in layouts(env_cfg, which, episodes, displacement)]
+        r = rates(results)
+        out["sets"][which] = {
+            "rates": {k: r[f"{k}_rate"] for k in ("success", "collision", "fall", "timeout", "reached")},
+            "failures": failure_line(results),
+            "layouts": [scenario_lib.to_json(sc) for sc in layouts(env_cfg, which, episodes, displacement)][:1],
+            "paths": [np.asarray(x.path_xy).round(3).tolist() for x in results],
+            "outcomes": [x.outcome for x in results],
+        }
+    return out
+
+
+def report(study: str | Path, episodes: int = 20, displacement: float = 0.5, workers: int = 2,
+           say=print) -> dict:  # fmt: skip
+    """Run every member (``workers`` processes), write report.json, report.md and paths.png; return the report."""
+    study = Path(study)
+    found = members_of(study)
+    jobs = [(m, episodes, displacement) for m in found]
+    say(f"study report: {len(found)} members x {len(SETS)} sets x {episodes} C-MuJoCo episodes on {workers} workers")
+    # spawn: the caller may hold a GPU context (the seed study), which a forked child must not inherit
+    with multiprocessing.get_context("spawn").Pool(max(1, min(workers, len(jobs)))) as pool:
+        rows = pool.map(run_member, jobs)
+    for row in rows:
+        row["member"] = str(Path(row["member"]).relative_to(study))
+    result = {"episodes": episodes, "displacement_m": displacement, "members": rows}
+    atomic.write_text(study / "report.json", json.dumps(_without_paths(result), indent=1))
+    atomic.write_text(study / "report.md", table(result))
+    paths_grid(
+        [_panel(r, w) for r in rows for w in SETS],
+        study / "paths.png",
+        len(SETS),
+        f"C-MuJoCo paths per member (moved: obstacles +-{displacement:g} m along x; its first layout drawn)",
+    )
+    say(table(result))
+    return result
+
+
+def _panel(row: dict, which: str) -> tuple:
+    s = row["sets"][which]
+    title = f"{row['member']}: {which} ({s['rates']['success']:.0%})"
+    return title, scenario_lib.from_json(s["layouts"][0]), s["paths"], s["outcomes"]
+
+
+def _without_paths(result: dict) -> dict:
+    rows = [{**r, "sets": {k: {kk: vv for kk, vv in v.items() if kk != "paths"} for k, v in r["sets"].items()}}
+            for r in result["members"]]  # fmt: skip
+    return {**result, "members": rows}
+
+
+def table(result: dict) -> str:
+    """The markdown table: per member and set, success / collision / fall / timeout and how it fails."""
+    d = result["displacement_m"]
+    lines = [f"C MuJoCo, {result['episodes']} episodes per set (paper: the paper layout; moved: every obstacle "
+             f"+-{d:g} m along x)", "", "| member | set | success | collision | fall | timeout | how it fails |",
+             "|---|---|---|---|---|---|---|"]  # fmt: skip
+    for row in result["members"]:
+        for which, s in row["sets"].items():
+            r = s["rates"]
+            lines.append(f"| {row['member']} | {which} | {r['success']:.2f} | {r['collision']:.2f} | {r['fall']:.2f} "
+                         f"| {r['timeout']:.2f} | {s['failures']} |")  # fmt: skip
+    return "\n".join(lines) + "\n"
+
+
+def _parser() -> OneLineParser:
+    ap = OneLineParser(description="C-MuJoCo paths and failure modes of every member of a seed study")
+    ap.add_argument("study", type=Path, help="a benchmarks/seeds.py output directory")
+    ap.add_argument("--episodes", type=int, default=20, help="episodes per member and set (>= 1)")
+    ap.add_argument("--displacement", type=float, default=0.5, help="obstacle move of the 'moved' set (m, >= 0)")
+    ap.add_argument("--workers", type=int, default=2, help="processes (>= 1)")
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = _parser()
+    args = ap.parse_args(argv)
+    if args.episodes < 1 or args.workers < 1 or args.displacement < 0:
+        ap.error("--episodes and --workers must be >= 1 and --displacement >= 0")
+    try:
+        report(args.study, args.episodes, args.displacement, args.workers)
+    except FileNotFoundError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
