@@ -7,8 +7,10 @@ statistics) over every device of every process, as it does over the local device
 
 What this module adds to ``jax.distributed``:
 
-- :func:`initialize`: the CPU's collectives (gloo) switched on, and a coordinator that cannot be
-  reached within ``timeout_s`` reported in one line (:class:`DistributedError`), not a C++ trace;
+- :func:`initialize`: the CPU's collectives (gloo) switched on, and a job that has not come together
+  within ``timeout_s`` (no coordinator, a peer missing) ended in one line, not a C++ abort trace;
+  :class:`Watchdog` does the same for a training call that waits on a dead peer, :func:`leave` lets the
+  processes end together;
 - :func:`put` and :func:`fetch`: host values into global arrays and back. ``jax.device_put`` of a host
   value onto a sharding over every process checks that each process passed the same value, and that
   check fails on float64 leaves (it compares the float32 it gathered with the float64 it was given);
