@@ -172,7 +172,7 @@ def pushed_clear(obstacles_xy, radius, point_xy, clear, xp=np):
     v = obstacles_xy - point_xy
     d = xp.linalg.norm(v, axis=-1, keepdims=True)
     away = xp.where(d > 1e-6, v / xp.maximum(d, 1e-6), xp.asarray([0.0, 1.0], dtype=v.dtype))
-    need = (radius + clear)[..., None] if np.ndim(radius) else radius + clear
+    need = (radius + clear)[..., None]
     return xp.where((d < need) & (clear > 0), point_xy + away * need, obstacles_xy)
 
 

@@ -91,12 +91,13 @@ def run_member(job: tuple) -> dict:
     out = {"member": str(member), "sets": {}}
     for which in SETS:
         rng = np.random.default_rng(REPORT_SEED)
-        results = [runner.episode(sc, rng) for sc in layouts(env_cfg, which, episodes, displacement)]
+        scenes = layouts(env_cfg, which, episodes, displacement)
+        results = [runner.episode(sc, rng) for sc in scenes]
         r = rates(results)
         out["sets"][which] = {
             "rates": {k: r[f"{k}_rate"] for k in ("success", "collision", "fall", "timeout", "reached")},
             "failures": failure_line(results),
-            "layouts": [scenario_lib.to_json(sc) for sc in layouts(env_cfg, which, episodes, displacement)][:1],
+            "layouts": [scenario_lib.to_json(scenes[0])],
             "paths": [np.asarray(x.path_xy).round(3).tolist() for x in results],
             "outcomes": [x.outcome for x in results],
         }
