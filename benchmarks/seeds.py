@@ -44,6 +44,20 @@ def parse(argv: list[str] | None):
         metavar="NAME[:KEY=VALUE,...]",
         help="a member recipe (repeatable; each with every seed); default: the config alone",
     )
+    ap.add_argument(
+        "--cull-at",
+        type=float,
+        nargs="+",
+        metavar="SHARE",
+        help="stop lagging members at these shares of the budget (mjx_biped.culling), e.g. 0.5 0.75",
+    )
+    ap.add_argument(
+        "--cull-margin",
+        type=float,
+        default=0.3,
+        help="a member stops when its score is more than this below the leader's (default 0.3)",
+    )
+    ap.add_argument("--cull-keep", type=int, default=1, help="at least this many members train on (default 1)")
     ap.add_argument("--name", default="", help="what the RESULTS.md block calls this study")
     ap.add_argument("--report-episodes", type=int, default=20,
                     help="then each member's C-MuJoCo paths and failures (mjx_biped.study_report), this many "
@@ -56,7 +70,10 @@ def rows(study) -> list[list]:
     for name, marks, last in zip(study.members, study.marks, study.final):
         to = [f"{marks[m]['env_steps'] / 1e6:.1f} M / {marks[m]['wall_time_s']:.0f} s" if m in marks else "not reached"
               for m in MARKS]  # fmt: skip
-        out.append([name, f"{study.env_steps / 1e6:.1f} M", *to, last.get("eval/success_rate"),
+        culled = study.culled.get(name)
+        trained = f"{culled['env_steps'] / 1e6:.1f} M (culled: {culled['score']:.2f} vs {culled['leader']:.2f})" \
+            if culled else f"{study.env_steps / 1e6:.1f} M"  # fmt: skip
+        out.append([name, trained, *to, last.get("eval/success_rate"),
                     last.get("episode/success"), last.get("episode/collision"), last.get("episode/fall")])  # fmt: skip
     return out
 
@@ -67,6 +84,7 @@ def main(argv: list[str] | None = None) -> int:
         print("error: --report-episodes must be >= 0", file=sys.stderr)
         return 2
     from mjx_biped.config import ConfigError, load_config
+    from mjx_biped.culling import CullRule
     from mjx_biped.recipes import parse_recipe
     from mjx_biped.seeds import train_seeds
 
@@ -78,7 +96,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         cfg = load_config(args.config, ov)
         recipe_list = [parse_recipe(r) for r in args.recipe] or None
-        study = train_seeds(cfg, args.seeds, args.output, args.time_limit, recipe_list=recipe_list)
+        cull = CullRule(tuple(args.cull_at), args.cull_margin, args.cull_keep) if args.cull_at else None
+        study = train_seeds(cfg, args.seeds, args.output, args.time_limit, recipe_list=recipe_list, cull=cull)
     except ConfigError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
@@ -90,7 +109,9 @@ def main(argv: list[str] | None = None) -> int:
              f"(impl={study.impl}): {study.steady_sps:,.0f} env steps/s together, first call "
              f"{study.time_to_first_call_s:.0f} s, {study.wall_time_s:.0f} s in all; evaluation: the trainer's, "
              f"{cfg.train.eval_episodes} MJX episodes of the first stage every {cfg.train.eval_every_steps:,} env steps"
-             + (f"; stopped: {study.stopped}" if study.stopped else ""))  # fmt: skip
+             + (f"; stopped: {study.stopped}" if study.stopped else "")
+             + (f"; culled at {args.cull_at} (margin {args.cull_margin:g}): {len(study.culled)} members, "
+                f"{study.saved_env_steps / 1e6:.0f} M member env steps saved" if args.cull_at else ""))  # fmt: skip
     append_results(f"Seeds trained together (benchmarks/seeds.py): {cfg.name}, {recipe}",
                    markdown_table(head, rows(study)), notes)  # fmt: skip
     print(markdown_table(head, rows(study)))

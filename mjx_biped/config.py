@@ -25,6 +25,9 @@ from mjx_biped.config_rules import require as _require
 from mjx_biped.perturb import MAX_DELAY
 from mjx_biped.scenario import START_CLEARANCE
 
+# the pace (m/s) a destination must be reachable at within one episode: what the progress term pays at most
+REACH_SPEED = 0.5
+
 __all__ = ["ConfigError", "Config", "load_config", "config_from_dict", "config_to_dict", "dump_config"]
 
 _POSITIVE = {"gt": 0}
@@ -126,6 +129,11 @@ class RewardConfig:
     # (m/s) and farther than the success radius from it (0 = off, as in the paper)
     stall_weight: float = field(0.0, le=0)
     stall_speed: float = field(0.1, **_POSITIVE)
+    # standing at the destination: stop_weight per step within stop_radius (m) of it, times
+    # exp(-(|v_base| / stop_speed)^2) (0 = off, as in the paper)
+    stop_weight: float = field(0.0, **_NONNEG)
+    stop_speed: float = field(0.15, **_POSITIVE)
+    stop_radius: float = field(0.3, **_POSITIVE)
     # where the episode ends: late_weight / (1 + d^2) per step of its last late_window_s seconds (0 = off)
     late_weight: float = field(0.0, **_NONNEG)
     late_window_s: float = field(1.0, **_POSITIVE)
@@ -150,6 +158,10 @@ class ScenarioConfig:
     obstacle_radius: float = field(0.1, **_POSITIVE)
     # training-time jitter (+- m, uniform) of the paper layout's obstacles and goal; 0 = the paper
     paper_jitter: float = field(0.0, **_NONNEG)
+    # paper layout: the destination moved on its own per episode, along the start-destination line by
+    # goal_along (m, uniform in [low, high]) and across it by +-goal_side (m), so that only reading it pays
+    goal_along: tuple[float, float] = field((0.0, 0.0), ordered=True)
+    goal_side: float = field(0.0, **_NONNEG)
     # random layouts: destination distance (m) and bearing (+- deg) from the start
     goal_distance: tuple[float, float] = field((2.5, 3.5), gt=0, ordered=True)
     goal_bearing_deg: float = field(25.0, ge=0, le=180)
@@ -186,29 +198,59 @@ class ScenarioConfig:
                 f"paper layout has {len(self.paper_obstacles)} obstacles but max_obstacles={self.max_obstacles}",
             )
 
-    def check_reach(self) -> None:
-        """Refuse a paper jitter that can put an obstacle over the destination or over the robot at its start.
+    def check_reach(self, episode_s: float | None = None) -> None:
+        """Refuse a paper jitter or destination move that can put an obstacle over the destination or over the
+        robot at its start, the destination on the start, or a moved one (given the episode's length
+        ``episode_s``) farther than the robot can walk in it.
 
         A training check (:func:`check_trainable`), not part of :meth:`validate`: configs stored with policies
         trained before it existed (``paper_jitter_252M``: +-0.5 m) still load for rollouts and evaluations.
 
-        Each coordinate of every obstacle and of the destination moves by up to +-paper_jitter, so two points
-        come as close as their gap less 2 x jitter along each axis; the start (origin) does not move.
+        Each coordinate of every obstacle and of the destination moves by up to +-paper_jitter; the destination
+        also by goal_along along the course and +-goal_side across it; the start (origin) does not move.
         """
-        j, r, goal = self.paper_jitter, self.obstacle_radius, self.paper_destination
+        j, r = self.paper_jitter, self.obstacle_radius
+        shifted = self.goal_along != (0.0, 0.0) or self.goal_side > 0
+        moved = f"+-{j:g} m" + (f" with the destination moved by goal_along {list(self.goal_along)} and goal_side "
+                                f"{self.goal_side:g}" if shifted else "")  # fmt: skip
+        name = "goal_along" if shifted else "paper_jitter"
+        lo, hi = self._destination_reach((0.0, 0.0), 1)
+        _require(lo > self.success_radius + START_CLEARANCE, name,
+                 f"{moved} can put the destination {lo:.2f} m from the start, where the robot already stands: it "
+                 f"needs more than success_radius + {START_CLEARANCE:g} = "
+                 f"{self.success_radius + START_CLEARANCE:.2f} m")  # fmt: skip
+        if episode_s is not None and shifted:  # a moved destination only: tests train 1 s episodes of the paper
+            far = REACH_SPEED * episode_s
+            _require(hi <= far, name, f"{moved} can put the destination {hi:.2f} m from the start, "
+                     f"beyond the {far:.2f} m a {episode_s:g} s episode walks at {REACH_SPEED:g} m/s")  # fmt: skip
         if self.keep_clear >= START_CLEARANCE:  # the sampler pushes every obstacle that far from both
             return
         for i, ob in enumerate(self.paper_obstacles):
-            for what, to, moves, need in (
-                ("the destination", goal, 2, r),
-                ("the start", (0.0, 0.0), 1, r + START_CLEARANCE),
+            start_gap = math.hypot(*(max(0.0, abs(a) - j) for a in ob))
+            for what, gap, need in (
+                ("the destination", self._destination_reach(ob, 2)[0], r),
+                ("the start (0, 0)", start_gap, r + START_CLEARANCE),
             ):
-                gap = math.hypot(*(max(0.0, abs(a - b) - moves * j) for a, b in zip(ob, to)))
-                _require(gap > need, "paper_jitter",
-                         f"+-{j:g} m can put obstacle {i} ({ob[0]:g}, {ob[1]:g}) on {what} ({to[0]:g}, {to[1]:g}): "
-                         f"its centre may come {gap:.2f} m from it, and needs more than {need:.2f} m (a smaller "
-                         f"jitter, move the obstacle, or keep_clear >= {START_CLEARANCE:g}: obstacles pushed clear of "
+                _require(gap > need, name,
+                         f"{moved} can put obstacle {i} ({ob[0]:g}, {ob[1]:g}) on {what}: its centre may come "
+                         f"{gap:.2f} m from it, and needs more than {need:.2f} m (a smaller jitter or move, move "
+                         f"the obstacle, or keep_clear >= {START_CLEARANCE:g}: obstacles pushed clear of "
                          "both)")  # fmt: skip
+
+    def _destination_reach(self, point, moves: int) -> tuple[float, float]:
+        """(nearest, farthest) the destination can come to ``point`` (m), the point's own jitter counted when
+        ``moves`` is 2: in the course's frame the destination lies in goal_along x [-goal_side, goal_side] about
+        paper_destination, each grown by the jitter (exact on an axis-aligned course, wider otherwise)."""
+        gx, gy = self.paper_destination
+        length = math.hypot(gx, gy) or 1.0
+        ux, uy = gx / length, gy / length
+        grow = moves * self.paper_jitter * (abs(ux) + abs(uy))
+        dx, dy = point[0] - gx, point[1] - gy
+        along, side = dx * ux + dy * uy, -dx * uy + dy * ux  # the point in the course frame, from the destination
+        box = ((self.goal_along[0] - grow, self.goal_along[1] + grow), (-self.goal_side - grow, self.goal_side + grow))
+        near = math.hypot(*(max(0.0, b_lo - x, x - b_hi) for x, (b_lo, b_hi) in zip((along, side), box)))
+        far = math.hypot(*(max(abs(x - b_lo), abs(x - b_hi)) for x, (b_lo, b_hi) in zip((along, side), box)))
+        return near, far
 
 
 @dataclasses.dataclass(frozen=True)
@@ -379,8 +421,8 @@ TASK_FIELDS = (
     "init_joint_noise", "init_yaw_noise",
     *[f"reward.{f.name}" for f in dataclasses.fields(RewardConfig)],
     *[f"scenario.{n}" for n in (
-        "obstacle_count", "obstacle_radius", "paper_jitter", "goal_distance", "goal_bearing_deg",
-        "start_heading_deg", "radius_range", "lateral_range", "first_lateral", "clearance_start",
+        "obstacle_count", "obstacle_radius", "paper_jitter", "goal_along", "goal_side", "goal_distance",
+        "goal_bearing_deg", "start_heading_deg", "radius_range", "lateral_range", "first_lateral", "clearance_start",
         "clearance_goal", "spread", "keep_clear", "min_gap", "wall_probability", "wall_gap",
     )],
 )  # fmt: skip
@@ -470,12 +512,13 @@ def check_trainable(cfg: Config) -> None:
     if cfg.env.scenario.kind != "paper":
         return
     try:
-        cfg.env.scenario.check_reach()
+        cfg.env.scenario.check_reach(cfg.env.episode_length * cfg.env.sim.control_dt)
     except ConfigError as e:
         raise ConfigError(f"env.scenario.{e.field}", e.message) from None
     for i in range(len(cfg.curriculum.stages)):
         try:
-            stage_env(cfg.env, cfg.curriculum, i).scenario.check_reach()
+            env = stage_env(cfg.env, cfg.curriculum, i)
+            env.scenario.check_reach(env.episode_length * env.sim.control_dt)
         except ConfigError as e:
             raise ConfigError(f"curriculum.stages[{i}].set.scenario.{e.field}", e.message) from None
 

@@ -153,7 +153,8 @@ class BipedEnv:
             jax.random.uniform(k_g, (2,)),
             jax.random.uniform(k_h),
         )
-        return scenario_lib.paper_episode(sc, u_o, u_g, u_h, cfg, jnp)
+        u_s = jax.random.uniform(jax.random.fold_in(rng, 5), (2,))  # a key of its own: the draws above as before
+        return scenario_lib.paper_episode(sc, u_o, u_g, u_h, cfg, jnp, u_s)
 
     def _model_fields(self, sc: scenario_lib.Scenario, p: perturb.Perturbation) -> dict[str, jax.Array]:
         """The model fields of this episode that differ from the nominal model: its perturbed fields and this
@@ -299,6 +300,7 @@ class BipedEnv:
         distance = jnp.linalg.norm(qpos[0:2] - sc.goal_xy)
         radius = self.config.scenario.success_radius
         terms["stall"] = rcfg.stall_weight * rewards.stall_score(qvel[0:2], distance, radius, rcfg.stall_speed)
+        terms["stop"] = rcfg.stop_weight * rewards.stop_score(qvel[0:2], distance, rcfg.stop_radius, rcfg.stop_speed)
         episode_s = self.config.episode_length * self.dt
         time_s = (state.step_count + 1) * self.dt  # this step's end
         terms["late"] = rcfg.late_weight * rewards.late_position_score(time_s, episode_s, rcfg.late_window_s, distance)

@@ -120,7 +120,7 @@ def step_rules(flags: Flags, step_count, base_z, finite, self_hit, obstacle_hit,
 # ------------------------------------------------------------------ statistics
 
 STAT_KEYS = ("return", "length", "outcome", "fall_cause", "reached", "time_to_reach_s", "final_distance",
-             "min_clearance")  # fmt: skip
+             "min_clearance", "start_distance")  # fmt: skip
 
 
 def new_stats(distance, clearance, xp=np) -> dict[str, Any]:
@@ -135,6 +135,7 @@ def new_stats(distance, clearance, xp=np) -> dict[str, Any]:
         "time_to_reach_s": xp.full(zero.shape, np.nan, dtype=np.float32),
         "final_distance": zero + distance,
         "min_clearance": zero + clearance,
+        "start_distance": zero + distance,
     }
 
 
@@ -152,7 +153,17 @@ def update_stats(stats: dict, outcome, cause, flags: Flags, reward, distance, cl
         "time_to_reach_s": xp.where(reach >= 0, reach * dt, np.nan).astype(np.float32),
         "final_distance": xp.asarray(distance, dtype=np.float32),
         "min_clearance": xp.minimum(stats["min_clearance"], clearance),
+        "start_distance": stats["start_distance"],
     }
+
+
+def progress_share(start_distance, final_distance, xp=np):
+    """clip(1 - d_end / d_start, 0, 1): the share of the way to the destination an episode covered (1 at it).
+
+    A score that does not depend on the reward or on how far the destination was, so members of a
+    population trained on other rewards and layouts compare on it (mjx_biped.population).
+    """
+    return xp.clip(1.0 - final_distance / xp.maximum(start_distance, 1e-6), 0.0, 1.0)
 
 
 def falls_by_cause(outcome, cause, xp=np) -> dict[str, Any]:
@@ -202,6 +213,8 @@ def summarize(stats: dict[str, Any]) -> dict[str, Any]:
         out["mean_return"] = mean(s["return"])
     out["mean_length"] = mean(s["length"])
     out["mean_final_distance"] = mean(s["final_distance"])
+    if "start_distance" in s:
+        out["mean_progress"] = mean(progress_share(s["start_distance"], s["final_distance"]))
     return out
 
 

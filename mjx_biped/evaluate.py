@@ -437,7 +437,8 @@ def _override(trained: Config, section: str, overrides: Sequence[str]):
 
 # what a paper-layout draw reads (scenario.paper_episode); the other settings shape random layouts only
 PAPER_DRAW_KEYS = frozenset({"kind", "max_obstacles", "paper_obstacles", "paper_destination", "obstacle_radius",
-                             "paper_jitter", "start_heading_deg", "success_radius"})  # fmt: skip
+                             "paper_jitter", "goal_along", "goal_side", "keep_clear", "start_heading_deg",
+                             "success_radius"})  # fmt: skip
 
 
 def check_paper_layout_overrides(trained, layout_cfg, random_obstacles: int | None) -> None:

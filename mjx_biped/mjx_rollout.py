@@ -67,7 +67,7 @@ def run_episodes(
 
 
 def evaluation_rates(stats: dict[str, jax.Array], num_groups: int = 1) -> dict[str, jax.Array]:
-    """Outcome rates (success, collision, fall, ...), reached rate, mean return and length.
+    """Outcome rates (success, collision, fall, ...), reached rate, mean return, length and progress share.
 
     With ``num_groups`` > 1 the episodes interleave groups (episode ``i`` is group ``i % num_groups``, as
     the seed-batched trainer lays them out) and every value has one entry per group.
@@ -75,5 +75,9 @@ def evaluation_rates(stats: dict[str, jax.Array], num_groups: int = 1) -> dict[s
     mean = lambda x: jnp.mean(jnp.reshape(x, (-1, num_groups)), axis=0).squeeze()  # noqa: E731
     ends = episode.outcome_flags(stats["outcome"], stats["fall_cause"], jnp)
     out = {k: mean(v) for k, v in ends.items()}
-    out.update(reached=mean(stats["reached"]), **{k: mean(stats[k]) for k in ("return", "length")})
+    out.update(
+        reached=mean(stats["reached"]),
+        **{k: mean(stats[k]) for k in ("return", "length")},
+        progress=mean(episode.progress_share(stats["start_distance"], stats["final_distance"], jnp)),
+    )
     return out

@@ -187,16 +187,42 @@ def make_learner(cfg: Config, networks, optimizer, maps: symmetry.Maps, hp: dict
 
 
 def unroll(env, env_state, policy: Callable, key, unroll_length: int, unrolls: int):
-    """``unrolls`` unrolls of ``unroll_length`` steps: (env_state, data (unrolls, T, envs, ...))."""
+    """``unrolls`` unrolls of ``unroll_length`` steps: (env_state, data (unrolls, T, envs, ...)).
+
+    ``key``: one key, or ``(S, 2)`` keys, one per member of a population: ``policy`` then gets each step's
+    ``(S, 2)`` keys, every member's split from its own stream, so that what a member explores does not depend
+    on which other members train beside it (a culled population carries on as it would have)."""
+    per_member = jnp.ndim(key) == 2
+    split = _split_each if per_member else jax.random.split
+    generate = _members_unroll if per_member else acting.generate_unroll
 
     def one(c, _):
         s, k = c
-        k, k_next = jax.random.split(k)
-        s, data = acting.generate_unroll(env, s, policy, k, unroll_length, extra_fields=EXTRAS)
+        k, k_next = split(k)
+        s, data = generate(env, s, policy, k, unroll_length, extra_fields=EXTRAS)
         return (s, k_next), data
 
     (env_state, _), data = jax.lax.scan(one, (env_state, key), None, length=unrolls)
     return env_state, data
+
+
+def _split_each(keys):
+    """(S, 2) keys -> two (S, 2): each member's key split in two."""
+    both = jax.vmap(jax.random.split)(keys)
+    return both[:, 0], both[:, 1]
+
+
+def _members_unroll(env, env_state, policy: Callable, keys, unroll_length: int, extra_fields=()):
+    """brax's ``generate_unroll`` with one key per population member, each split on its own at every step."""
+
+    def step(carry, _):
+        state, k = carry
+        k, k_next = _split_each(k)
+        nstate, transition = acting.actor_step(env, state, policy, k, extra_fields=extra_fields)
+        return (nstate, k_next), transition
+
+    (final, _), data = jax.lax.scan(step, (env_state, keys), (), length=unroll_length)
+    return final, data
 
 
 def episode_sums(data) -> dict[str, jax.Array]:
@@ -266,20 +292,20 @@ def make_seed_iteration(cfg: Config, networks, optimizer, env, maps: symmetry.Ma
         rng, k_unroll, k_sgd = keys[:, 0], keys[:, 1], keys[:, 2]
         env_ids = _env_ids(envs_per_device).reshape(-1, S)  # (E, S): env g is seed g % S
 
-        def policy(obs, key):
+        def policy(obs, keys):
             by_seed = obs.reshape(-1, S, obs.shape[-1]).swapaxes(0, 1)  # (S, E, obs)
 
-            def one_seed(params, o, ids, s, hp):
+            def one_seed(params, o, ids, k, hp):
                 sample = policies(params, hp)
-                k = jax.random.fold_in(key, s)
                 return jax.vmap(sample)(o, jax.vmap(lambda i: jax.random.fold_in(k, i))(ids))
 
             per = hps if hps is not None else {"policy_std_scale": jnp.zeros(S)}  # unused without hps
-            act, extras = jax.vmap(one_seed)(params_of(ts), by_seed, env_ids.T, jnp.arange(S), per)
+            # a member's own key and its own env index (env g is member g % S's env g // S)
+            act, extras = jax.vmap(one_seed)(params_of(ts), by_seed, env_ids.T // S, keys, per)
             flat = lambda x: x.swapaxes(0, 1).reshape((-1,) + x.shape[2:])  # noqa: E731  (S, E, ...) -> (E * S, ...)
             return flat(act), jax.tree.map(flat, extras)
 
-        env_state, data = unroll(env, env_state, policy, k_unroll[0], cfg.ppo.unroll_length, unrolls)
+        env_state, data = unroll(env, env_state, policy, k_unroll, cfg.ppo.unroll_length, unrolls)
 
         def per_seed(x):  # (unrolls, T, E * S, ...) -> (S, unrolls * E, T, ...)
             u, t, n = x.shape[:3]

@@ -19,7 +19,7 @@ LOCOMOTION_TERMS = (
     "foot_force", "foot_velocity", "orientation", "height", "upper_body",
     "action_rate", "torque", "base_acceleration", "sideways",
 )  # fmt: skip
-DISTANCE_TERMS = ("goal", "arrival", "obstacles", "start", "progress", "stall", "late")
+DISTANCE_TERMS = ("goal", "arrival", "obstacles", "start", "progress", "stall", "late", "stop")
 
 
 def _clock_score(clock: jnp.ndarray, normalized: jnp.ndarray) -> jnp.ndarray:
@@ -160,6 +160,17 @@ def stall_score(base_vel_xy: jnp.ndarray, distance: jnp.ndarray, radius: float, 
     """
     slow = jnp.linalg.norm(base_vel_xy, axis=-1) < min_speed
     return jnp.where(slow & (distance > radius), 1.0, 0.0)
+
+
+def stop_score(base_vel_xy: jnp.ndarray, distance: jnp.ndarray, radius, speed) -> jnp.ndarray:
+    """exp(-(|v_xy| / speed)^2) where the base is within ``radius`` of the destination, else 0.
+
+    Weighted above 0 (``stop_weight``), it pays for a slow base at the destination, so that a robot that
+    arrives stops there instead of walking on through the circle (the clock keeps it stepping, and the
+    arrival term alone left seeds "reached and left", RESULTS.md; not in the paper).
+    """
+    v = jnp.linalg.norm(base_vel_xy, axis=-1)
+    return jnp.where(distance <= radius, jnp.exp(-((v / speed) ** 2)), 0.0)
 
 
 def late_position_score(time_s: jnp.ndarray, episode_s: float, window_s: float, distance: jnp.ndarray) -> jnp.ndarray:

@@ -176,11 +176,25 @@ def pushed_clear(obstacles_xy, radius, point_xy, clear, xp=np):
     return xp.where((d < need) & (clear > 0), point_xy + away * need, obstacles_xy)
 
 
-def paper_episode(paper: Scenario, u_obstacles, u_goal, u_heading, cfg, xp=np) -> Scenario:
-    """An episode of the paper layout: jittered by up to +-``cfg.paper_jitter``, obstacles then kept
-    ``cfg.keep_clear`` from the destination and the start (:func:`pushed_clear`), the start turned from the
-    destination's bearing by up to +-``cfg.start_heading_deg`` (uniform draws in [0, 1); MJX and NumPy)."""
+def goal_shift(paper: Scenario, u_shift, cfg, xp=np):
+    """(2,) world offset of the destination: ``goal_along`` (m, uniform in [low, high]) along the start-destination
+    line and +-``goal_side`` (m) across it, from uniform draws ``u_shift`` (2,) in [0, 1); MJX and NumPy."""
+    course = paper.goal_xy - paper.start_xy
+    u = course / xp.maximum(xp.linalg.norm(course), 1e-6)
+    lo, hi = cfg.goal_along[0], cfg.goal_along[1]
+    along = lo + (hi - lo) * u_shift[0]
+    side = cfg.goal_side * (2.0 * u_shift[1] - 1.0)
+    return along * u + side * xp.stack([-u[1], u[0]])
+
+
+def paper_episode(paper: Scenario, u_obstacles, u_goal, u_heading, cfg, xp=np, u_shift=None) -> Scenario:
+    """An episode of the paper layout: jittered by up to +-``cfg.paper_jitter``, the destination moved on its own
+    (:func:`goal_shift`, from ``u_shift``; none when it is None), obstacles then kept ``cfg.keep_clear`` from the
+    destination and the start (:func:`pushed_clear`), the start turned from the destination's bearing by up to
+    +-``cfg.start_heading_deg`` (uniform draws in [0, 1); MJX and NumPy)."""
     sc = jitter_paper(paper, u_obstacles, u_goal, cfg.paper_jitter)
+    if u_shift is not None:
+        sc = sc._replace(goal_xy=(sc.goal_xy + goal_shift(paper, u_shift, cfg, xp)).astype(np.float32))
     obs = pushed_clear(sc.obstacles_xy, sc.obstacle_radius, sc.goal_xy, cfg.keep_clear, xp)
     obs = pushed_clear(obs, sc.obstacle_radius, sc.start_xy, cfg.keep_clear, xp)
     sc = sc._replace(obstacles_xy=obs.astype(xp.float32))
@@ -190,9 +204,11 @@ def paper_episode(paper: Scenario, u_obstacles, u_goal, u_heading, cfg, xp=np) -
 
 
 def sample_paper_numpy(rng: np.random.Generator, cfg) -> Scenario:
-    """A training episode's paper layout from a NumPy generator (as the env draws it)."""
+    """A training episode's paper layout from a NumPy generator (as the env draws it; the shift's draws come
+    last, so that layouts without one are those drawn before it existed)."""
     paper = paper_scenario(cfg)
-    return paper_episode(paper, rng.random(paper.obstacles_xy.shape), rng.random(2), rng.random(), cfg, np)
+    u_o, u_g, u_h = rng.random(paper.obstacles_xy.shape), rng.random(2), rng.random()
+    return paper_episode(paper, u_o, u_g, u_h, cfg, np, rng.random(2))
 
 
 def to_json(scenario: Scenario) -> dict:

@@ -47,6 +47,7 @@ from brax.training.agents.ppo import networks as ppo_networks
 from mjx_biped import atomic, ppo_iteration, provenance, recipes, run_lock, symmetry
 from mjx_biped.brax_adapter import TrainingWrapper
 from mjx_biped.config import Config, ConfigError, check_trainable, dump_config
+from mjx_biped.culling import CullRule, checkpoint_due, lagging, points_passed, score
 from mjx_biped.curriculum import Curriculum
 from mjx_biped.env import BipedEnv
 from mjx_biped.metrics_log import MetricsLog, Stopwatch, eval_columns, fmt_steps, record_marks
@@ -70,6 +71,9 @@ class SeedStudy:
     final: list[dict]  # per member: its last log row
     stopped: str = ""
     members: list[str] = dataclasses.field(default_factory=list)  # per member: RECIPE/seed_S or seed_S
+    # per member stopped for lagging (mjx_biped.culling): its env steps, score and the leader's then
+    culled: dict = dataclasses.field(default_factory=dict)
+    saved_env_steps: int = 0  # member env steps the culled members did not train
 
 
 class _Batched:
@@ -117,17 +121,38 @@ class _Batched:
             return act.swapaxes(0, 1).reshape(n * S, -1)
 
         keys = jnp.repeat(jax.random.split(key, n), S, axis=0)
-        return evaluation_rates(run_episodes(self.env, policy_fn, keys, tasks=self.per_env(n * S)), S)
+        rates = evaluation_rates(run_episodes(self.env, policy_fn, keys, tasks=self.per_env(n * S)), S)
+        return jax.tree.map(lambda x: jnp.reshape(x, (S,)), rates)  # one entry per member, also for one
 
     def start(self):
         """Stacked training states (each member's as ``train.py --seed s`` starts it) and the reset envs."""
         seeds = [m.seed for m in self.members]
         ts = self.init(jnp.stack([jax.random.PRNGKey(s) for s in seeds]))
         ts = ts._replace(rng=jax.vmap(lambda r: jax.random.fold_in(r, 1))(ts.rng))
-        rep = jax.device_put(jax.device_get(ts), NamedSharding(self.mesh, P()))
+        return self.carry_on(jax.device_get(ts), 0)
+
+    def carry_on(self, host_ts, salt: int, envs=None):
+        """``host_ts`` (stacked, on the host) placed for this population, with ``envs`` (the members' envs of an
+        earlier population, :func:`members_envs`) or fresh ones (``salt``: their draws)."""
+        rep = jax.device_put(host_ts, NamedSharding(self.mesh, P()))
+        if envs is not None:
+            return rep, jax.device_put(envs, NamedSharding(self.mesh, P(ppo_iteration.AXIS)))
         n = self.envs_per_device * len(self.mesh.devices.flat)
-        keys = jax.random.split(jax.random.fold_in(jax.random.PRNGKey(seeds[0]), 0), n)
+        keys = jax.random.split(jax.random.fold_in(jax.random.PRNGKey(self.members[0].seed), salt), n)
         return rep, self.reset(keys, self.per_env(n))
+
+
+def members_envs(env_state, num_members: int, keep: list[int]):
+    """The envs of members ``keep`` (their order kept) out of a population's flat, member-fastest env batch (env
+    ``g`` is member ``g % num_members``), on the host; None when some leaf is not one row per env (a backend's
+    buffers shared by all worlds), and then the kept members start fresh episodes."""
+    host = jax.device_get(env_state)
+    leaves = jax.tree.leaves(host)
+    n = leaves[0].shape[0] if leaves and np.ndim(leaves[0]) else 0
+    if n == 0 or n % num_members or any(np.ndim(x) == 0 or x.shape[0] != n for x in leaves):
+        return None
+    idx = np.arange(n).reshape(n // num_members, num_members)[:, keep].reshape(-1)
+    return jax.tree.map(lambda x: x[idx], host)
 
 
 def _seed_tree(tree, s: int):
@@ -144,10 +169,11 @@ def check_seeds(seeds: list[int]) -> None:
 
 
 def train_seeds(cfg: Config, seeds: list[int], output: str | Path, time_limit_s: float | None = None,
-                verbose: bool = True, recipe_list: list[tuple[str, list]] | None = None) -> SeedStudy:  # fmt: skip
+                verbose: bool = True, recipe_list: list[tuple[str, list]] | None = None,
+                cull: CullRule | None = None) -> SeedStudy:  # fmt: skip
     """Train every recipe of ``recipe_list`` (``(name, overrides)``, :func:`mjx_biped.recipes.parse_recipe`;
     default: ``cfg`` alone, unnamed) with every seed of ``seeds``, together, for ``cfg.train.num_timesteps``
-    env steps each (see the module)."""
+    env steps each (see the module); with ``cull``, members that lag stop at its points (mjx_biped.culling)."""
     check_seeds(seeds)
     if jax.process_count() > 1:
         raise ConfigError("--coordinator", "a seed study trains its members in one process (on all its local "
@@ -162,7 +188,7 @@ def train_seeds(cfg: Config, seeds: list[int], output: str | Path, time_limit_s:
     try:
         if any(p.name != run_lock.LOCK_FILE for p in out.iterdir()):
             raise ConfigError("--output", f"{out} is not empty: a study writes a directory of its own")
-        return _study(cfg, members, out, time_limit_s, verbose)
+        return _study(cfg, members, out, time_limit_s, verbose, cull)
     except BaseException:
         lock.release(remove_new=True)
         raise
@@ -171,7 +197,7 @@ def train_seeds(cfg: Config, seeds: list[int], output: str | Path, time_limit_s:
 
 
 def _study(cfg: Config, members: list[recipes.Member], out: Path, time_limit_s: float | None,
-           verbose: bool) -> SeedStudy:  # fmt: skip
+           verbose: bool, cull: CullRule | None) -> SeedStudy:  # fmt: skip
     clock = Stopwatch()
     say = print if verbose else (lambda *a, **k: None)
     b = _Batched(cfg, members)
@@ -184,7 +210,10 @@ def _study(cfg: Config, members: list[recipes.Member], out: Path, time_limit_s: 
     say(f"{cfg.name}: {S} members ({', '.join(m.name for m in members)}), {t.num_envs:,} envs each "
         f"({S * t.num_envs:,} in one batch) on {jax.devices()[0].device_kind}, {b.env.simulator}; "
         f"{fmt_steps(target)} env steps per member")  # fmt: skip
-    state = _Loop(b, out, logs, clock, say)
+    if cull is not None:
+        say(f"culling: at {', '.join(f'{a:.0%}' for a in cull.at)} of the budget, members more than {cull.margin:g} "
+            f"below the leader's score stop (at least {cull.keep} kept)")  # fmt: skip
+    state = _Loop(cfg, b, out, logs, clock, say, cull)
     try:
         state.run(time_limit_s)
     finally:
@@ -194,22 +223,31 @@ def _study(cfg: Config, members: list[recipes.Member], out: Path, time_limit_s: 
 
 
 class _Loop:
-    """The study's host loop: calls, evaluations, marks, logs, exports."""
+    """The study's host loop: calls, evaluations, marks, logs, exports, and the culling of lagging members.
 
-    def __init__(self, b: _Batched, out: Path, logs: list[MetricsLog], clock, say):
-        self.b, self.members, self.out, self.logs, self.clock, self.say = b, b.members, out, logs, clock, say
+    Per-member records are indexed by the member's place in the study (``self.members``); the population
+    in training (``self.b``) holds the members still active, ``self.active[k]`` being its ``k``-th."""
+
+    def __init__(self, cfg: Config, b: _Batched, out: Path, logs: list[MetricsLog], clock, say,
+                 cull: CullRule | None = None):  # fmt: skip
+        self.cfg, self.b, self.members, self.out, self.logs = cfg, b, b.members, out, logs
+        self.clock, self.say = clock, say
         n = len(self.members)
+        self.active = list(range(n))
+        self.cull, self.culled, self.judged = cull, {}, 0
         self.marks: list[dict] = [{} for _ in range(n)]
         self.final: list[dict] = [{} for _ in range(n)]
         self.passed = [False] * n  # first stage's threshold passed (policy_stage1.npz written)
-        self.steps, self.first_call_s, self.call_times, self.stopped = 0, float("nan"), [], ""
-        self.host_ts = None
+        self.steps, self.first_call_s, self.steady_rates, self.stopped = 0, float("nan"), [], ""
+        self.host_ts, self.calls_since_build = None, 0
+        lay = b.layout
+        self.target = lay.iterations(b.cfg.train.num_timesteps) * lay.steps_per_iteration
         cur = Curriculum(b.cfg)  # the first stage's end, as train.py would see it (0.9 without a curriculum)
         self.threshold = cur.stages[0].success if cur.active and cur.stages[0].success > 0 else 0.9
 
     def run(self, time_limit_s: float | None) -> None:
-        b, lay, t = self.b, self.b.layout, self.b.cfg.train
-        rep, env_state = b.start()
+        lay, t = self.b.layout, self.b.cfg.train
+        rep, env_state = self.b.start()
         eval_key, last_eval = jax.random.PRNGKey(t.seed + 7919), 0
         total_iters, done = lay.iterations(t.num_timesteps), 0
         stop = StopFlag(enabled=True)
@@ -217,13 +255,17 @@ class _Loop:
             while done < total_iters:
                 n = min(lay.iterations_per_call, total_iters - done)
                 t0 = time.monotonic()
-                out, finished = call_watching(b.chunk, stop, rep, env_state, np.int32(n))
+                out, finished = call_watching(self.b.chunk, stop, rep, env_state, np.int32(n))
                 if not finished:
                     self.stopped = stop.why
                     break
                 rep, env_state, loss_m, sums = out
                 self.host_ts, sums, loss_m = jax.device_get((rep, sums, loss_m))
-                self.call_times.append(time.monotonic() - t0)
+                took = time.monotonic() - t0
+                sps = n * lay.steps_per_iteration * len(self.active) / took
+                self.calls_since_build += 1
+                if self.calls_since_build > 1:  # a population's first call compiles
+                    self.steady_rates.append(sps)
                 if done == 0:
                     self.first_call_s = self.clock()
                     self.say(f"first call done after {self.first_call_s:.1f} s (compile included)")
@@ -232,68 +274,113 @@ class _Loop:
                 self.steps += n * lay.steps_per_iteration
                 ev = None
                 if self.steps - last_eval >= t.eval_every_steps or done == total_iters:
-                    ev, last_eval = jax.device_get(b.evaluate(ppo_iteration.params_of(rep), eval_key)), self.steps
-                self._record(n * lay.steps_per_iteration * len(self.members) / self.call_times[-1], sums, loss_m, ev)
-                if stop.flag or (time_limit_s and self.clock() + 1.5 * self.call_times[-1] > time_limit_s):
+                    ev, last_eval = jax.device_get(self.b.evaluate(ppo_iteration.params_of(rep), eval_key)), self.steps
+                self._record(sps, sums, loss_m, ev)
+                if ev is not None and done < total_iters:
+                    rep, env_state = self._judge(ev, rep, env_state)
+                if stop.flag or (time_limit_s and self.clock() + 1.5 * took > time_limit_s):
                     self.stopped = stop.why or f"time limit {time_limit_s:.0f} s"
                     break
         finally:
             stop.restore()
 
+    def _judge(self, ev: dict, rep, env_state):
+        """At a culling point: stop the members that lag (export, summary line) and rebuild the population of the
+        others, which carry on with their own training states and envs; (training state, envs) to go on with."""
+        if self.cull is None or not checkpoint_due(self.cull, self.judged, self.steps, self.target):
+            return rep, env_state
+        self.judged = points_passed(self.cull, self.steps, self.target)
+        scores = [score(ev["success"][k], ev["progress"][k]) for k in range(len(self.active))]
+        drop = lagging(scores, self.cull)
+        leader = max(scores)
+        self.say(
+            f"culling at {fmt_steps(self.steps)} env steps/member: scores "
+            + ", ".join(f"{self.members[i].name} {sc:.2f}" for i, sc in zip(self.active, scores))
+            + (f"; stop {', '.join(self.members[self.active[k]].name for k in drop)}" if drop else "; none stops")
+        )
+        if not drop:
+            return rep, env_state
+        for k in drop:
+            i = self.active[k]
+            self._export(k, self.out / self.members[i].name / "policy.npz", self.final[i].get("eval/success_rate"))
+            self.culled[self.members[i].name] = {"env_steps": self.steps, "score": scores[k], "leader": leader,
+                                                 "saved_env_steps": self.target - self.steps}  # fmt: skip
+            self.logs[i].close()
+        keep = [k for k in range(len(self.active)) if k not in drop]
+        self.host_ts = jax.tree.map(lambda x: x[np.asarray(keep)], self.host_ts)
+        envs = members_envs(env_state, len(self.active), keep)
+        self.active = [self.active[k] for k in keep]
+        del rep, env_state
+        self.b = None  # let the larger population's buffers go before the smaller one is built
+        self.b = _Batched(self.cfg, [self.members[i] for i in self.active])
+        self.calls_since_build = 0
+        if envs is None:
+            self.say("culling: the backend's env state is not one row per env; the kept members start new episodes")
+        return self.b.carry_on(self.host_ts, 1 + self.judged, envs)
+
     def _record(self, sps: float, sums: dict, loss_m: dict, ev: dict | None) -> None:
-        """Each member's row, marks and first-stage export; one progress line for all."""
+        """Each active member's row, marks and first-stage export; one progress line for all."""
         wall, parts = self.clock(), []
-        for i, m in enumerate(self.members):
-            row = ppo_iteration.metrics_row(self.steps, wall, sps, _seed_tree(sums, i), _seed_tree(loss_m, i))
+        for k, i in enumerate(self.active):
+            m = self.members[i]
+            row = ppo_iteration.metrics_row(self.steps, wall, sps, _seed_tree(sums, k), _seed_tree(loss_m, k))
             if ev is not None:
-                row.update(eval_columns(_seed_tree(ev, i)))
+                row.update(eval_columns(_seed_tree(ev, k)))
                 success = row["eval/success_rate"]
                 record_marks(self.marks[i], success, self.steps, wall)
                 if success >= self.threshold and not self.passed[i]:
                     self.passed[i] = True
-                    self._export(i, self.out / m.name / "policy_stage1.npz", success)
+                    self._export(k, self.out / m.name / "policy_stage1.npz", success)
             self.logs[i].write(row)
             self.final[i] = row
             ev_txt = f" eval {row['eval/success_rate']:.2f}" if ev is not None else ""
             parts.append(f"{m.name}: success {row['episode/success']:.2f} fall {row['episode/fall']:.2f}{ev_txt}")
         self.say(f"{fmt_steps(self.steps)} env steps/member, {fmt_steps(sps)} sps, {wall:.0f} s | " + " | ".join(parts))
 
-    def _export(self, i: int, path: Path, eval_success: float | None) -> None:
+    def _export(self, k: int, path: Path, eval_success: float | None) -> None:
+        """The ``k``-th active member's policy from the last call's weights."""
         from mjx_biped.export import export_policy
 
-        m = self.members[i]
+        m = self.members[self.active[k]]
         meta = {"env_steps": self.steps, "wall_time_s": self.clock(), "impl": self.b.env.impl, **provenance.record(),
                 "seed": m.seed, "recipe": m.recipe, "init_from": None, "init_env_steps": None,  # from scratch
                 "trained_with": f"population of {', '.join(x.name for x in self.members)}"}  # fmt: skip
         if eval_success is not None and math.isfinite(eval_success):
             meta["eval_success"] = eval_success
-        export_policy(ppo_iteration.params_of(_seed_tree(self.host_ts, i)), m.config, path, meta)
+        export_policy(ppo_iteration.params_of(_seed_tree(self.host_ts, k)), m.config, path, meta)
 
     def finish(self, cfg: Config) -> SeedStudy:
         from mjx_biped.plotting import success_curves
 
         if self.host_ts is not None:
-            for i, m in enumerate(self.members):
-                self._export(i, self.out / m.name / "policy.npz", self.final[i].get("eval/success_rate"))
-        lay, calls, names = self.b.layout, self.call_times[1:], [m.name for m in self.members]
-        steady = lay.steps_per_call * len(self.members) / float(np.median(calls)) if calls else float("nan")
+            for k, i in enumerate(self.active):
+                self._export(k, self.out / self.members[i].name / "policy.npz", self.final[i].get("eval/success_rate"))
+        names = [m.name for m in self.members]
+        steady = float(np.median(self.steady_rates)) if self.steady_rates else float("nan")
+        saved = sum(c["saved_env_steps"] for c in self.culled.values())
+        impl = self.b.env.impl
         study = SeedStudy(cfg, [m.seed for m in self.members], self.steps, self.clock(), self.first_call_s, steady,
-                          self.b.env.impl, self.marks, self.final, self.stopped, names)  # fmt: skip
+                          impl, self.marks, self.final, self.stopped, names, self.culled, saved)  # fmt: skip
         for i, m in enumerate(self.members):  # what benchmarks/ablation.py reads of a run directory
             one = {
                 "seed": m.seed,
                 "recipe": m.recipe,
                 "eval_success_first_reached": self.marks[i],
+                **({"culled": self.culled[m.name]} if m.name in self.culled else {}),
                 **provenance.record(),
             }
             atomic.write_text(self.out / m.name / "summary.json", json.dumps(one, indent=2))
         summary = {k: v for k, v in dataclasses.asdict(study).items() if k != "config"}
         summary.update(provenance.record(), config=cfg.name, num_envs_per_seed=cfg.train.num_envs,
-                       recipes={m.recipe: recipes.describe(m) for m in self.members})  # fmt: skip
+                       recipes={m.recipe: recipes.describe(m) for m in self.members},
+                       saved_share=saved / max(1, self.target * len(self.members)))  # fmt: skip
         atomic.write_text(self.out / "seeds.json", json.dumps(summary, indent=2, default=_finite_or_none))
         if self.steps:
             success_curves({n: self.out / n / "metrics.csv" for n in names}, self.out / "seeds.png",
                            title=f"{cfg.name}: {cfg.train.num_envs:,} envs per member")  # fmt: skip
+        if self.culled:
+            self.say(f"culling: {len(self.culled)} members stopped early, {fmt_steps(saved)} member env steps "
+                     f"({summary['saved_share']:.0%} of the budget) not trained")  # fmt: skip
         self.say(f"seed study: {self.out}/seeds.json" + (f" (stopped: {self.stopped})" if self.stopped else ""))
         return study
 

@@ -8,7 +8,13 @@ in plain C MuJoCo on two sets of episodes, the same for every member:
 
 - ``paper``: the config's paper layout, as the evaluation runs it (start heading noise only);
 - ``moved``: the same with every obstacle moved +-``displacement`` m along x (sagittal, a random sign
-  each: the paper's own failure case).
+  each: the paper's own failure case);
+- ``dest``: the destination moved on its own, up to +-:data:`DEST_SIDE` m sideways and +-:data:`DEST_ALONG`
+  m along the course (uniform; obstacles kept :data:`DEST_CLEAR` m clear of it, as training keeps them);
+- ``turned``: the start turned up to +-:data:`TURN_DEG` deg from the destination's bearing (uniform).
+
+The last two are the every-seed issue's targets; they are drawn by the training sampler's own rule
+(:func:`mjx_biped.scenario.paper_episode`), so a layout is the same here and in an env.
 
 and writes, in the study directory, ``report.json`` (per member and set: the outcome rates and a
 :func:`failure_line`), ``report.md`` (the table) and ``paths.png`` (one panel per member and set, every
@@ -17,6 +23,7 @@ episode's path coloured by its outcome). NumPy and MuJoCo only: no JAX.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import multiprocessing
 import sys
@@ -29,8 +36,10 @@ from mjx_biped import scenario as scenario_lib
 from mjx_biped.cli_common import OneLineParser
 from mjx_biped.plotting import paths_grid
 
-SETS = ("paper", "moved")
+SETS = ("paper", "moved", "dest", "turned")
 REPORT_SEED = 20_000  # episode noise: never a training stream
+DEST_SIDE, DEST_ALONG, DEST_CLEAR = 0.75, 1.5, 0.3  # m: the paper's own destination test reaches 1.5 m sagittal
+TURN_DEG = 45.0
 
 
 def members_of(study: Path) -> list[Path]:
@@ -42,14 +51,24 @@ def members_of(study: Path) -> list[Path]:
 
 
 def layouts(env_cfg, which: str, episodes: int, displacement: float) -> list:
-    """The episodes' layouts of set ``which``: the paper layout, or its obstacles moved along x."""
+    """The episodes' layouts of set ``which`` (:data:`SETS`), the same for every policy of this config."""
     from mjx_biped.evaluate import displaced_layout
 
     base = scenario_lib.paper_scenario(env_cfg.scenario)
     if which == "paper":
         return [base] * episodes
-    rng = np.random.default_rng(REPORT_SEED + 1)
-    return [displaced_layout(base, "obstacles", "sagittal", displacement, rng) for _ in range(episodes)]
+    rng = np.random.default_rng(REPORT_SEED + SETS.index(which))  # moved: +1, as before the other sets
+    if which == "moved":
+        return [displaced_layout(base, "obstacles", "sagittal", displacement, rng) for _ in range(episodes)]
+    still = dict(paper_jitter=0.0, goal_along=(0.0, 0.0), goal_side=0.0, keep_clear=0.0, start_heading_deg=0.0)
+    if which == "dest":
+        still.update(goal_along=(-DEST_ALONG, DEST_ALONG), goal_side=DEST_SIDE, keep_clear=DEST_CLEAR)
+    else:
+        still.update(start_heading_deg=TURN_DEG)
+    cfg = dataclasses.replace(env_cfg.scenario, **still)
+    n = base.obstacles_xy.shape
+    return [scenario_lib.paper_episode(base, rng.random(n), rng.random(2), rng.random(), cfg, np, rng.random(2))
+            for _ in range(episodes)]  # fmt: skip
 
 
 def failure_line(results) -> str:
@@ -123,7 +142,8 @@ def report(study: str | Path, episodes: int = 20, displacement: float = 0.5, wor
         [_panel(r, w) for r in rows for w in SETS],
         study / "paths.png",
         len(SETS),
-        f"C-MuJoCo paths per member (moved: obstacles +-{displacement:g} m along x; its first layout drawn)",
+        f"C-MuJoCo paths per member (moved: obstacles +-{displacement:g} m along x; dest: the destination moved; "
+        "turned: the start turned; each set's first layout drawn)",
     )
     say(table(result))
     return result
@@ -145,7 +165,9 @@ def table(result: dict) -> str:
     """The markdown table: per member and set, success / collision / fall / timeout and how it fails."""
     d = result["displacement_m"]
     lines = [f"C MuJoCo, {result['episodes']} episodes per set (paper: the paper layout; moved: every obstacle "
-             f"+-{d:g} m along x)", "", "| member | set | success | collision | fall | timeout | how it fails |",
+             f"+-{d:g} m along x; dest: the destination moved up to +-{DEST_SIDE:g} m sideways and +-{DEST_ALONG:g} m "
+             f"along; turned: the start turned up to +-{TURN_DEG:g} deg)", "",
+             "| member | set | success | collision | fall | timeout | how it fails |",
              "|---|---|---|---|---|---|---|"]  # fmt: skip
     for row in result["members"]:
         for which, s in row["sets"].items():

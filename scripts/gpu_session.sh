@@ -108,8 +108,9 @@ run_mode() {
     train) train "$@" ;;
     seeds)
       local name=$1 secs=$2 t0=$SECONDS; shift 2
-      # its own limit stops it with everything written; the hard one only if that fails
-      study() { timeout -s TERM -k 60 $(($1 + 60)) python3 benchmarks/seeds.py --output "runs/$name" --time-limit "$@" \
+      # its own limit stops it with everything written; the hard one (300 s on: the C-MuJoCo report comes
+      # after the training) only if that fails
+      study() { timeout -s TERM -k 60 $(($1 + 300)) python3 benchmarks/seeds.py --output "runs/$name" --time-limit "$@" \
         2>&1 | tee -a "$OUT/train_$name.log"; return "${PIPESTATUS[0]}"; }
       study "$secs" "$@"
       local rc=$? left=$((secs - SECONDS + t0))

@@ -251,3 +251,28 @@ def test_a_jitter_that_can_cover_the_destination_is_refused_for_training_only():
         check_trainable(config_from_dict(dict(config_to_dict(load_config("paper")), curriculum=staged)))
     # a policy's stored config from before the rule (paper_jitter_252M trained at +-0.5 m) still loads
     assert load_config("paper", ["env.scenario.paper_jitter=0.5"]).env.scenario.paper_jitter == 0.5
+
+
+def test_a_destination_move_that_puts_it_on_the_start_an_obstacle_or_out_of_reach_is_refused():
+    from mjx_biped.config import check_trainable
+
+    ok = ["env.scenario.goal_along=[-1.5,1.5]", "env.scenario.goal_side=0.75", "env.scenario.keep_clear=0.3"]
+    check_trainable(load_config("paper", ok))  # the shipped variation: obstacles pushed clear of it
+    cases = [
+        (["env.scenario.goal_along=[-2.8,0]", "env.scenario.keep_clear=0.3"],
+         r"env.scenario.goal_along: .* destination 0.00 m from the start, where the robot already stands"),
+        (["env.scenario.goal_along=[0,2.5]", "env.scenario.keep_clear=0.3"],
+         r"env.scenario.goal_along: .* destination 5.76 m from the start, beyond the 5.00 m a 10 s episode walks"),
+        # without keep_clear the destination may land on obstacle 0 at (1.5, 0)
+        (["env.scenario.goal_along=[-1.5,0]", "env.scenario.paper_jitter=0"],
+         r"env.scenario.goal_along: \+-0 m with the destination moved by goal_along \[-1.5, 0.0\] .* obstacle 0 "
+         r"\(1.5, 0\) on the destination"),
+    ]  # fmt: skip
+    for sets, match in cases:
+        with pytest.raises(ConfigError, match=match):
+            check_trainable(load_config("paper", sets))
+    # a shorter episode reaches less far: 8 s at 0.5 m/s
+    with pytest.raises(ConfigError, match="goal_along: .* 4.85 m from the start, beyond the 4.00 m a 8 s episode"):
+        check_trainable(load_config("paper", [*ok, "env.episode_length=320"]))
+    with pytest.raises(ConfigError, match="goal_along"):
+        load_config("paper", ["env.scenario.goal_along=[1,0]"])  # low <= high, at load

@@ -308,6 +308,43 @@ def test_keep_clear_pushes_jittered_obstacles_off_the_destination_and_the_start(
     assert 0 < near < 200  # some draws pushed, most not
 
 
+@pytest.mark.timeout(120)
+def test_the_destination_moves_on_its_own_within_its_ranges_alike_in_jax_and_numpy():
+    """goal_along / goal_side move the destination along and across the course, uniform over the whole box
+    (every quarter drawn), obstacles kept clear of it; the env's draws and NumPy's follow the same rule."""
+    from mjx_biped import load_config
+
+    cfg = load_config("paper", ["env.scenario.paper_jitter=0", "env.scenario.goal_along=[-1.5,1.0]",
+                                "env.scenario.goal_side=0.75", "env.scenario.keep_clear=0.3"]).env.scenario  # fmt: skip
+    paper = scenario_lib.paper_scenario(cfg)
+    rng = np.random.default_rng(4)
+    draw = jax.jit(lambda uo, ug, uh, us: scenario_lib.paper_episode(jax.tree.map(jnp.asarray, paper), uo, ug, uh,
+                                                                     cfg, jnp, us))  # fmt: skip
+    offsets = []
+    for _ in range(100):
+        u = rng.random(paper.obstacles_xy.shape), rng.random(2), rng.random(), rng.random(2)
+        a = scenario_lib.paper_episode(paper, *u[:3], cfg, np, u[3])
+        b = draw(*u)
+        for x, y in zip(a, b):
+            np.testing.assert_allclose(np.asarray(x), np.asarray(y), atol=1e-5)
+        # independent of the formula: the course is +x, so along is x and across is y
+        np.testing.assert_allclose(a.goal_xy, [3.0 - 1.5 + 2.5 * u[3][0], 0.75 * (2 * u[3][1] - 1)], atol=1e-5)
+        offsets.append(a.goal_xy - paper.goal_xy)
+        surface = np.linalg.norm(a.obstacles_xy - a.goal_xy, axis=-1) - a.obstacle_radius
+        assert surface.min() >= 0.3 - 1e-5
+    off = np.asarray(offsets)
+    assert off[:, 0].min() < -1.2 and off[:, 0].max() > 0.7 and np.abs(off[:, 1]).max() > 0.6
+    assert {(bool(x > -0.25), bool(y > 0)) for x, y in off} == {(False, False), (False, True), (True, False),
+                                                                (True, True)}  # fmt: skip
+    # the env's own reset draws a moved destination too (a key of its own: u_shift above is the test's)
+    env_cfg = load_config("paper", ["env.scenario.goal_side=0.75", "env.scenario.keep_clear=0.3"]).env
+    from mjx_biped.env import BipedEnv
+
+    env = BipedEnv(env_cfg)
+    goals = np.asarray(jax.jit(jax.vmap(env.sample_scenario))(jax.random.split(jax.random.PRNGKey(0), 64)).goal_xy)
+    assert np.abs(goals[:, 1]).max() > 0.5 and np.abs(goals[:, 1]).max() <= 0.75 + 0.25 + 1e-5
+
+
 def test_jittered_paper_layouts_are_drawn_alike_in_the_env_and_in_numpy():
     """The evaluation's NumPy draws of a paper policy's training layouts follow the env's rule."""
     from mjx_biped import load_config

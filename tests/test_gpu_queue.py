@@ -68,7 +68,12 @@ def test_each_line_parses_and_its_config_and_recipes_load(words, monkeypatch):
     ns = _parsed(words[0], _args_of(words), monkeypatch)
     overrides = list(getattr(ns, "set", None) or [])
     cfg = load_config(ns.config, overrides)
+    from mjx_biped.config import check_trainable
+    from mjx_biped.culling import CullRule
+
     for text in getattr(ns, "recipe", None) or []:
         _, pairs = parse_recipe(text)
-        load_config(ns.config, [*overrides, *pairs])  # every key a field, every value of its type
+        check_trainable(load_config(ns.config, [*overrides, *pairs]))  # every key a field, every layout trainable
+    if getattr(ns, "cull_at", None):
+        CullRule(tuple(ns.cull_at), ns.cull_margin, ns.cull_keep)
     assert cfg.train.num_envs > 0

@@ -137,6 +137,15 @@ def test_stall_score():
     close(jax.jit(rewards.stall_score, static_argnums=(2, 3))(vel, dist, 0.3, 0.1), ref)
 
 
+def test_stop_score():
+    vel = RNG.normal(size=(N, 2)) * 0.15
+    dist = RNG.uniform(0, 1, N)
+    speed = np.hypot(vel[:, 0], vel[:, 1])
+    ref = np.array([math.exp(-((v / 0.15) ** 2)) if d <= 0.3 else 0.0 for v, d in zip(speed, dist)])
+    assert 0 < (ref > 0).sum() < N and (ref > 0.5).any() and ((ref > 0) & (ref < 0.1)).any()
+    close(jax.jit(rewards.stop_score)(vel, dist, 0.3, 0.15), ref)
+
+
 def test_late_position_score():
     time_s = RNG.uniform(0, 10, N)
     dist = RNG.uniform(0, 4, N)
@@ -166,11 +175,12 @@ def test_total_reward_weights():
     weights = {"foot_force": 0.11, "foot_velocity": 0.13, "orientation": 0.17, "height": 0.19, "upper_body": 0.23,
                "action_rate": 0.29, "torque": 0.31, "base_acceleration": 0.37, "sideways": 0.41}  # fmt: skip
     cfg = RewardConfig(w_locomotion=2.0, w_distance=0.5, **weights)
-    names = [*weights, "goal", "arrival", "obstacles", "start", "progress", "stall", "late"]
+    names = [*weights, "goal", "arrival", "obstacles", "start", "progress", "stall", "late", "stop"]
     assert sorted(names) == sorted(rewards.LOCOMOTION_TERMS + rewards.DISTANCE_TERMS)
     terms = {k: RNG.uniform(-1, 1, N) for k in names}
     expect = 2.0 * sum(w * terms[k] for k, w in weights.items())
-    expect += 0.5 * sum(terms[k] for k in ("goal", "arrival", "obstacles", "start", "progress", "stall", "late"))
+    dist = ("goal", "arrival", "obstacles", "start", "progress", "stall", "late", "stop")
+    expect += 0.5 * sum(terms[k] for k in dist)
     close(rewards.total_reward(terms, cfg), expect)
 
 
@@ -188,7 +198,15 @@ def test_env_step_reward_terms_recomputed_from_the_mjx_state(env, jit_reset, jit
     action = jax.random.uniform(jax.random.PRNGKey(9), (12,), minval=-0.5, maxval=0.5)
     # the stall and late terms on (off in the paper config), through the traced task values: a stall speed
     # no step reaches and a window over the whole episode make both non-zero here
-    extra = {"stall_weight": -0.3, "stall_speed": 50.0, "late_weight": 2.0, "late_window_s": 20.0}
+    extra = {
+        "stall_weight": -0.3,
+        "stall_speed": 50.0,
+        "late_weight": 2.0,
+        "late_window_s": 20.0,
+        "stop_weight": 0.7,
+        "stop_speed": 0.2,
+        "stop_radius": 50.0,
+    }
     s = s.replace(task=dict(s.task, reward=dict(s.task["reward"], **{k: jnp.float32(v) for k, v in extra.items()})))
     out = jit_step(s, action)
     m = env.mj_model
@@ -235,11 +253,14 @@ def test_env_step_reward_terms_recomputed_from_the_mjx_state(env, jit_reset, jit
     assert to_goal > cfg.scenario.success_radius  # so the stall term is on
     want["stall"] = rc.stall_weight
     want["late"] = rc.late_weight / (1 + to_goal**2)
+    base_speed = np.linalg.norm(d.qvel[:2])
+    want["stop"] = rc.stop_weight * np.exp(-((base_speed / rc.stop_speed) ** 2))
+    assert want["stop"] > 1e-3  # the stop term was not trivially 0
     for k, v in want.items():
         np.testing.assert_allclose(float(out.metrics[k]), v, rtol=2e-3, atol=2e-4, err_msg=k)
     assert max(force) > 1.0 and max(speeds) > 1e-3  # the terms were not trivially 0
     loco = sum(getattr(rc, k) * want[k] for k in ("foot_force", "foot_velocity", "orientation", "height", "upper_body"))
-    dist = sum(want[k] for k in ("goal", "arrival", "obstacles", "start", "progress", "stall", "late"))
+    dist = sum(want[k] for k in ("goal", "arrival", "obstacles", "start", "progress", "stall", "late", "stop"))
     total = rc.w_locomotion * loco + rc.w_distance * dist
     np.testing.assert_allclose(float(out.reward), total, rtol=2e-3, atol=2e-4)
     assert jnp.isfinite(out.reward)

@@ -55,12 +55,19 @@ def test_each_seed_learns_from_its_own_envs_only(cfg, batched):
         np.testing.assert_array_equal(a, np.asarray(b))
 
 
-@pytest.mark.timeout(900)
-def test_seed_study_writes_each_seeds_run(cfg, tmp_path):
-    from mjx_biped.numpy_policy import NumpyPolicy
+@pytest.fixture(scope="module")
+def plain_study(cfg, tmp_path_factory):
     from mjx_biped.seeds import train_seeds
 
-    study = train_seeds(cfg, [0, 5], tmp_path / "study", verbose=False)
+    out = tmp_path_factory.mktemp("plain")
+    return train_seeds(cfg, [0, 5], out / "study", verbose=False), out
+
+
+@pytest.mark.timeout(900)
+def test_seed_study_writes_each_seeds_run(plain_study):
+    from mjx_biped.numpy_policy import NumpyPolicy
+
+    study, tmp_path = plain_study
     assert study.env_steps == 2560 and study.seeds == [0, 5] and not study.stopped
     summary = json.loads((tmp_path / "study" / "seeds.json").read_text())
     assert summary["seeds"] == [0, 5] and len(summary["final"]) == 2 and "commit" in summary
@@ -80,6 +87,34 @@ def test_seed_study_writes_each_seeds_run(cfg, tmp_path):
 
     row = ablation.run_row(tmp_path / "study" / "seed_0")
     assert row["env steps (M)"] == "0.0" and row["to 90% (M / s)"] == "not reached"
+
+
+@pytest.mark.timeout(900)
+def test_a_culled_member_stops_and_the_others_carry_on_as_if_it_had_never_been_there(cfg, plain_study, tmp_path,
+                                                                                    monkeypatch):  # fmt: skip
+    """The rule's verdict forced (seed 0 lags at half the budget; the rule itself: tests/test_culling.py): seed 0
+    stops there with its policy and a summary line, and seed 5, trained on alone in a population of one with
+    its own training state and envs, ends with the weights it has in the study that culled nobody."""
+    from mjx_biped import seeds
+    from mjx_biped.culling import CullRule
+    from mjx_biped.numpy_policy import NumpyPolicy
+
+    judged = []
+    monkeypatch.setattr(seeds, "lagging", lambda scores, rule: judged.append(list(scores)) or [0])
+    study = seeds.train_seeds(cfg, [0, 5], tmp_path / "culled", verbose=False, cull=CullRule(at=(0.5,)))
+    assert len(judged) == 1 and len(judged[0]) == 2 and all(0 <= x <= 1 for x in judged[0])
+    assert list(study.culled) == ["seed_0"] and study.culled["seed_0"]["env_steps"] == 1280
+    assert study.saved_env_steps == 1280 and study.env_steps == 2560
+    d0, d5 = tmp_path / "culled" / "seed_0", tmp_path / "culled" / "seed_5"
+    assert len((d0 / "metrics.csv").read_text().splitlines()) == 2  # header + the call before the cull
+    assert len((d5 / "metrics.csv").read_text().splitlines()) == 3
+    assert NumpyPolicy(d0 / "policy.npz").meta["env_steps"] == 1280
+    assert json.loads((d0 / "summary.json").read_text())["culled"]["saved_env_steps"] == 1280
+    assert json.loads((tmp_path / "culled" / "seeds.json").read_text())["saved_share"] == pytest.approx(0.25)
+    alone, together = NumpyPolicy(d5 / "policy.npz"), NumpyPolicy(plain_study[1] / "study" / "seed_5" / "policy.npz")
+    assert alone.meta["env_steps"] == 2560
+    for a, b in zip(alone.weights, together.weights):
+        np.testing.assert_allclose(a, b, rtol=1e-4, atol=1e-5)
 
 
 def test_seed_study_refuses_bad_inputs(cfg, tmp_path):
@@ -169,7 +204,8 @@ def test_evaluation_rates_per_group_against_numpy():
     n, S = 12, 3
     stats = {"outcome": rng.integers(0, 4, n * S), "fall_cause": rng.integers(0, 4, n * S),
              "reached": rng.random(n * S) < 0.5, "return": rng.normal(size=n * S),
-             "length": rng.integers(1, 400, n * S)}  # fmt: skip
+             "length": rng.integers(1, 400, n * S), "start_distance": rng.uniform(1, 4, n * S),
+             "final_distance": rng.uniform(0, 5, n * S)}  # fmt: skip
     got = evaluation_rates({k: jnp.asarray(v) for k, v in stats.items()}, S)
     for s in range(S):
         mine = lambda k, s=s: stats[k][s::S]  # noqa: E731  (episode i is group i % S)
@@ -177,5 +213,7 @@ def test_evaluation_rates_per_group_against_numpy():
             assert float(got[name][s]) == pytest.approx(np.mean(mine("outcome") == code))
         assert float(got["return"][s]) == pytest.approx(np.mean(mine("return")), rel=1e-6)
         assert float(got["reached"][s]) == pytest.approx(np.mean(mine("reached")))
+        share = [min(1.0, max(0.0, 1 - f / d)) for f, d in zip(mine("final_distance"), mine("start_distance"))]
+        assert float(got["progress"][s]) == pytest.approx(np.mean(share), rel=1e-5)
     one = evaluation_rates({k: jnp.asarray(v) for k, v in stats.items()})
     assert np.shape(one["success"]) == () and float(one["success"]) == pytest.approx(np.mean(stats["outcome"] == 0))
