@@ -58,6 +58,7 @@ def parse(argv: list[str] | None):
         help="a member stops when its score is more than this below the leader's (default 0.3)",
     )
     ap.add_argument("--cull-keep", type=int, default=1, help="at least this many members train on (default 1)")
+    ap.add_argument("--cull-on", default="progress", help="the score: progress (default) or both (with success)")
     ap.add_argument("--name", default="", help="what the RESULTS.md block calls this study")
     ap.add_argument("--report-episodes", type=int, default=20,
                     help="then each member's C-MuJoCo paths and failures (mjx_biped.study_report), this many "
@@ -96,7 +97,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         cfg = load_config(args.config, ov)
         recipe_list = [parse_recipe(r) for r in args.recipe] or None
-        cull = CullRule(tuple(args.cull_at), args.cull_margin, args.cull_keep) if args.cull_at else None
+        cull = CullRule(tuple(args.cull_at), args.cull_margin, args.cull_keep, args.cull_on) if args.cull_at else None
         study = train_seeds(cfg, args.seeds, args.output, args.time_limit, recipe_list=recipe_list, cull=cull)
     except ConfigError as e:
         print(f"error: {e}", file=sys.stderr)
@@ -110,8 +111,9 @@ def main(argv: list[str] | None = None) -> int:
              f"{study.time_to_first_call_s:.0f} s, {study.wall_time_s:.0f} s in all; evaluation: the trainer's, "
              f"{cfg.train.eval_episodes} MJX episodes of the first stage every {cfg.train.eval_every_steps:,} env steps"
              + (f"; stopped: {study.stopped}" if study.stopped else "")
-             + (f"; culled at {args.cull_at} (margin {args.cull_margin:g}): {len(study.culled)} members, "
-                f"{study.saved_env_steps / 1e6:.0f} M member env steps saved" if args.cull_at else ""))  # fmt: skip
+             + (f"; culled at {args.cull_at} (margin {args.cull_margin:g} on {args.cull_on}): {len(study.culled)} "
+                f"members, {study.saved_env_steps / 1e6:.0f} M member env steps saved"
+                if args.cull_at else ""))  # fmt: skip
     append_results(f"Seeds trained together (benchmarks/seeds.py): {cfg.name}, {recipe}",
                    markdown_table(head, rows(study)), notes)  # fmt: skip
     print(markdown_table(head, rows(study)))

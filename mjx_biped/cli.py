@@ -118,12 +118,14 @@ def _join(args) -> bool:
 
 
 def _start(args) -> tuple:
-    """(config, output, resume?, lock, init_from) for this process. In a job, process 0 loads and locks and the
-    others take its config (they neither read nor write a run directory); one's error stops every process."""
+    """(config, output, resume?, lock, init_from, where the job's files go) for this process. In a job, process 0
+    loads and locks and the others take its config (they neither read nor write a run directory, output None);
+    one's error stops every process."""
     from mjx_biped import distributed
 
     if not _join(args):
-        return (*_load(args), args.init_from)
+        cfg, output, resume, lock = _load(args)
+        return cfg, output, resume, lock, args.init_from, str(output)
     import json
 
     import yaml
@@ -134,15 +136,16 @@ def _start(args) -> tuple:
     if args.process_id == 0:
         try:
             cfg, output, resume, lock = _load(args)
-            got = {"config": dump_config(cfg), "resume": resume}
+            got = {"config": dump_config(cfg), "resume": resume, "output": str(output)}
         except ConfigError as e:
             got = {"error": str(e)}
     got = json.loads(distributed.share(json.dumps(got)))
     if "error" in got:
         raise ConfigError("", got["error"] if args.process_id == 0 else f"process 0 stopped: {got['error']}")
     if args.process_id == 0:
-        return cfg, output, resume, lock, args.init_from
-    return config_from_dict(yaml.safe_load(got["config"])), None, got["resume"], None, None
+        return cfg, output, resume, lock, args.init_from, str(output)
+    where = f"{got['output']} (written by process 0, on its host)"
+    return config_from_dict(yaml.safe_load(got["config"])), None, got["resume"], None, None, where
 
 
 @closed_stdout_ends_quietly
@@ -153,7 +156,7 @@ def main(argv: list[str] | None = None) -> int:
     from mjx_biped.distributed import DistributedError
 
     try:
-        cfg, output, resume, lock, init_from = _start(args)
+        cfg, output, resume, lock, init_from, where_out = _start(args)
     except (ConfigError, DistributedError) as e:
         print(f"error: {e}", file=sys.stderr)
         distributed.leave()
@@ -190,7 +193,7 @@ def main(argv: list[str] | None = None) -> int:
         os._exit(3)  # the runtime's shutdown barrier would wait for the dead process, then abort with a trace
     how = f"stopped ({result.stopped})" if result.stopped else "done"
     print(f"{how}: {result.env_steps:,} env steps in {result.wall_time_s:.1f} s "
-          f"(first step after {result.time_to_first_step_s:.1f} s); outputs in {output}")  # fmt: skip
+          f"(first step after {result.time_to_first_step_s:.1f} s); outputs in {where_out}")  # fmt: skip
     code = 130 if result.stopped == "interrupted" else 0
     distributed.leave()
     if result.stopped:

@@ -11,6 +11,7 @@ value) raises :class:`ConfigError` naming the field, in one line.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import types
 import typing
@@ -408,6 +409,10 @@ class TrainConfig:
     keep_checkpoints: int = field(3, **_AT_LEAST_1)
     # training iterations fused into one compiled call (fewer host round trips)
     iterations_per_call: int = field(0, **_NONNEG)  # 0: chosen from log_every_steps
+    # with iterations_per_call 0: a call after the first (one iteration) runs about this long at most, so that
+    # progress shows every so often on a CPU too, where one iteration of the paper config is 20-30 s (0: calls
+    # of log_every_steps env steps only; a job of several processes always uses those)
+    call_seconds: float = field(30.0, ge=0)
     # deterministic-policy evaluation in MJX on fixed episodes (0: off)
     eval_every_steps: int = field(0, **_NONNEG)
     eval_episodes: int = field(64, **_AT_LEAST_1)
@@ -509,6 +514,10 @@ class Config:
 def check_trainable(cfg: Config) -> None:
     """What a training run needs beyond :meth:`Config.validate`: every stage's layouts keep the destination
     and the start clear of obstacles (ConfigError naming the field and the stage)."""
+    for i in range(max(1, len(cfg.curriculum.stages))):
+        env = stage_env(cfg.env, cfg.curriculum, i) if cfg.curriculum.stages else cfg.env
+        where = f"curriculum.stages[{i}].set.scenario" if cfg.curriculum.stages else "env.scenario"
+        _check_layouts_reachable(env.scenario, where)
     if cfg.env.scenario.kind != "paper":
         return
     try:
@@ -521,6 +530,30 @@ def check_trainable(cfg: Config) -> None:
             env.scenario.check_reach(env.episode_length * env.sim.control_dt)
         except ConfigError as e:
             raise ConfigError(f"curriculum.stages[{i}].set.scenario.{e.field}", e.message) from None
+
+
+REACH_DRAWS = 200  # layouts a training check draws of each stage
+
+
+@functools.lru_cache(maxsize=64)  # the members of a population share their layouts' config
+def _check_layouts_reachable(scenario: ScenarioConfig, where: str) -> None:
+    """ConfigError when one of :data:`REACH_DRAWS` layouts the config draws (NumPy, fixed seeds) leaves no way to the
+    destination for the robot (an enclosed destination, a gap narrower than the robot)."""
+    import numpy as np
+
+    from mjx_biped import scenario as scenario_lib
+    from mjx_biped import shortest_path
+
+    draw = scenario_lib.sample_paper_numpy if scenario.kind == "paper" else scenario_lib.sample_random_numpy
+    for seed in range(REACH_DRAWS):
+        sc = draw(np.random.default_rng([seed, 0x5A7]), scenario)
+        if not shortest_path.reachable(sc):
+            xy = lambda a: np.round(np.asarray(a, np.float64), 2).tolist()  # noqa: E731
+            fix = "move the obstacles apart" if scenario.kind == "paper" else "widen min_gap or wall_gap, or fewer " \
+                "obstacles (obstacle_count)"  # fmt: skip
+            raise ConfigError(where, f"layout {seed} of the {REACH_DRAWS} it draws leaves no way to the destination "
+                              f"{xy(sc.goal_xy)} for a robot {2 * shortest_path.INFLATE:g} m wide (obstacles "
+                              f"{xy(sc.obstacles_xy[sc.obstacle_active])}): {fix}")  # fmt: skip
 
 
 def stage_env(env: EnvConfig, curriculum: CurriculumConfig, stage: int) -> EnvConfig:

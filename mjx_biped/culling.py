@@ -7,11 +7,13 @@ rule's checkpoints (shares of the budget), every member is scored on the study's
 members whose score lies more than ``margin`` below the leader's stop there; the others train on, faster
 (a smaller batch), to the end.
 
-The score is ``(success + progress) / 2`` (:func:`score`): the evaluation's success rate and its mean
-progress share (:func:`mjx_biped.episode.progress_share`, how much of the way to the destination an episode
-covered), each in [0, 1]. Neither depends on the reward, so members trained on other rewards and layouts
-compare on it; progress parts the members long before any succeeds. Pure functions over plain numbers:
-:func:`replay` runs the same rule over a finished study's logged curves.
+The score (:data:`SCORES`) is the evaluation's mean progress share (:func:`mjx_biped.episode.progress_share`,
+how much of the way to the destination an episode covered, in [0, 1]), or its mean with the success rate.
+Neither depends on the reward, so members trained on other rewards and layouts compare on it, and progress
+parts the members long before any succeeds. Success in the score stops late learners: replayed over
+screens 3 and 4 (benchmarks/cull_replay.py, RESULTS.md) it stopped members that went on to arrive, where
+progress alone did not. Pure functions over plain numbers: :func:`replay` runs the same rule over a
+finished study's logged curves.
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ class CullRule:
     at: tuple[float, ...]  # shares of the budget (0, 1) at which members are judged, increasing
     margin: float = 0.3  # a member stops when its score is more than this below the leader's
     keep: int = 1  # at least this many members train on
+    on: str = "progress"  # the score (:data:`SCORES`)
 
     def __post_init__(self):
         if not self.at or any(not 0.0 < a < 1.0 for a in self.at) or list(self.at) != sorted(set(self.at)):
@@ -37,11 +40,17 @@ class CullRule:
             raise ConfigError("--cull-margin", f"must be in (0, 1] (scores are in [0, 1]), got {self.margin}")
         if self.keep < 1:
             raise ConfigError("--cull-keep", f"must be >= 1, got {self.keep}")
+        if self.on not in SCORES:
+            raise ConfigError("--cull-on", f"one of {list(SCORES)}, got {self.on!r}")
+
+    def score(self, success: float, progress: float) -> float:
+        """The member's score from its evaluation's success rate and mean progress share (:data:`SCORES`)."""
+        return SCORES[self.on](float(success), float(progress))
 
 
-def score(success: float, progress: float) -> float:
-    """(success + progress) / 2: 1 for an evaluation that succeeds everywhere, 0 for one that never moves."""
-    return 0.5 * (float(success) + float(progress))
+# progress: the share of the way covered (a member that stands before an obstacle scores low, one that
+# arrives late does not); both: (success + progress) / 2, which also ranks the members that already arrive
+SCORES = {"progress": lambda success, progress: progress, "both": lambda success, progress: 0.5 * (success + progress)}
 
 
 def lagging(scores: Sequence[float], rule: CullRule) -> list[int]:

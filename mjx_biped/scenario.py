@@ -287,7 +287,10 @@ START_CLEARANCE = 0.2
 
 
 def _check_clear(sc: Scenario, where: str) -> None:
-    """ScenarioFileError when the destination lies inside an active obstacle or the start touches one."""
+    """ScenarioFileError when the destination lies inside an active obstacle, the start touches one, or no way
+    leads from the start to the destination for the robot (:func:`mjx_biped.shortest_path.reachable`)."""
+    from mjx_biped import shortest_path
+
     for i, (xy, r, on) in enumerate(zip(sc.obstacles_xy, sc.obstacle_radius, sc.obstacle_active)):
         if not on:
             continue
@@ -299,6 +302,11 @@ def _check_clear(sc: Scenario, where: str) -> None:
                 raise ScenarioFileError(f"{where}: the {what} {at} is {gap:.2f} m from the centre of obstacle {i} "
                                         f"{centre} (radius {float(r):g}): it needs more than {need:.2f} m, else "
                                         f"{why}")  # fmt: skip
+    if not shortest_path.reachable(sc):
+        at, start = [round(float(v), 3) for v in sc.goal_xy], [round(float(v), 3) for v in sc.start_xy]
+        width = 2 * shortest_path.INFLATE
+        raise ScenarioFileError(f"{where}: no way leads from the start {start} to the destination {at}: the obstacles "
+                                f"enclose it or leave gaps narrower than the robot ({width:g} m)")  # fmt: skip
 
 
 def load_scenario_file(path: str | Path, num_slots: int) -> Scenario:

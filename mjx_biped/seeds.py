@@ -47,7 +47,7 @@ from brax.training.agents.ppo import networks as ppo_networks
 from mjx_biped import atomic, ppo_iteration, provenance, recipes, run_lock, symmetry
 from mjx_biped.brax_adapter import TrainingWrapper
 from mjx_biped.config import Config, ConfigError, check_trainable, dump_config
-from mjx_biped.culling import CullRule, checkpoint_due, lagging, points_passed, score
+from mjx_biped.culling import CullRule, checkpoint_due, lagging, points_passed
 from mjx_biped.curriculum import Curriculum
 from mjx_biped.env import BipedEnv
 from mjx_biped.metrics_log import MetricsLog, Stopwatch, eval_columns, fmt_steps, record_marks
@@ -212,7 +212,7 @@ def _study(cfg: Config, members: list[recipes.Member], out: Path, time_limit_s: 
         f"{fmt_steps(target)} env steps per member")  # fmt: skip
     if cull is not None:
         say(f"culling: at {', '.join(f'{a:.0%}' for a in cull.at)} of the budget, members more than {cull.margin:g} "
-            f"below the leader's score stop (at least {cull.keep} kept)")  # fmt: skip
+            f"below the leader's {cull.on} score stop (at least {cull.keep} kept)")  # fmt: skip
     state = _Loop(cfg, b, out, logs, clock, say, cull)
     try:
         state.run(time_limit_s)
@@ -290,7 +290,7 @@ class _Loop:
         if self.cull is None or not checkpoint_due(self.cull, self.judged, self.steps, self.target):
             return rep, env_state
         self.judged = points_passed(self.cull, self.steps, self.target)
-        scores = [score(ev["success"][k], ev["progress"][k]) for k in range(len(self.active))]
+        scores = [self.cull.score(ev["success"][k], ev["progress"][k]) for k in range(len(self.active))]
         drop = lagging(scores, self.cull)
         leader = max(scores)
         self.say(

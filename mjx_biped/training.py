@@ -12,8 +12,9 @@ averaged with collectives as Brax does under pmap), an env that auto-resets
 with fresh randomness, the curriculum's task values written into the env
 state between calls, orbax checkpoints of the whole training state, logs.
 
-A compiled call runs ``iterations_per_call`` PPO iterations (a traced count,
-so the last, shorter call needs no second compile). The host waits for it by
+A compiled call runs up to ``iterations_per_call`` PPO iterations (a traced count,
+so a shorter call needs no second compile; :mod:`mjx_biped.call_size` sizes them
+by time too). The host waits for it by
 polling, so SIGTERM and Ctrl-C are seen within a fraction of a second even
 when a call takes minutes on a CPU: the run then checkpoints the state of the
 last finished call and stops.
@@ -43,6 +44,7 @@ from brax.training.agents.ppo import networks as ppo_networks
 from mjx_biped import atomic, distributed, faults, ppo_iteration, provenance, run_dir, run_lock, symmetry
 from mjx_biped import checkpoint as ckpt
 from mjx_biped.brax_adapter import TrainingWrapper
+from mjx_biped.call_size import CallSizer
 from mjx_biped.config import Config, ConfigError, config_to_dict, dump_config
 from mjx_biped.curriculum import Curriculum
 from mjx_biped.env import BipedEnv
@@ -124,7 +126,7 @@ class _RunState:
     wall_before: float  # wall-clock of earlier sessions of this run (resume)
     marks: dict  # first time evaluation success reached each of SUCCESS_MARKS
     total_iters: int
-    num_calls: int
+    sizer: CallSizer
     settled: int  # episode statistics are left blank up to here (after a resume)
     task: object
     rep: object = None  # the training state on the devices
@@ -138,6 +140,13 @@ class _RunState:
     done_iters: int = 0
     first_step_s: float = float("nan")
     call_times: list = dataclasses.field(default_factory=list)
+    call_iters: list = dataclasses.field(default_factory=list)  # iterations of each call
+
+    def steady_per_iteration(self) -> float | None:
+        """Median seconds per iteration of the calls after the first (its compile left out)."""
+        per = [s / n for s, n in zip(self.call_times[1:], self.call_iters[1:]) if n]
+        return float(np.median(per)) if per else None
+
     metrics: dict = dataclasses.field(default_factory=dict)
     warned: set = dataclasses.field(default_factory=set)
     dropped: bool = False
@@ -235,6 +244,14 @@ class Trainer:
         return env_state.replace(task=new)
 
     # ---------------------------------------------------------- evaluation
+    def _sizer(self) -> CallSizer:
+        """Calls sized by time (train.call_seconds) unless the config fixes their size or a job's processes must
+        all run the same count."""
+        t, most = self.cfg.train, self.layout.iterations_per_call
+        if t.iterations_per_call or jax.process_count() > 1:
+            return CallSizer.fixed(most)
+        return CallSizer(most, t.call_seconds)
+
     def _build_eval(self):
         from mjx_biped.mjx_rollout import evaluation_rates, run_episodes
 
@@ -263,7 +280,8 @@ class Trainer:
         # in a job every process takes SIGTERM as a stop of the job (the processes agree on it after each call)
         stop = StopFlag(enabled=rs.out is not None or jax.process_count() > 1)
         try:
-            for call in range(rs.num_calls):
+            call = 0
+            while rs.done_iters < rs.total_iters:
                 got = self._call(rs, call, stop)
                 if got is None:
                     break
@@ -274,10 +292,11 @@ class Trainer:
                     self._next_stage(rs, evaluated)
                 if jax.process_count() > 1 and distributed.any_process(stop.flag) and not stop.flag:
                     stop.flag, stop.why = True, "another process of the job stopped"
-                self._checkpoint_if_due(rs, last=call == rs.num_calls - 1 or stop.flag)
+                self._checkpoint_if_due(rs, last=rs.done_iters >= rs.total_iters or stop.flag)
                 if stop.flag:
                     self._log(f"{stop.why}: checkpoint saved, stopping")
                     break
+                call += 1
         except KeyboardInterrupt:
             stop.why = "interrupted"
             raise
@@ -360,7 +379,7 @@ class Trainer:
         # lengths), the episodes that end are the short ones alone, a false dip in the curve; left blank
         envs = t.num_envs * jax.process_count()  # env steps count every process's envs
         rs = _RunState(out=out, mngr=mngr, log=log, clock=self._clock, start_step=start_step, wall_before=wall_before,
-                       marks=marks, total_iters=total_iters, num_calls=math.ceil(total_iters / lay.iterations_per_call),
+                       marks=marks, total_iters=total_iters, sizer=self._sizer(),
                        settled=start_step + 2 * cfg.env.episode_length * envs if self.resume else start_step,
                        task=self.curriculum.task())  # fmt: skip
         rs.steps = rs.last_ckpt = rs.last_eval = start_step
@@ -384,8 +403,12 @@ class Trainer:
             f"{cfg.name}: {t.num_envs:,} envs on {lay.num_devices} x {self.devices[0].device_kind}"
             + (f" in each of {jax.process_count()} processes" if jax.process_count() > 1 else "")
             + f", {self.env.simulator}, {lay.steps_per_iteration:,} env steps/iteration, "
-            f"{plural(lay.iterations_per_call, 'iteration')}/call, {plural(rs.num_calls, 'call')}"
-        )
+            + (f"up to {plural(lay.iterations_per_call, 'iteration')}/call (about {rs.sizer.seconds:g} s each, the "
+               f"first one iteration), {plural(rs.total_iters, 'iteration')} in all"
+               if rs.sizer.seconds > 0 and lay.iterations_per_call > 1 else
+               f"{plural(lay.iterations_per_call, 'iteration')}/call, "
+               f"{plural(math.ceil(rs.total_iters / lay.iterations_per_call), 'call')}")
+        )  # fmt: skip
         if target - rs.start_step != max(t.num_timesteps - rs.start_step, 0):
             self._log(f"train.num_timesteps {t.num_timesteps:,} rounds up to whole iterations: {target:,} env steps "
                       f"({plural(rs.total_iters, 'iteration')} of {lay.steps_per_iteration:,})")  # fmt: skip
@@ -401,7 +424,7 @@ class Trainer:
     def _call(self, rs: _RunState, call: int, stop: StopFlag):
         """One compiled call: (sums, loss metrics, its env steps, seconds), or None when a stop dropped it."""
         lay = self.layout
-        n_iters = min(lay.iterations_per_call, rs.total_iters - rs.done_iters)
+        n_iters = rs.sizer.next(rs.total_iters - rs.done_iters)
         if call == 0:
             self._log("compiling the training step and running its first call ...")
         t_call = time.monotonic()
@@ -420,6 +443,8 @@ class Trainer:
         rs.host_ts = distributed.fetch(rs.rep)
         dt = time.monotonic() - t_call
         rs.call_times.append(dt)
+        rs.call_iters.append(n_iters)
+        rs.sizer.took(n_iters, dt, compiled=call == 0)
         rs.done_iters += n_iters
         rs.steps += n_iters * lay.steps_per_iteration
         faults.point("call", str(rs.steps))
@@ -436,7 +461,7 @@ class Trainer:
         if rs.steps <= rs.settled:
             row = _without_episodes(row)
         evaluated = None
-        if evaluate is not None and (rs.steps - rs.last_eval >= t.eval_every_steps or call == rs.num_calls - 1):
+        if evaluate is not None and (rs.steps - rs.last_eval >= t.eval_every_steps or rs.done_iters >= rs.total_iters):
             key_task = distributed.put((rs.eval_key(t.seed), rs.task), NamedSharding(self.mesh, P()))
             ev = distributed.fetch(evaluate(params_of(rs.rep), *key_task))
             row.update(eval_columns(ev))
@@ -450,7 +475,7 @@ class Trainer:
         if rs.log is not None:
             rs.log.write(row)
             # steady rate: the calls after the first (its compile left out)
-            first = lay.steps_per_iteration * min(lay.iterations_per_call, rs.total_iters)
+            first = lay.steps_per_iteration * rs.call_iters[0]
             rate = (rs.steps - rs.start_step - first) / sum(rs.call_times[1:]) if len(rs.call_times) > 1 else None
             line = rs.log.progress(row, rate, self.curriculum.describe())
             self._log(line + (f" | episode statistics from {rs.settled:,} env steps on (the resume cut every "
@@ -485,7 +510,6 @@ class Trainer:
         self.replica_spread = _replica_spread(rs.rep.params) if not rs.dropped else None
         if self.replica_spread:
             self._log(f"warning: the devices' copies of the parameters differ by up to {self.replica_spread:.3g}")
-        steady = float(np.median(rs.call_times[1:])) if len(rs.call_times) > 1 else None
         out = rs.out
         # host arrays: a device op here would queue behind a dropped call and hold the stop for its whole length
         result = TrainResult(
@@ -494,23 +518,24 @@ class Trainer:
             checkpoint_dir=(out / run_dir.CHECKPOINTS) if out else None, history=rs.history, stopped=stopped,
         )  # fmt: skip
         if out is not None:
-            self._finish(result, rs.wall_before, rs.call_times, steady, rs.marks)
+            self._finish(result, rs)
         return result
 
-    def _finish(self, result: TrainResult, wall_before: float, call_times: list, steady, marks: dict) -> None:
+    def _finish(self, result: TrainResult, rs: _RunState) -> None:
         """The run directory's plots, summary.json and (unless asked not to) policy.npz."""
         from mjx_biped.plotting import learning_curves
 
-        out, cfg, lay = result.output, self.cfg, self.layout
+        out, cfg, lay, marks = result.output, self.cfg, self.layout, rs.marks
         learning_curves(out / "metrics.csv", out / "learning_curves.png", title=cfg.name)
-        run_wall = wall_before + result.wall_time_s
+        run_wall = rs.wall_before + result.wall_time_s
+        per_iter = rs.steady_per_iteration()
         summary = {
             "env_steps": result.env_steps,
             "wall_time_s": result.wall_time_s,
             "run_wall_time_s": run_wall,
             "time_to_first_step_s": _finite(result.time_to_first_step_s),
-            "compile_estimate_s": _finite(call_times[0] - steady) if steady else None,
-            "steady_sps": lay.steps_per_call / steady if steady else None,
+            "compile_estimate_s": _finite(rs.call_times[0] - per_iter * rs.call_iters[0]) if per_iter else None,
+            "steady_sps": lay.steps_per_iteration / per_iter if per_iter else None,
             "impl": self.env.impl,
             "num_devices": lay.num_devices,
             "curriculum": self.curriculum.to_meta() if self.curriculum.active else None,

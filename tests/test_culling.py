@@ -3,7 +3,7 @@
 import pytest
 
 from mjx_biped.config import ConfigError
-from mjx_biped.culling import CullRule, lagging, replay, score
+from mjx_biped.culling import CullRule, lagging, replay
 
 
 def test_members_more_than_the_margin_behind_the_leader_stop_and_at_least_keep_stay():
@@ -11,12 +11,15 @@ def test_members_more_than_the_margin_behind_the_leader_stop_and_at_least_keep_s
     assert lagging([0.9, 0.55, 0.61, 0.2], rule) == [1, 3]  # 0.6 is the line: 0.61 stays
     assert lagging([0.5, 0.5, 0.5], rule) == []  # nobody behind: nobody stops
     assert lagging([0.9, 0.1, 0.2, 0.0], CullRule(at=(0.5,), margin=0.3, keep=3)) == [3]  # the worst goes first
-    assert score(1.0, 1.0) == 1.0 and score(0.0, 0.4) == 0.2
+    assert CullRule(at=(0.5,)).score(0.9, 0.4) == 0.4  # progress alone, by default
+    both = CullRule(at=(0.5,), on="both")
+    assert both.score(1.0, 1.0) == 1.0 and both.score(0.0, 0.4) == 0.2
 
 
 def test_bad_rules_are_one_line():
     bad = (({"at": ()}, "--cull-at"), ({"at": (0.5, 0.4)}, "--cull-at"), ({"at": (1.0,)}, "--cull-at"),
-           ({"at": (0.5,), "margin": 0.0}, "--cull-margin"), ({"at": (0.5,), "keep": 0}, "--cull-keep"))  # fmt: skip
+           ({"at": (0.5,), "margin": 0.0}, "--cull-margin"), ({"at": (0.5,), "keep": 0}, "--cull-keep"),
+           ({"at": (0.5,), "on": "return"}, "--cull-on"))  # fmt: skip
     for kwargs, field in bad:
         with pytest.raises(ConfigError, match=field):
             CullRule(**kwargs)

@@ -75,5 +75,5 @@ def test_each_line_parses_and_its_config_and_recipes_load(words, monkeypatch):
         _, pairs = parse_recipe(text)
         check_trainable(load_config(ns.config, [*overrides, *pairs]))  # every key a field, every layout trainable
     if getattr(ns, "cull_at", None):
-        CullRule(tuple(ns.cull_at), ns.cull_margin, ns.cull_keep)
+        CullRule(tuple(ns.cull_at), ns.cull_margin, ns.cull_keep, ns.cull_on)
     assert cfg.train.num_envs > 0

@@ -161,7 +161,7 @@ def test_step_counts_round_to_whole_iterations_and_json_has_no_nan(smoke_run, tm
     r = subprocess.run([sys.executable, str(ROOT / "train.py"), "--config", "smoke", "--output", "zero",
                         "--num-timesteps", "0"], capture_output=True, text=True, timeout=600, cwd=tmp_path)  # fmt: skip
     assert r.returncode == 0, r.stderr[-2000:]
-    assert "0 calls" in r.stdout
+    assert "0 iterations in all" in r.stdout
     json.loads((tmp_path / "zero" / "summary.json").read_text(), parse_constant=lambda c: pytest.fail(c))
 
 

@@ -119,6 +119,8 @@ def test_a_killed_job_resumes_from_its_checkpoint_on_both_processes(tmp_path):
     again = _wait_all([_start(_cli(tmp_path, port, i, "--resume", str(run)), _env(1), tmp_path) for i in (0, 1)])
     for rc, text in again:
         assert rc == 0, text[-3000:]
+    # each process says where the job's files are: process 1 writes none of them, but names them
+    assert f"outputs in {run}\n" in again[0][1] and f"outputs in {run} (written by process 0" in again[1][1]
     steps = [int(float(r["env_steps"])) for r in csv_rows(run / "metrics.csv")]
     # a job's iteration counts both processes' env steps: 2 x 8 envs x 10 steps x 2 unrolls = 320
     assert steps == [320, 640], steps  # continued from the checkpoint (320), each row once

@@ -27,10 +27,11 @@ def test_last_call_is_shorter_and_success_marks_survive_a_resume(tmp_path, monke
     from mjx_biped.training import Trainer
 
     out = tmp_path / "run"
-    # 3 iterations of 640 env steps, 2 per call: the second call runs 1 (a traced count, no second program)
+    # 3 iterations of 640 env steps, 2 per call: the second call runs 1 (a traced count, no second program);
+    # calls by env steps alone (call_seconds 0: the first call is not cut to one iteration)
     cfg = load_config("smoke", ["train.num_timesteps=1920", "train.log_every_steps=1280", "train.eval_every_steps=640",
                                 "env.episode_length=40", "train.checkpoint_every_steps=640",
-                                "env.sim.impl=jax"])  # fmt: skip
+                                "env.sim.impl=jax", "train.call_seconds=0"])  # fmt: skip
     monkeypatch.setattr(Trainer, "_build_eval", _fake_eval([0.6, 0.93]))
     result = Trainer(cfg, out, verbose=False, export=False).run()
     assert [r["env_steps"] for r in result.history] == [1280.0, 1920.0] and result.env_steps == 1920
@@ -49,11 +50,30 @@ def test_last_call_is_shorter_and_success_marks_survive_a_resume(tmp_path, monke
     assert opt_count(1920) == 3 * 4 * 2
     # a resume keeps the first times (a later, higher success adds 0.95, moves none of the others)
     cfg2 = load_config("smoke", ["train.num_timesteps=3200", "train.log_every_steps=1280", "train.eval_every_steps=640",
-                                 "env.episode_length=40", "env.sim.impl=jax"])  # fmt: skip
+                                 "env.episode_length=40", "env.sim.impl=jax", "train.call_seconds=0"])  # fmt: skip
     monkeypatch.setattr(Trainer, "_build_eval", _fake_eval([0.97, 0.99]))
     Trainer(cfg2, out, resume=True, verbose=False, export=False).run()
     again = json.loads((out / "summary.json").read_text())["eval_success_first_reached"]
     assert {k: again[k] for k in marks} == marks and again["0.95"]["env_steps"] == 3200
+
+
+@pytest.mark.timeout(600)
+def test_calls_sized_by_time_log_after_one_iteration_then_as_many_as_fit(tmp_path):
+    """train.call_seconds: the first call runs one iteration, each later one as many as fit the seconds at the
+    measured rate (here too few for two: one each), never more than log_every_steps; the same env steps."""
+    from mjx_biped import load_config
+    from mjx_biped.training import Trainer
+
+    sets = ["train.num_timesteps=1920", "train.log_every_steps=1920", "env.episode_length=40", "env.sim.impl=jax",
+            "train.eval_every_steps=0"]  # fmt: skip
+    timed = Trainer(load_config("smoke", [*sets, "train.call_seconds=0.001"]), tmp_path / "a", verbose=False,
+                    export=False).run()  # fmt: skip
+    assert [r["env_steps"] for r in timed.history] == [640.0, 1280.0, 1920.0]
+    whole = Trainer(load_config("smoke", [*sets, "train.call_seconds=0"]), tmp_path / "b", verbose=False,
+                    export=False).run()  # fmt: skip
+    assert [r["env_steps"] for r in whole.history] == [1920.0]
+    summary = json.loads((tmp_path / "a" / "summary.json").read_text())
+    assert summary["steady_sps"] > 0 and summary["compile_estimate_s"] is not None
 
 
 def _counts(opt_state):

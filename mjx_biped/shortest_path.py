@@ -1,0 +1,114 @@
+"""The shortest way round a layout's obstacles to the destination, for MJX (inside jit, vmapped) and NumPy alike.
+
+A visibility graph over the floor: each active obstacle, grown by the robot's half-width (``inflate``), gets
+``K`` corners on a circle just outside it (the polygon they make contains the grown circle), and the
+destination is one more node. Two points see each other when the segment between them keeps clear of every
+grown obstacle. :func:`plan` computes, once per layout (at reset), every node's distance to the destination
+along the graph (Bellman-Ford: ``n_nodes - 1`` rounds of min-plus over a fixed-size matrix, so the shapes are
+static); :func:`way` then gives, for any base position, the length of the shortest way from there and its
+first leg's direction (towards the next corner, or the destination when it is in sight).
+
+Corners inside another grown obstacle, and points from which nothing is in sight, are infinitely far: a
+destination enclosed by obstacles, or behind a gap narrower than the robot, has no finite way from the start
+(:func:`reachable`). The length is that of the polygon path, at most ``1 / cos(pi / K)`` of the true
+geodesic along each arc (K = 12: 3.5 %), exact on open floor (the straight line).
+
+Every function takes the array namespace ``xp`` (numpy or jax.numpy) and uses elementwise and reduction
+operations only; obstacle slots are fixed, inactive ones take no part.
+"""
+
+from __future__ import annotations
+
+from typing import Any, NamedTuple
+
+import numpy as np
+
+CORNERS = 12  # per obstacle
+INFLATE = 0.2  # m: the robot's half-width round its legs (scenario.START_CLEARANCE)
+FAR = 1e6  # stands for "no way" (finite, so that sums and mins stay finite in float32)
+
+
+class Plan(NamedTuple):
+    """A layout's graph and every node's distance to the destination (a pytree: goes in an env state)."""
+
+    nodes: Any  # (M, 2) corners of every obstacle slot, then the destination (M = N * K + 1)
+    usable: Any  # (M,) bool: an active obstacle's corner clear of every other grown obstacle, or the destination
+    to_goal: Any  # (M,) length of the shortest way from each node to the destination (>= FAR: none)
+
+
+def _grown(scenario, inflate, xp):
+    """(centres (N, 2), grown radii (N,), active (N,)) of the obstacles."""
+    return scenario.obstacles_xy, scenario.obstacle_radius + inflate, scenario.obstacle_active
+
+
+def corners(centres, radii, k: int = CORNERS, xp=np):
+    """(N * K, 2): K points per obstacle on the circle of radius ``r / cos(pi / K)`` (the polygon through them
+    contains the circle of radius r), obstacle by obstacle."""
+    angle = 2.0 * np.pi * np.arange(k) / k
+    ring = np.stack([np.cos(angle), np.sin(angle)], axis=-1)  # (K, 2)
+    pts = centres[:, None, :] + (radii / np.cos(np.pi / k))[:, None, None] * ring[None]
+    return xp.reshape(pts, (-1, 2))
+
+
+def clear(a, b, centres, radii, active, xp=np):
+    """Whether the segments a -> b (broadcast over leading axes, last axis x-y) keep clear of every active
+    grown obstacle: the segment's nearest point to each centre is at least its radius away."""
+    d = b - a
+    length2 = xp.sum(d * d, axis=-1, keepdims=True)
+    rel = centres - a[..., None, :]  # (..., N, 2)
+    t = xp.clip(xp.sum(rel * d[..., None, :], axis=-1) / xp.maximum(length2, 1e-12), 0.0, 1.0)  # (..., N)
+    nearest = a[..., None, :] + t[..., None] * d[..., None, :]
+    gap2 = xp.sum((nearest - centres) ** 2, axis=-1)
+    return xp.all((gap2 >= radii**2 * (1.0 - 1e-6)) | ~active, axis=-1)
+
+
+def inside(points, centres, radii, active, xp=np):
+    """(...,) bool: the points lie inside some active grown obstacle."""
+    gap2 = xp.sum((points[..., None, :] - centres) ** 2, axis=-1)
+    return xp.any((gap2 < radii**2 * (1.0 - 1e-6)) & active, axis=-1)
+
+
+def plan(scenario, inflate: float = INFLATE, k: int = CORNERS, xp=np) -> Plan:
+    """Every graph node's distance to ``scenario``'s destination round its grown obstacles (see the module)."""
+    centres, radii, active = _grown(scenario, inflate, xp)
+    n = centres.shape[0]
+    pts = xp.concatenate([corners(centres, radii, k, xp), scenario.goal_xy[None, :]], axis=0)  # (M, 2)
+    owner_on = xp.repeat(active, k) if n else xp.zeros((0,), bool)
+    usable = xp.concatenate([owner_on & ~inside(pts[:-1], centres, radii, active, xp), xp.ones((1,), bool)])
+    sees = clear(pts[:, None, :], pts[None, :, :], centres, radii, active, xp)
+    # a destination closer to an obstacle than the robot's half-width is still a place to walk to: the obstacles
+    # it touches take no part in what sees it
+    near_goal = xp.sum((scenario.goal_xy - centres) ** 2, axis=-1) < radii**2
+    to_dest = clear(pts, xp.broadcast_to(scenario.goal_xy, pts.shape), centres, radii, active & ~near_goal, xp)
+    last = np.arange(pts.shape[0]) == pts.shape[0] - 1
+    sees = xp.where(last[None, :], to_dest[:, None], xp.where(last[:, None], to_dest[None, :], sees))
+    sees = sees & usable[:, None] & usable[None, :]
+    step = xp.where(sees, xp.linalg.norm(pts[:, None, :] - pts[None, :, :], axis=-1), FAR)
+    to_goal = xp.where(last, 0.0, FAR).astype(pts.dtype)
+    for _ in range(pts.shape[0] - 1):  # Bellman-Ford: M is static (slots x corners), unrolled or looped alike
+        to_goal = xp.minimum(to_goal, xp.min(step + to_goal[None, :], axis=1))
+    return Plan(pts, usable, to_goal)
+
+
+def way(p, scenario, the_plan: Plan, inflate: float = INFLATE, xp=np):
+    """(length, direction): the shortest way from base position ``p`` (2,) to the destination, and the unit
+    direction of its first leg (towards the next corner or the destination; (0, 0) where none is in sight or
+    at the destination). A point inside a grown obstacle sees what its nearest clear point would: the
+    obstacle it touches is left out of its own sight test, so that a robot brushing an obstacle keeps a way."""
+    centres, radii, active = _grown(scenario, inflate, xp)
+    touching = xp.sum((p - centres) ** 2, axis=-1) < radii**2
+    sees = clear(p[None, :], the_plan.nodes, centres, radii, active & ~touching, xp) & the_plan.usable
+    legs = xp.linalg.norm(the_plan.nodes - p[None, :], axis=-1)
+    total = xp.where(sees, legs + the_plan.to_goal, FAR)
+    best = xp.argmin(total)
+    length = xp.minimum(total[best], FAR)
+    leg = the_plan.nodes[best] - p
+    norm = xp.linalg.norm(leg)
+    direction = xp.where((norm > 1e-6) & (length < FAR), leg / xp.maximum(norm, 1e-6), xp.zeros((2,), leg.dtype))
+    return length, direction
+
+
+def reachable(scenario, inflate: float = INFLATE) -> bool:
+    """Whether a layout's destination can be reached from its start by a robot of half-width ``inflate`` (NumPy)."""
+    length, _ = way(np.asarray(scenario.start_xy, np.float64), scenario, plan(scenario, inflate), inflate)
+    return bool(length < FAR)
