@@ -512,24 +512,19 @@ class Config:
 
 
 def check_trainable(cfg: Config) -> None:
-    """What a training run needs beyond :meth:`Config.validate`: every stage's layouts keep the destination
-    and the start clear of obstacles (ConfigError naming the field and the stage)."""
-    for i in range(max(1, len(cfg.curriculum.stages))):
-        env = stage_env(cfg.env, cfg.curriculum, i) if cfg.curriculum.stages else cfg.env
-        where = f"curriculum.stages[{i}].set.scenario" if cfg.curriculum.stages else "env.scenario"
+    """What a training run needs beyond :meth:`Config.validate`: the base config's and every stage's layouts keep
+    the destination and the start clear of obstacles and leave a way between them (ConfigError naming the field
+    and the stage)."""
+    envs = [("env.scenario", cfg.env)]
+    envs += [(f"curriculum.stages[{i}].set.scenario", stage_env(cfg.env, cfg.curriculum, i))
+             for i in range(len(cfg.curriculum.stages))]  # fmt: skip
+    for where, env in envs:
+        if env.scenario.kind == "paper":
+            try:
+                env.scenario.check_reach(env.episode_length * env.sim.control_dt)
+            except ConfigError as e:
+                raise ConfigError(f"{where}.{e.field}", e.message) from None
         _check_layouts_reachable(env.scenario, where)
-    if cfg.env.scenario.kind != "paper":
-        return
-    try:
-        cfg.env.scenario.check_reach(cfg.env.episode_length * cfg.env.sim.control_dt)
-    except ConfigError as e:
-        raise ConfigError(f"env.scenario.{e.field}", e.message) from None
-    for i in range(len(cfg.curriculum.stages)):
-        try:
-            env = stage_env(cfg.env, cfg.curriculum, i)
-            env.scenario.check_reach(env.episode_length * env.sim.control_dt)
-        except ConfigError as e:
-            raise ConfigError(f"curriculum.stages[{i}].set.scenario.{e.field}", e.message) from None
 
 
 REACH_DRAWS = 200  # layouts a training check draws of each stage

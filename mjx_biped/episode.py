@@ -161,7 +161,7 @@ def progress_share(start_distance, final_distance, xp=np):
     """clip(1 - d_end / d_start, 0, 1): the share of the way to the destination an episode covered (1 at it).
 
     A score that does not depend on the reward or on how far the destination was, so members of a
-    population trained on other rewards and layouts compare on it (mjx_biped.population).
+    population trained on other rewards and layouts compare on it (mjx_biped.culling).
     """
     return xp.clip(1.0 - final_distance / xp.maximum(start_distance, 1e-6), 0.0, 1.0)
 

@@ -86,6 +86,7 @@ class _Batched:
         devices = jax.devices()
         self.mesh = Mesh(np.array(devices), (ppo_iteration.AXIS,))
         self.layout = Layout.of(cfg, len(devices))  # per member: unrolls and env steps per iteration
+        self.target = self.layout.iterations(cfg.train.num_timesteps) * self.layout.steps_per_iteration  # per member
         t, S = cfg.train, self.S
         self.envs_per_device = S * self.layout.envs_per_device
         worlds = max(self.envs_per_device, S * t.eval_episodes)
@@ -201,8 +202,7 @@ def _study(cfg: Config, members: list[recipes.Member], out: Path, time_limit_s: 
     clock = Stopwatch()
     say = print if verbose else (lambda *a, **k: None)
     b = _Batched(cfg, members)
-    S, lay, t = len(members), b.layout, cfg.train
-    target = lay.iterations(t.num_timesteps) * lay.steps_per_iteration
+    S, t, target = len(members), cfg.train, b.target
     logs = [MetricsLog(out / m.name, target, tensorboard=False) for m in members]
     atomic.write_text(out / "config.yaml", dump_config(cfg))
     for m in members:
@@ -240,8 +240,7 @@ class _Loop:
         self.passed = [False] * n  # first stage's threshold passed (policy_stage1.npz written)
         self.steps, self.first_call_s, self.steady_rates, self.stopped = 0, float("nan"), [], ""
         self.host_ts, self.calls_since_build = None, 0
-        lay = b.layout
-        self.target = lay.iterations(b.cfg.train.num_timesteps) * lay.steps_per_iteration
+        self.target = b.target
         cur = Curriculum(b.cfg)  # the first stage's end, as train.py would see it (0.9 without a curriculum)
         self.threshold = cur.stages[0].success if cur.active and cur.stages[0].success > 0 else 0.9
 
@@ -310,7 +309,6 @@ class _Loop:
         self.host_ts = jax.tree.map(lambda x: x[np.asarray(keep)], self.host_ts)
         envs = members_envs(env_state, len(self.active), keep)
         self.active = [self.active[k] for k in keep]
-        del rep, env_state
         self.b = None  # let the larger population's buffers go before the smaller one is built
         self.b = _Batched(self.cfg, [self.members[i] for i in self.active])
         self.calls_since_build = 0

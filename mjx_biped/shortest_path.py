@@ -23,8 +23,10 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from mjx_biped.scenario import START_CLEARANCE
+
 CORNERS = 12  # per obstacle
-INFLATE = 0.2  # m: the robot's half-width round its legs (scenario.START_CLEARANCE)
+INFLATE = START_CLEARANCE  # m: the robot's half-width round its legs
 FAR = 1e6  # stands for "no way" (finite, so that sums and mins stay finite in float32)
 
 
@@ -36,9 +38,15 @@ class Plan(NamedTuple):
     to_goal: Any  # (M,) length of the shortest way from each node to the destination (>= FAR: none)
 
 
-def _grown(scenario, inflate, xp):
+def _grown(scenario, inflate):
     """(centres (N, 2), grown radii (N,), active (N,)) of the obstacles."""
     return scenario.obstacles_xy, scenario.obstacle_radius + inflate, scenario.obstacle_active
+
+
+def _touching(p, centres, radii, xp=np):
+    """(N,) bool: the grown obstacles point ``p`` (2,) lies in. A base or a destination that close to an obstacle
+    is still a place to walk from or to: the obstacles it touches take no part in what it sees."""
+    return xp.sum((p - centres) ** 2, axis=-1) < radii**2
 
 
 def corners(centres, radii, k: int = CORNERS, xp=np):
@@ -70,15 +78,13 @@ def inside(points, centres, radii, active, xp=np):
 
 def plan(scenario, inflate: float = INFLATE, k: int = CORNERS, xp=np) -> Plan:
     """Every graph node's distance to ``scenario``'s destination round its grown obstacles (see the module)."""
-    centres, radii, active = _grown(scenario, inflate, xp)
+    centres, radii, active = _grown(scenario, inflate)
     n = centres.shape[0]
     pts = xp.concatenate([corners(centres, radii, k, xp), scenario.goal_xy[None, :]], axis=0)  # (M, 2)
     owner_on = xp.repeat(active, k) if n else xp.zeros((0,), bool)
     usable = xp.concatenate([owner_on & ~inside(pts[:-1], centres, radii, active, xp), xp.ones((1,), bool)])
     sees = clear(pts[:, None, :], pts[None, :, :], centres, radii, active, xp)
-    # a destination closer to an obstacle than the robot's half-width is still a place to walk to: the obstacles
-    # it touches take no part in what sees it
-    near_goal = xp.sum((scenario.goal_xy - centres) ** 2, axis=-1) < radii**2
+    near_goal = _touching(scenario.goal_xy, centres, radii, xp)
     to_dest = clear(pts, xp.broadcast_to(scenario.goal_xy, pts.shape), centres, radii, active & ~near_goal, xp)
     last = np.arange(pts.shape[0]) == pts.shape[0] - 1
     sees = xp.where(last[None, :], to_dest[:, None], xp.where(last[:, None], to_dest[None, :], sees))
@@ -93,10 +99,10 @@ def plan(scenario, inflate: float = INFLATE, k: int = CORNERS, xp=np) -> Plan:
 def way(p, scenario, the_plan: Plan, inflate: float = INFLATE, xp=np):
     """(length, direction): the shortest way from base position ``p`` (2,) to the destination, and the unit
     direction of its first leg (towards the next corner or the destination; (0, 0) where none is in sight or
-    at the destination). A point inside a grown obstacle sees what its nearest clear point would: the
-    obstacle it touches is left out of its own sight test, so that a robot brushing an obstacle keeps a way."""
-    centres, radii, active = _grown(scenario, inflate, xp)
-    touching = xp.sum((p - centres) ** 2, axis=-1) < radii**2
+    at the destination). The grown obstacles ``p`` lies in are left out of its sight test (:func:`_touching`), so
+    that a robot brushing an obstacle keeps a way."""
+    centres, radii, active = _grown(scenario, inflate)
+    touching = _touching(p, centres, radii, xp)
     sees = clear(p[None, :], the_plan.nodes, centres, radii, active & ~touching, xp) & the_plan.usable
     legs = xp.linalg.norm(the_plan.nodes - p[None, :], axis=-1)
     total = xp.where(sees, legs + the_plan.to_goal, FAR)

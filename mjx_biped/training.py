@@ -142,6 +142,11 @@ class _RunState:
     call_times: list = dataclasses.field(default_factory=list)
     call_iters: list = dataclasses.field(default_factory=list)  # iterations of each call
 
+    @property
+    def finished(self) -> bool:
+        """Every iteration of the run has run."""
+        return self.done_iters >= self.total_iters
+
     def steady_per_iteration(self) -> float | None:
         """Median seconds per iteration of the calls after the first (its compile left out)."""
         per = [s / n for s, n in zip(self.call_times[1:], self.call_iters[1:]) if n]
@@ -281,7 +286,7 @@ class Trainer:
         stop = StopFlag(enabled=rs.out is not None or jax.process_count() > 1)
         try:
             call = 0
-            while rs.done_iters < rs.total_iters:
+            while not rs.finished:
                 got = self._call(rs, call, stop)
                 if got is None:
                     break
@@ -292,7 +297,7 @@ class Trainer:
                     self._next_stage(rs, evaluated)
                 if jax.process_count() > 1 and distributed.any_process(stop.flag) and not stop.flag:
                     stop.flag, stop.why = True, "another process of the job stopped"
-                self._checkpoint_if_due(rs, last=rs.done_iters >= rs.total_iters or stop.flag)
+                self._checkpoint_if_due(rs, last=rs.finished or stop.flag)
                 if stop.flag:
                     self._log(f"{stop.why}: checkpoint saved, stopping")
                     break
@@ -461,7 +466,7 @@ class Trainer:
         if rs.steps <= rs.settled:
             row = _without_episodes(row)
         evaluated = None
-        if evaluate is not None and (rs.steps - rs.last_eval >= t.eval_every_steps or rs.done_iters >= rs.total_iters):
+        if evaluate is not None and (rs.steps - rs.last_eval >= t.eval_every_steps or rs.finished):
             key_task = distributed.put((rs.eval_key(t.seed), rs.task), NamedSharding(self.mesh, P()))
             ev = distributed.fetch(evaluate(params_of(rs.rep), *key_task))
             row.update(eval_columns(ev))
