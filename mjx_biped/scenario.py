@@ -15,6 +15,8 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from mjx_biped import shortest_path
+
 
 class Scenario(NamedTuple):
     obstacles_xy: Any  # (N, 2) world x-y of each obstacle slot
@@ -282,15 +284,14 @@ def from_json(data: Any, where: str = "scenario") -> Scenario:
     return sc
 
 
-# room the robot needs beyond an obstacle's radius at its start (m): its feet and legs reach about this far
-START_CLEARANCE = 0.2
+# room the robot needs beyond an obstacle's radius at its start (m): its feet and legs reach about this far,
+# the half-width its shortest way keeps from obstacles
+START_CLEARANCE = shortest_path.INFLATE
 
 
 def _check_clear(sc: Scenario, where: str) -> None:
     """ScenarioFileError when the destination lies inside an active obstacle, the start touches one, or no way
     leads from the start to the destination for the robot (:func:`mjx_biped.shortest_path.reachable`)."""
-    from mjx_biped import shortest_path
-
     for i, (xy, r, on) in enumerate(zip(sc.obstacles_xy, sc.obstacle_radius, sc.obstacle_active)):
         if not on:
             continue

@@ -23,10 +23,8 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from mjx_biped.scenario import START_CLEARANCE
-
 CORNERS = 12  # per obstacle
-INFLATE = START_CLEARANCE  # m: the robot's half-width round its legs
+INFLATE = 0.2  # m: the robot's half-width round its legs (scenario.START_CLEARANCE is this too)
 FAR = 1e6  # stands for "no way" (finite, so that sums and mins stay finite in float32)
 
 
