@@ -15,6 +15,12 @@ episode statistics alternate between windows with and without completed
 episodes (seen after a resume). The shortened first episodes are left out
 of the statistics.
 
+With obs_mode guided, the fresh episodes are drawn without their shortest way, and
+only envs that start an episode are planned, at most one in :data:`PLAN_SHARE` of
+the batch per step (planning costs about as much as a step of C MuJoCo on a CPU).
+More starts in one step (the lockstep first episodes, a batch of falls) wait for
+the next steps' slots and until then read the straight line as their way.
+
 It follows Brax's ``Env`` interface (``reset``, ``step``, ``observation_size``,
 ``action_size``), so ``brax.training.agents.ppo.train(env, wrap_env=False)`` or
 ``acting.generate_unroll`` can drive it as well as our trainer.
@@ -25,8 +31,10 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from mjx_biped import episode, physics, rewards
+from mjx_biped import episode, physics, rewards, shortest_path
 from mjx_biped.env import PHYSICS_KEYS, BipedEnv, EnvState
+
+PLAN_SHARE = 8  # guided: plan at most batch / PLAN_SHARE starting episodes per step
 
 # per-episode statistics published when an episode ends: return and length, the outcome (one-hot, exactly
 # one is 1), the fall split by cause, first arrival and its time (0 where not reached), final distance,
@@ -47,7 +55,9 @@ class TrainingWrapper:
         self.stagger = stagger
         # chunked on the CPU with impl=jax, where large batched LAPACK calls can deadlock (batching.py)
         self._reset = env.batched(env.reset)
+        self._fresh = env.batched(lambda k, t: env.reset(k, None, t, plan_way=False))
         self._step = env.batched(env.step)
+        self._plan = env.batched(env.plan_way)
 
     @property
     def observation_size(self) -> int:
@@ -110,7 +120,7 @@ class TrainingWrapper:
 
         # a finished env starts over with a key of its own and the task values it ran with
         keys = jax.vmap(lambda k: jax.random.split(k)[1])(nstate.rng)
-        fresh = self._reset(keys, None, nstate.task)
+        fresh = self._fresh(keys, nstate.task)
 
         def pick(new, old):
             d = done.reshape(done.shape + (1,) * (new.ndim - done.ndim))
@@ -128,5 +138,17 @@ class TrainingWrapper:
         info["physics"] = jnp.stack([m[k] for k in PHYSICS_KEYS], axis=-1)
         info["partial"] = jnp.where(done, 0.0, state.info["partial"])
         # the reset state carries on; reward, done, metrics describe the step just taken
-        return rest.replace(pipeline_state=pipeline, reward=nstate.reward, done=nstate.done, metrics=nstate.metrics,
-                            info=info)  # fmt: skip
+        out = rest.replace(pipeline_state=pipeline, reward=nstate.reward, done=nstate.done, metrics=nstate.metrics,
+                           info=info)  # fmt: skip
+        return out if out.way is None else self._plan_starts(out)
+
+    def _plan_starts(self, state: EnvState) -> EnvState:
+        """``state`` with the shortest way planned for up to batch / PLAN_SHARE of the episodes without one."""
+        n = state.obs.shape[0]
+        need = ~shortest_path.ready(state.way)
+        idx = jnp.nonzero(need, size=max(1, -(-n // PLAN_SHARE)), fill_value=n)[0]  # n: a free slot, dropped
+        take = lambda x: x.at[idx].get(mode="fill", fill_value=0)  # noqa: E731
+        sc = jax.tree.map(take, state.scenario)
+        way, obs = self._plan(sc, take(state.pipeline_state.qpos), take(state.obs), jax.tree.map(take, state.task))
+        put = lambda full, part: full.at[idx].set(part, mode="drop")  # noqa: E731
+        return state.replace(way=jax.tree.map(put, state.way, way), obs=put(state.obs, obs))

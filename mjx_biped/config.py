@@ -123,6 +123,9 @@ class RewardConfig:
     # weight of the closing speed on the destination (m/s, clipped at progress_max_speed; 0 = off, as in the paper)
     progress_weight: float = 0.0
     progress_max_speed: float = field(0.5, **_POSITIVE)
+    # what the progress is measured along: the straight line to the destination (0), the shortest way round
+    # the obstacles (1; needs obs_mode guided, which plans it) or a blend of the two
+    progress_way: float = field(0.0, **_SHARE)
     # share of the progress paid in an episode that a fall or collision takes back (0: none; 1: all, so that
     # falling forward or walking into an obstacle pays nothing for the ground it covered)
     progress_forfeit: float = field(0.0, **_SHARE)
@@ -346,7 +349,11 @@ class PerturbConfig:
 @dataclasses.dataclass(frozen=True)
 class EnvConfig:
     episode_length: int = field(400, **_AT_LEAST_1)
-    obs_mode: Literal["paper", "relative"] = "paper"
+    # "guided": relative, plus the shortest way round the obstacles (planned at each episode's start): its
+    # first leg's direction in the base's frame and its length (mjx_biped.observation)
+    obs_mode: Literal["paper", "relative", "guided"] = "paper"
+    # the guided observation's way values as planned (1) or zeros (0: a population member without the input)
+    way_input: float = field(1.0, **_SHARE)
     # uniform noise on the initial joint angles (rad) and base yaw (rad)
     init_joint_noise: float = field(0.02, **_NONNEG)
     init_yaw_noise: float = field(0.0, **_NONNEG)
@@ -356,6 +363,13 @@ class EnvConfig:
     scenario: ScenarioConfig = ScenarioConfig()
     termination: TerminationConfig = TerminationConfig()
     perturb: PerturbConfig = PerturbConfig()
+
+    def validate(self) -> None:
+        _require(
+            self.reward.progress_way == 0 or self.obs_mode == "guided",
+            "reward.progress_way",
+            f"measures progress along the shortest way, which only obs_mode guided plans (got {self.obs_mode!r})",
+        )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -423,7 +437,7 @@ class TrainConfig:
 # Env fields a curriculum may move during a run: traced inputs of the env (EnvState.task), so a new
 # value needs no recompile. Everything else (physics, observation, slot count) is static.
 TASK_FIELDS = (
-    "init_joint_noise", "init_yaw_noise",
+    "init_joint_noise", "init_yaw_noise", "way_input",
     *[f"reward.{f.name}" for f in dataclasses.fields(RewardConfig)],
     *[f"scenario.{n}" for n in (
         "obstacle_count", "obstacle_radius", "paper_jitter", "goal_along", "goal_side", "goal_distance",

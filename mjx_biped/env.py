@@ -22,7 +22,7 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from mjx_biped import contacts, episode, observation, perturb, physics, rewards
+from mjx_biped import contacts, episode, observation, perturb, physics, rewards, shortest_path
 from mjx_biped import scenario as scenario_lib
 from mjx_biped.batching import vmap_chunked
 from mjx_biped.clock import build_clock_tables, clock_observation
@@ -64,6 +64,7 @@ class EnvState:
     task: Task  # traced task values (reward shaping, layout ranges): what a curriculum moves
     rng: jax.Array
     perturb: perturb.Perturbation  # this episode's physics draws, action queue and push countdown
+    way: shortest_path.Plan | None  # obs_mode guided: the episode's plan of the shortest way (None otherwise)
 
 
 class BipedEnv:
@@ -92,6 +93,7 @@ class BipedEnv:
         self._max_force = info.robot_mass * GRAVITY / 2.0
         self._paper = scenario_lib.paper_scenario(config.scenario) if config.scenario.kind == "paper" else None
         self._obs_size = observation.observation_size(config.obs_mode, info.num_obstacles)
+        self.guided = config.obs_mode == "guided"
         self.task_defaults = task_values(config)
         self._perturb_nominal = {k: jnp.asarray(v) for k, v in perturb.nominal_fields(self.mj_model).items()}
         self._perturb_index = perturb.model_index(self.mj_model, info)
@@ -191,11 +193,14 @@ class BipedEnv:
         scenario: scenario_lib.Scenario | None = None,
         task: Task | None = None,
         perturbation: perturb.Perturbation | None = None,
+        plan_way: bool = True,
     ) -> EnvState:
         """A new episode: scenario, random clock phase, slightly perturbed half-sitting pose.
 
         ``task``: the task values to draw the episode from and reward it with (default: the config's);
-        ``perturbation``: its physics draws (default: drawn from ``rng`` as ``env.perturb`` asks).
+        ``perturbation``: its physics draws (default: drawn from ``rng`` as ``env.perturb`` asks);
+        ``plan_way``: obs_mode guided plans the shortest way here, or (False) leaves it to :meth:`plan_way`
+        (a batch that resets every env at every step plans only those that start an episode).
         """
         # a key of its own, so that a config without perturbations draws everything else as before
         k_perturb = jax.random.fold_in(rng, 0x9E7)
@@ -208,7 +213,10 @@ class BipedEnv:
 
         data = self._start_data(sc, k_q, k_yaw, task)
         qpos = data.qpos
-        obs = self._noisy(self.observe(data, phase, sc), jax.random.fold_in(k_perturb, 1))
+        way = None
+        if self.guided:
+            way = shortest_path.plan(sc, xp=jnp) if plan_way else shortest_path.blank(len(sc.obstacle_radius), xp=jnp)
+        obs = self._noisy(self.observe(data, phase, sc, way, task), jax.random.fold_in(k_perturb, 1))
         zero = jnp.zeros(())
         metrics = {k: zero for k in METRIC_KEYS}
         metrics["distance_to_goal"] = jnp.linalg.norm(qpos[0:2] - sc.goal_xy)
@@ -231,7 +239,15 @@ class BipedEnv:
             task=task,
             rng=rng,
             perturb=jax.tree.map(jnp.asarray, perturbation),
+            way=way,
         )
+
+    def plan_way(self, sc: scenario_lib.Scenario, qpos: jax.Array, obs: jax.Array, task: Task):
+        """(plan, obs) of an episode reset with ``plan_way=False``: its shortest way planned, and the way values
+        of its first observation from that plan (without observation noise: the first step only)."""
+        way = shortest_path.plan(sc, xp=jnp)
+        values = observation.way_values(sc, qpos[0:2], observation.heading(qpos[3:7], jnp), way, task["way_input"], jnp)
+        return way, obs.at[-observation.WAY_SIZE :].set(values.astype(obs.dtype))
 
     def _start_data(self, sc: scenario_lib.Scenario, k_q: jax.Array, k_yaw: jax.Array, task: Task) -> mjx.Data:
         """The physics state an episode starts from: the half-sitting pose with joint noise at the scenario's
@@ -293,9 +309,9 @@ class BipedEnv:
             rewards.distance_terms(qpos[0:2], sc.goal_xy, sc.start_xy, sc.obstacles_xy, sc.obstacle_active, rcfg)
         )
         # from the state's own base position: after an auto-reset that is the new episode's start
-        prev_xy = state.pipeline_state.qpos[0:2]
+        prev = self._course(state.pipeline_state.qpos[0:2], state, rcfg)
         terms["progress"] = rcfg.progress_weight * rewards.progress_score(
-            prev_xy, qpos[0:2], sc.goal_xy, self.dt, rcfg.progress_max_speed
+            prev, self._course(qpos[0:2], state, rcfg), self.dt, rcfg.progress_max_speed
         )
         distance = jnp.linalg.norm(qpos[0:2] - sc.goal_xy)
         radius = self.config.scenario.success_radius
@@ -325,7 +341,7 @@ class BipedEnv:
         res = episode.step_rules(state.flags, step_count, qpos[2], finite, self_hit, obstacle_hit, distance, cfg, jnp)
 
         phase = (state.phase + 1) % self.clock.period
-        obs = self.observe(data, phase, sc)
+        obs = self.observe(data, phase, sc, state.way, state.task)
         obs = jnp.where(finite & jnp.all(jnp.isfinite(obs)), obs, 0.0)
         if cfg.perturb.noise_on:
             rng, k_noise = jax.random.split(rng)
@@ -333,7 +349,8 @@ class BipedEnv:
         # a diverged step ends the episode like a fall: its own terms are unknown (0), but it pays the penalty
         # (not 0, which could pay) and gives back the progress, both known from the state before it
         ended = res.terminated.astype(reward.dtype)
-        paid = rewards.progress_paid(sc.start_xy, state.pipeline_state.qpos[0:2], sc.goal_xy, self.dt)
+        paid = rewards.progress_paid(self._course(sc.start_xy, state, rcfg),
+                                     self._course(state.pipeline_state.qpos[0:2], state, rcfg), self.dt)  # fmt: skip
         forfeit = ended * rcfg.progress_forfeit * rcfg.progress_weight * paid
         reward = jnp.where(jnp.isfinite(reward) & finite, reward, 0.0)
         reward = reward + rcfg.termination_penalty * ended - rcfg.w_distance * forfeit
@@ -379,6 +396,14 @@ class BipedEnv:
         return metrics
 
     # ------------------------------------------------------------ helpers
+    def _course(self, xy: jax.Array, state: EnvState, rcfg) -> jax.Array:
+        """The distance from ``xy`` to the destination that progress is paid on (rewards.course_distance)."""
+        sc = state.scenario
+        straight = jnp.linalg.norm(xy - sc.goal_xy)
+        if state.way is None:
+            return straight
+        return rewards.course_distance(straight, shortest_path.guide(xy, sc, state.way, xp=jnp)[0], rcfg.progress_way)
+
     def _touches(self, data, sc: scenario_lib.Scenario) -> tuple[jax.Array, jax.Array]:
         """(self-collision, obstacle contact) at the last substep's geom poses, the episode's obstacle radii."""
         info, reads = self.model_info, physics.readout(data, self.model_info)
@@ -388,13 +413,15 @@ class BipedEnv:
         return contacts.touches(reads.geom_pos, reads.geom_axis, radius, self._touch_half, info.self_touch_pairs,
                                 info.obstacle_touch_pairs, jnp)  # fmt: skip
 
-    def observe(self, data: mjx.Data, phase: jax.Array, sc: scenario_lib.Scenario) -> jax.Array:
-        """The policy observation of physics state ``data`` at clock ``phase`` in scenario ``sc``."""
+    def observe(self, data: mjx.Data, phase: jax.Array, sc: scenario_lib.Scenario,
+                way: shortest_path.Plan | None = None, task: Task | None = None) -> jax.Array:  # fmt: skip
+        """The policy observation of physics state ``data`` at clock ``phase`` in scenario ``sc`` (guided mode:
+        with the episode's plan ``way`` and ``task``'s way_input)."""
         info = self.model_info
         clock_obs = clock_observation(phase, self.clock.period, jnp)
-        obs = observation.build_observation(
-            self.config.obs_mode, data.qpos, data.qvel, clock_obs, sc, info.leg_qpos_adr, info.leg_qvel_adr, jnp
-        )
+        way_input = self.config.way_input if task is None else task["way_input"]
+        obs = observation.build_observation(self.config.obs_mode, data.qpos, data.qvel, clock_obs, sc,
+                                            info.leg_qpos_adr, info.leg_qvel_adr, jnp, way, way_input)  # fmt: skip
         return obs.astype(jnp.float32)
 
 

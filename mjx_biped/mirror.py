@@ -22,6 +22,7 @@ import dataclasses
 
 import numpy as np
 
+from mjx_biped import shortest_path
 from mjx_biped.observation import CLOCK_SIZE, ROBOT_STATE_SIZE, observation_size
 
 # per leg, in the action order hip P, R, Y, knee, ankle R, P: a y-reflection negates roll and yaw angles
@@ -82,6 +83,8 @@ def observation_map(mode: str, num_obstacles: int) -> SignedPermutation:
         parts += [_signs(1.0, -1.0)] * num_obstacles + [_signs(1.0, -1.0), _signs(1.0, -1.0, -1.0, 1.0)]
     else:  # heading frame: obstacle (dx, dy, radius, active)..., destination (dx, dy), start (dx, dy)
         parts += [_signs(1.0, -1.0, 1.0, 1.0)] * num_obstacles + [_signs(1.0, -1.0)] * 2
+    if mode == "guided":  # and the way: direction (dx, dy), length
+        parts += [_signs(1.0, -1.0, 1.0)]
     m = _concat(parts)
     assert len(m.perm) == observation_size(mode, num_obstacles)
     assert m.perm[ROBOT_STATE_SIZE : ROBOT_STATE_SIZE + CLOCK_SIZE].tolist() == [29, 30]
@@ -155,7 +158,8 @@ def mirror_state(env, state):
     )  # fmt: skip
     sc = mirror_scenario(state.scenario, jnp)
     phase = mirror_phase(state.phase, env.clock.period).astype(state.phase.dtype)
+    way = None if state.way is None else shortest_path.plan(sc, xp=jnp)  # the reflected layout's own way
     return state.replace(
-        pipeline_state=data, obs=env.observe(data, phase, sc), phase=phase, scenario=sc,
+        pipeline_state=data, obs=env.observe(data, phase, sc, way, state.task), phase=phase, scenario=sc, way=way,
         prev_action=JOINTS(state.prev_action, jnp), prev_torque=JOINTS(state.prev_torque, jnp),
     )  # fmt: skip

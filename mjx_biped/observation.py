@@ -10,6 +10,10 @@ Layout (paper mode, N obstacles):
              (x, y, sin yaw, cos yaw), all in the world frame
 Relative mode replaces the task part by, in the base heading frame,
 N x (dx, dy, radius, active), destination (dx, dy) and start (dx, dy).
+Guided mode is relative mode and then the shortest way round the obstacles
+(:mod:`mjx_biped.shortest_path`, planned at the episode's start): its first
+leg's unit direction in the heading frame and its length (m), times
+``way_input`` (0: the same layout, the way left out).
 
 The base pose in paper mode is our addition: the paper lists only the
 obstacle and destination coordinates, which are constants on a fixed layout,
@@ -22,16 +26,19 @@ from __future__ import annotations
 
 import numpy as np
 
+from mjx_biped import shortest_path
+
 ROBOT_STATE_SIZE = 29
 CLOCK_SIZE = 2
-OBS_MODES = ("paper", "relative")
+WAY_SIZE = 3  # guided mode: the way's direction (dx, dy) and length
+OBS_MODES = ("paper", "relative", "guided")
 
 
 def observation_size(mode: str, num_obstacles: int) -> int:
     if mode == "paper":
         task = 2 * num_obstacles + 2 + 4
-    elif mode == "relative":
-        task = 4 * num_obstacles + 4
+    elif mode in ("relative", "guided"):
+        task = 4 * num_obstacles + 4 + (WAY_SIZE if mode == "guided" else 0)
     else:
         raise ValueError(f"unknown observation mode {mode!r} (known: {OBS_MODES})")
     return ROBOT_STATE_SIZE + CLOCK_SIZE + task
@@ -74,13 +81,17 @@ def robot_state(qpos, qvel, leg_qpos_adr, leg_qvel_adr, xp=np):
     )
 
 
-def task_observation(mode: str, scenario, base_xy, base_yaw, xp=np):
-    """Obstacle and destination references in world (paper) or heading (relative) frame."""
+def task_observation(mode: str, scenario, base_xy, base_yaw, xp=np, plan=None, way_input=1.0):
+    """Obstacle and destination references in world (paper) or heading (relative, guided) frame; guided mode
+    reads the episode's ``plan`` (:func:`mjx_biped.shortest_path.plan`)."""
     active = scenario.obstacle_active
     if mode == "paper":
         obs = xp.where(active[:, None], scenario.obstacles_xy, 0.0)
         pose = xp.stack([base_xy[0], base_xy[1], xp.sin(base_yaw), xp.cos(base_yaw)])
         return xp.concatenate([obs.reshape(-1), scenario.goal_xy, pose])
+    if mode == "guided":
+        way = way_values(scenario, base_xy, base_yaw, plan, way_input, xp)
+        return xp.concatenate([task_observation("relative", scenario, base_xy, base_yaw, xp), way])
     if mode != "relative":
         raise ValueError(f"unknown observation mode {mode!r} (known: {OBS_MODES})")
     rel = to_heading_frame(scenario.obstacles_xy - base_xy, base_yaw, xp)
@@ -93,14 +104,24 @@ def task_observation(mode: str, scenario, base_xy, base_yaw, xp=np):
     return xp.concatenate([per.reshape(-1), goal, start])
 
 
-def build_observation(mode, qpos, qvel, clock_obs, scenario, leg_qpos_adr, leg_qvel_adr, xp=np):
-    """The full policy observation vector."""
+def way_values(scenario, base_xy, base_yaw, plan, way_input=1.0, xp=np):
+    """Guided mode's last :data:`WAY_SIZE` values: the shortest way's first leg (unit, heading frame) and its
+    length, from the episode's ``plan`` (the straight line where it gives none), times ``way_input``."""
+    if plan is None:
+        raise ValueError("obs_mode 'guided' needs the episode's plan of the shortest way (shortest_path.plan)")
+    length, direction = shortest_path.guide(base_xy, scenario, plan, xp=xp)
+    return xp.concatenate([to_heading_frame(direction, base_yaw, xp), length[None]]) * way_input
+
+
+def build_observation(mode, qpos, qvel, clock_obs, scenario, leg_qpos_adr, leg_qvel_adr, xp=np, plan=None,
+                      way_input=1.0):  # fmt: skip
+    """The full policy observation vector (``plan``, ``way_input``: guided mode's, see :func:`task_observation`)."""
     base_xy = qpos[0:2]
     yaw = heading(qpos[3:7], xp)
     return xp.concatenate(
         [
             robot_state(qpos, qvel, leg_qpos_adr, leg_qvel_adr, xp),
             clock_obs,
-            task_observation(mode, scenario, base_xy, yaw, xp),
+            task_observation(mode, scenario, base_xy, yaw, xp, plan, way_input),
         ]
     )

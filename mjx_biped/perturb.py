@@ -182,8 +182,9 @@ def noise_scales(mode: str, num_obstacles: int, pcfg) -> np.ndarray:
     pos, yaw = pcfg.noise_positions, pcfg.noise_orientation
     if mode == "paper":
         task = np.r_[np.full(2 * num_obstacles + 2 + 2, pos), yaw, yaw]
-    else:
-        task = np.r_[np.tile([pos, pos, 0.0, 0.0], num_obstacles), np.full(4, pos)]
+    else:  # relative; guided adds the way's direction and length (its positions' noise, as a planner would err)
+        way = np.full(3 if mode == "guided" else 0, pos)
+        task = np.r_[np.tile([pos, pos, 0.0, 0.0], num_obstacles), np.full(4, pos), way]
     assert robot.size == ROBOT_STATE_SIZE
     return np.r_[robot, np.zeros(CLOCK_SIZE), task].astype(np.float32)
 

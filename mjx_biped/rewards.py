@@ -130,25 +130,32 @@ def distance_terms(
     }
 
 
-def progress_score(prev_xy: jnp.ndarray, base_xy: jnp.ndarray, goal_xy: jnp.ndarray, dt: float,
-                   max_speed: float) -> jnp.ndarray:  # fmt: skip
-    """clip((|p_prev - p_goal| - |p_base - p_goal|) / dt, -v_max, v_max): closing speed on the destination (m/s).
+def course_distance(straight: jnp.ndarray, along_way: jnp.ndarray, share) -> jnp.ndarray:
+    """(1 - s) * |p - p_goal| + s * L_way(p): the distance to the destination that progress is paid on, the
+    straight line (s = 0) or the length of the shortest way round the obstacles (s = 1, ``progress_way``;
+    :func:`mjx_biped.shortest_path.guide`). Along the way, walking round an obstacle is progress too."""
+    return (1.0 - share) * straight + share * along_way
+
+
+def progress_score(prev_distance: jnp.ndarray, distance: jnp.ndarray, dt: float, max_speed: float) -> jnp.ndarray:
+    """clip((d_prev - d) / dt, -v_max, v_max): closing speed on the destination (m/s), ``d`` a
+    :func:`course_distance` before and after the step.
 
     Shaping with the distance as potential: over an episode it sums to about (d_0 - d_T) / dt, so it
     pays for getting closer on every step rather than for where the robot stands (not in the paper).
     The clip keeps a lunge or a fall forward from paying more than walking at ``max_speed``.
     """
-    return jnp.clip(progress_paid(prev_xy, base_xy, goal_xy, dt), -max_speed, max_speed)
+    return jnp.clip(progress_paid(prev_distance, distance, dt), -max_speed, max_speed)
 
 
-def progress_paid(start_xy: jnp.ndarray, xy: jnp.ndarray, goal_xy: jnp.ndarray, dt: float) -> jnp.ndarray:
-    """(|p_start - p_goal| - |p - p_goal|) / dt: what :func:`progress_score` sums to from the start to ``p``.
+def progress_paid(start_distance: jnp.ndarray, distance: jnp.ndarray, dt: float) -> jnp.ndarray:
+    """(d_start - d) / dt: what :func:`progress_score` sums to from the start (distance ``d_start``) to ``d``.
 
     Exact while no step hit the clip (one that did was paid less, so taking this back costs a lunge).
     Taken back when an episode ends early (``progress_forfeit``), it makes the progress term shaping
     with the start's potential at a fall or collision: progress counts only for a robot that stays up.
     """
-    return (jnp.linalg.norm(start_xy - goal_xy, axis=-1) - jnp.linalg.norm(xy - goal_xy, axis=-1)) / dt
+    return (start_distance - distance) / dt
 
 
 def stall_score(base_vel_xy: jnp.ndarray, distance: jnp.ndarray, radius: float, min_speed: float) -> jnp.ndarray:

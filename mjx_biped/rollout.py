@@ -29,7 +29,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from mjx_biped import contacts, episode, mirror, observation, perturb, readout
+from mjx_biped import contacts, episode, mirror, observation, perturb, readout, shortest_path
 from mjx_biped import scenario as scenario_lib
 from mjx_biped.cli_common import OneLineParser, closed_stdout_ends_quietly
 from mjx_biped.clock import clock_observation, clock_period
@@ -107,6 +107,7 @@ class MujocoRunner:
         self._perturb_index = perturb.model_index(self.model, self.info)
         self._noise_scales = perturb.noise_scales(env_cfg.obs_mode, self.info.num_obstacles, env_cfg.perturb)
         self.perturbation = perturb.nominal(self.model.nbody)  # the running episode's (env.perturb)
+        self.way = None  # obs_mode guided: the running episode's plan of the shortest way (NumPy, as the env's)
 
     def place(self, sc: scenario_lib.Scenario) -> None:
         """Move obstacles, resize them and put the destination marker."""
@@ -131,6 +132,7 @@ class MujocoRunner:
         cfg, info, d = self.cfg, self.info, self.data
         mujoco.mj_resetData(self.model, d)
         self.place(sc)
+        self.way = shortest_path.plan(sc) if cfg.obs_mode == "guided" else None
         phase = int(rng.integers(0, self.period))
         qpos = info.init_qpos.copy()
         qpos[info.leg_qpos_adr] += rng.uniform(-1.0, 1.0, 12) * cfg.init_joint_noise
@@ -167,9 +169,9 @@ class MujocoRunner:
     def observe(self, phase: int, sc: scenario_lib.Scenario) -> np.ndarray:
         info, d = self.info, self.data
         clock_obs = clock_observation(phase, self.period)
-        return observation.build_observation(
-            self.cfg.obs_mode, d.qpos, d.qvel, clock_obs, sc, info.leg_qpos_adr, info.leg_qvel_adr
-        )
+        cfg = self.cfg
+        return observation.build_observation(cfg.obs_mode, d.qpos, d.qvel, clock_obs, sc, info.leg_qpos_adr,
+                                             info.leg_qvel_adr, plan=self.way, way_input=cfg.way_input)  # fmt: skip
 
     def touches(self) -> tuple[np.bool_, np.bool_]:
         """(self-collision, obstacle contact) after the last step (the model holds the episode's radii)."""

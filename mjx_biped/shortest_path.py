@@ -89,9 +89,30 @@ def plan(scenario, inflate: float = INFLATE, k: int = CORNERS, xp=np) -> Plan:
     sees = sees & usable[:, None] & usable[None, :]
     step = xp.where(sees, xp.linalg.norm(pts[:, None, :] - pts[None, :, :], axis=-1), FAR)
     to_goal = xp.where(last, 0.0, FAR).astype(pts.dtype)
-    for _ in range(pts.shape[0] - 1):  # Bellman-Ford: M is static (slots x corners), unrolled or looped alike
-        to_goal = xp.minimum(to_goal, xp.min(step + to_goal[None, :], axis=1))
-    return Plan(pts, usable, to_goal)
+    return Plan(pts, usable, _bellman_ford(step, to_goal, xp))
+
+
+def _bellman_ford(step, to_goal, xp):
+    """``to_goal`` relaxed over the edge lengths ``step`` until no distance changes (at most M - 1 rounds, M static).
+    In JAX a while loop: vmapped, it runs until the slowest layout of the batch settles (a few rounds on these
+    layouts, not M - 1)."""
+    relax = lambda d: xp.minimum(d, xp.min(step + d[None, :], axis=1))  # noqa: E731
+    limit = step.shape[0] - 1
+    if xp is np:
+        for _ in range(limit):
+            d = relax(to_goal)
+            if np.array_equal(d, to_goal):
+                break
+            to_goal = d
+        return to_goal
+    import jax
+
+    def body(carry):
+        i, d, _ = carry
+        new = relax(d)
+        return i + 1, new, xp.any(new < d)
+
+    return jax.lax.while_loop(lambda c: (c[0] < limit) & c[2], body, (0, to_goal, True))[1]
 
 
 def way(p, scenario, the_plan: Plan, inflate: float = INFLATE, xp=np):
@@ -110,6 +131,29 @@ def way(p, scenario, the_plan: Plan, inflate: float = INFLATE, xp=np):
     norm = xp.linalg.norm(leg)
     direction = xp.where((norm > 1e-6) & (length < FAR), leg / xp.maximum(norm, 1e-6), xp.zeros((2,), leg.dtype))
     return length, direction
+
+
+def guide(p, scenario, the_plan: Plan, inflate: float = INFLATE, xp=np):
+    """(length, direction) as :func:`way`, or the straight line to the destination where the plan gives no way
+    (a plan not made yet, :func:`blank`, or a base cornered inside obstacles): what the guided observation and
+    the progress along the way read, finite everywhere."""
+    length, direction = way(p, scenario, the_plan, inflate, xp)
+    rel = scenario.goal_xy - p
+    straight = xp.linalg.norm(rel)
+    line = xp.where(straight > 1e-6, rel / xp.maximum(straight, 1e-6), xp.zeros((2,), rel.dtype))
+    found = length < FAR
+    return xp.where(found, length, straight), xp.where(found, direction, line)
+
+
+def blank(num_obstacles: int, k: int = CORNERS, xp=np, dtype=np.float32) -> Plan:
+    """A plan not made yet: no usable node, so :func:`guide` gives the straight line (:func:`ready` is False)."""
+    m = num_obstacles * k + 1
+    return Plan(xp.zeros((m, 2), dtype), xp.zeros((m,), bool), xp.full((m,), FAR, dtype))
+
+
+def ready(the_plan: Plan):
+    """Whether ``the_plan`` was made (:func:`plan`; the destination node is always usable there), per layout."""
+    return the_plan.usable[..., -1]
 
 
 def reachable(scenario, inflate: float = INFLATE) -> bool:

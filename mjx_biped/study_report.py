@@ -4,7 +4,8 @@
 
 A study's own number (the trainer's MJX evaluation on each member's training task) says how often a
 member succeeds, not what the robot does when it does not. This runs every member's exported policy
-in plain C MuJoCo on two sets of episodes, the same for every member:
+in plain C MuJoCo on sets of episodes, the same for every member. A paper-task study (``scenario.kind:
+paper``) gets:
 
 - ``paper``: the config's paper layout, as the evaluation runs it (start heading noise only);
 - ``moved``: the same with every obstacle moved +-``displacement`` m along x (sagittal, a random sign
@@ -15,6 +16,14 @@ in plain C MuJoCo on two sets of episodes, the same for every member:
 
 The last two are the every-seed issue's targets; they are drawn by the training sampler's own rule
 (:func:`mjx_biped.scenario.paper_episode`), so a layout is the same here and in an env.
+
+A navigator study (random layouts) gets :data:`NAV_SETS` instead:
+
+- ``own``: layouts of its own training distribution (the config's sampler, report seeds);
+- ``heldout``: the hand-made layouts of ``configs/scenarios/heldout/`` (never trained on: walls with one
+  gap, destinations behind the start or tucked behind an obstacle, clutter at either end, long detours),
+  each as often, ``paths.png`` then draws every member on every one of them;
+- ``headings``: the paper layout from :data:`HEADINGS` start headings round the compass.
 
 and writes, in the study directory, ``report.json`` (per member and set: the outcome rates and a
 :func:`failure_line`), ``report.md`` (the table) and ``paths.png`` (one panel per member and set, every
@@ -36,7 +45,9 @@ from mjx_biped import scenario as scenario_lib
 from mjx_biped.cli_common import OneLineParser
 from mjx_biped.plotting import paths_grid
 
-SETS = ("paper", "moved", "dest", "turned")
+SETS = ("paper", "moved", "dest", "turned")  # a paper-task study's
+NAV_SETS = ("own", "heldout", "headings")  # a navigator's (random layouts)
+HEADINGS = 8
 REPORT_SEED = 20_000  # episode noise: never a training stream
 DEST_SIDE, DEST_ALONG, DEST_CLEAR = 0.75, 1.5, 0.3  # m: the paper's own destination test reaches 1.5 m sagittal
 TURN_DEG = 45.0
@@ -50,10 +61,41 @@ def members_of(study: Path) -> list[Path]:
     return found
 
 
+def sets_for(env_cfg) -> tuple[str, ...]:
+    """The sets a study of this env config is reported on: :data:`SETS` (paper task) or :data:`NAV_SETS`."""
+    return SETS if env_cfg.scenario.kind == "paper" else NAV_SETS
+
+
+def heldout_layouts(num_obstacles: int) -> dict[str, scenario_lib.Scenario]:
+    """The hand-made held-out layouts (``configs/scenarios/heldout/*.json``) by file stem, in name order."""
+    from mjx_biped.resources import data_dir
+
+    files = sorted((data_dir("configs") / "scenarios" / "heldout").glob("*.json"))
+    return {f.stem: scenario_lib.load_scenario_file(f, num_obstacles) for f in files}
+
+
+def _nav_layouts(env_cfg, which: str, episodes: int) -> list:
+    """``own``: ``episodes`` of the config's layouts; ``heldout`` and ``headings``: each of their layouts as
+    often, at least ``episodes`` in all (rounded up to a whole round)."""
+    from mjx_biped.evaluate import turned
+
+    if which == "own":
+        return [scenario_lib.sample_random_numpy(np.random.default_rng([REPORT_SEED, i]), env_cfg.scenario)
+                for i in range(episodes)]  # fmt: skip
+    if which == "heldout":
+        pool = list(heldout_layouts(env_cfg.scenario.max_obstacles).values())
+    else:
+        paper = scenario_lib.paper_scenario(env_cfg.scenario)
+        pool = [turned(paper, -180.0 + 360.0 * k / HEADINGS) for k in range(HEADINGS)]
+    return pool * -(-episodes // len(pool))
+
+
 def layouts(env_cfg, which: str, episodes: int, displacement: float) -> list:
-    """The episodes' layouts of set ``which`` (:data:`SETS`), the same for every policy of this config."""
+    """The episodes' layouts of set ``which`` (:func:`sets_for`), the same for every policy of this config."""
     from mjx_biped.evaluate import displaced_layout
 
+    if which in NAV_SETS:
+        return _nav_layouts(env_cfg, which, episodes)
     base = scenario_lib.paper_scenario(env_cfg.scenario)
     if which == "paper":
         return [base] * episodes
@@ -108,15 +150,18 @@ def run_member(job: tuple) -> dict:
     env_cfg = policy.config().env
     runner = MujocoRunner(env_cfg, policy)
     out = {"member": str(member), "sets": {}}
-    for which in SETS:
+    for which in sets_for(env_cfg):
         rng = np.random.default_rng(REPORT_SEED)
         scenes = layouts(env_cfg, which, episodes, displacement)
         results = [runner.episode(sc, rng) for sc in scenes]
         r = rates(results)
+        names = list(heldout_layouts(env_cfg.scenario.max_obstacles)) if which == "heldout" else ["first"]
+        drawn = len(names)
         out["sets"][which] = {
             "rates": {k: r[f"{k}_rate"] for k in ("success", "collision", "fall", "timeout", "reached")},
             "failures": failure_line(results),
-            "layouts": [scenario_lib.to_json(scenes[0])],
+            "layouts": [scenario_lib.to_json(sc) for sc in scenes[:drawn]],  # episode i ran layouts[i % drawn]
+            "names": names,
             "paths": [np.asarray(x.path_xy).round(3).tolist() for x in results],
             "outcomes": [x.outcome for x in results],
         }
@@ -129,7 +174,8 @@ def report(study: str | Path, episodes: int = 20, displacement: float = 0.5, wor
     study = Path(study)
     found = members_of(study)
     jobs = [(m, episodes, displacement) for m in found]
-    say(f"study report: {len(found)} members x {len(SETS)} sets x {episodes} C-MuJoCo episodes on {workers} workers")
+    say(f"study report: {len(found)} members x {len(SETS)}-{len(NAV_SETS)} sets x {episodes}+ C-MuJoCo episodes on "
+        f"{workers} workers")  # fmt: skip
     # spawn: the caller may hold a GPU context (the seed study), which a forked child must not inherit
     with multiprocessing.get_context("spawn").Pool(max(1, min(workers, len(jobs)))) as pool:
         rows = pool.map(run_member, jobs)
@@ -138,21 +184,39 @@ def report(study: str | Path, episodes: int = 20, displacement: float = 0.5, wor
     result = {"episodes": episodes, "displacement_m": displacement, "members": rows}
     atomic.write_text(study / "report.json", json.dumps(_without_paths(result), indent=1))
     atomic.write_text(study / "report.md", table(result))
-    paths_grid(
-        [_panel(r, w) for r in rows for w in SETS],
-        study / "paths.png",
-        len(SETS),
-        f"C-MuJoCo paths per member (moved: obstacles +-{displacement:g} m along x; dest: the destination moved; "
-        "turned: the start turned; each set's first layout drawn)",
-    )
+    _draw(rows, study / "paths.png", displacement)
     say(table(result))
     return result
+
+
+def _draw(rows: list[dict], png: Path, displacement: float) -> None:
+    """paths.png: a paper-task study's members x sets, each set's first layout; a navigator's members x
+    held-out layouts, each with its own episodes."""
+    if "heldout" not in rows[0]["sets"]:
+        paths_grid([_panel(r, w) for r in rows for w in SETS], png, len(SETS),
+                   f"C-MuJoCo paths per member (moved: obstacles +-{displacement:g} m along x; dest: the destination "
+                   "moved; turned: the start turned; each set's first layout drawn)")  # fmt: skip
+        return
+    panels = [p for r in rows for p in _heldout_panels(r)]
+    cols = min(6, len(rows[0]["sets"]["heldout"]["layouts"]))
+    paths_grid(panels, png, cols, "C-MuJoCo paths per member on the held-out layouts (configs/scenarios/heldout)",
+               xlim=(-3.0, 4.0), ylim=(-2.0, 2.5))  # fmt: skip
 
 
 def _panel(row: dict, which: str) -> tuple:
     s = row["sets"][which]
     title = f"{row['member']}: {which} ({s['rates']['success']:.0%})"
     return title, scenario_lib.from_json(s["layouts"][0]), s["paths"], s["outcomes"]
+
+
+def _heldout_panels(row: dict) -> list[tuple]:
+    s = row["sets"]["heldout"]
+    n, out = len(s["layouts"]), []
+    for i, (name, layout) in enumerate(zip(s["names"], s["layouts"])):
+        outcomes = s["outcomes"][i::n]
+        title = f"{row['member']}: {name} ({sum(o == 'success' for o in outcomes)}/{len(outcomes)})"
+        out.append((title, scenario_lib.from_json(layout), s["paths"][i::n], outcomes))
+    return out
 
 
 def _without_paths(result: dict) -> dict:

@@ -5,7 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from mjx_biped import mirror, observation, symmetry
+from mjx_biped import mirror, observation, shortest_path, symmetry
 from mjx_biped import scenario as scenario_lib
 from mjx_biped.clock import build_clock_tables
 from mjx_biped.robot_model import LEG_JOINTS
@@ -67,7 +67,7 @@ def test_clock_half_a_period_on_swaps_the_feet():
     np.testing.assert_allclose(t.velocity[shifted][:, ::-1], t.velocity, atol=1e-6)
 
 
-@pytest.mark.parametrize("mode", ["paper", "relative"])
+@pytest.mark.parametrize("mode", ["paper", "relative", "guided"])
 def test_observation_of_the_mirrored_world_is_the_mirrored_observation(env, mode):
     """build_observation (NumPy) of a mirrored pose, velocity, phase and layout equals the map of the original."""
     info, rng = env.model_info, np.random.default_rng(1)
@@ -78,11 +78,12 @@ def test_observation_of_the_mirrored_world_is_the_mirrored_observation(env, mode
     sc = scenario_lib.Scenario(rng.normal(size=(4, 2)), rng.uniform(0.08, 0.2, 4), np.array([1, 1, 0, 1], bool),
                                rng.normal(size=2), rng.normal(size=2), np.float64(0.3))  # fmt: skip
     period, phase = 88, 13
+    msc = mirror.mirror_scenario(sc)
     obs = observation.build_observation(mode, qpos, qvel, _clock(phase, period), sc, info.leg_qpos_adr,
-                                        info.leg_qvel_adr)  # fmt: skip
+                                        info.leg_qvel_adr, plan=shortest_path.plan(sc))  # fmt: skip
     mirrored = observation.build_observation(
         mode, qmap(qpos), vmap(qvel), _clock(mirror.mirror_phase(phase, period), period),
-        mirror.mirror_scenario(sc), info.leg_qpos_adr, info.leg_qvel_adr,
+        msc, info.leg_qpos_adr, info.leg_qvel_adr, plan=shortest_path.plan(msc),
     )  # fmt: skip
     np.testing.assert_allclose(mirror.observation_map(mode, 4)(obs), mirrored, atol=1e-12)
 

@@ -4,6 +4,7 @@ import dataclasses
 import math
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
 from mjx_biped import rewards
@@ -105,6 +106,13 @@ def test_smoothing_scores():
     close(rewards.base_acceleration_score(acc), np.exp(-0.01 * np.sum(acc**2, -1)))
 
 
+def test_course_distance():
+    straight, way, share = RNG.uniform(0, 4, N), RNG.uniform(0, 6, N), RNG.uniform(0, 1, N)
+    close(rewards.course_distance(straight, way, share), straight + share * (way - straight))
+    close(rewards.course_distance(straight, way, 0.0), straight)
+    close(rewards.course_distance(straight, way, 1.0), way)
+
+
 def test_progress_score():
     prev, base, goal = (RNG.uniform(-1, 4, (N, 2)) for _ in range(3))
     base = prev + RNG.normal(size=(N, 2)) * 0.01  # a control step's worth of motion, some beyond the clip
@@ -112,19 +120,22 @@ def test_progress_score():
     closing = np.linalg.norm(prev - goal, axis=-1) - np.linalg.norm(base - goal, axis=-1)
     ref = np.minimum(np.maximum(closing / dt, -vmax), vmax)
     assert (np.abs(closing / dt) > vmax).any() and (np.abs(closing / dt) < vmax).any()
+    dist = lambda p: jnp.linalg.norm(p - goal, axis=-1)  # noqa: E731
+    score = jax.jit(lambda a, b: rewards.progress_score(dist(a), dist(b), dt, vmax))
     # float32 distances of a few metres differ by ~1e-6 m, and the closing speed divides that by dt
-    close(jax.jit(rewards.progress_score, static_argnums=(3, 4))(prev, base, goal, dt, vmax), ref, tol=2e-4)
+    close(score(prev, base), ref, tol=2e-4)
 
 
 def test_progress_paid_is_what_progress_score_sums_to():
     start, goal = RNG.uniform(-1, 4, (2, N, 2))
     path = start + np.cumsum(RNG.normal(size=(50, N, 2)) * 0.003, axis=0)  # a random walk of 50 steps
     dt = 0.025
-    ref = (np.linalg.norm(start - goal, axis=-1) - np.linalg.norm(path[-1] - goal, axis=-1)) / dt
-    close(jax.jit(rewards.progress_paid, static_argnums=3)(start, path[-1], goal, dt), ref, tol=2e-3)
+    d = lambda p: np.linalg.norm(p - goal, axis=-1)  # noqa: E731
+    ref = (d(start) - d(path[-1])) / dt
+    close(jax.jit(rewards.progress_paid, static_argnums=2)(d(start), d(path[-1]), dt), ref, tol=2e-3)
     prev = np.concatenate([start[None], path[:-1]])
     # its steps summed, with a clip (10 m/s) that never binds
-    steps = np.asarray(jax.vmap(rewards.progress_score, (0, 0, None, None, None))(prev, path, goal, dt, 10.0))
+    steps = np.asarray(jax.vmap(rewards.progress_score, (0, 0, None, None))(d(prev), d(path), dt, 10.0))
     close(steps.sum(0), ref, tol=2e-3)
 
 

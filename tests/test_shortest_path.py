@@ -159,3 +159,17 @@ def test_a_destination_without_a_way_is_refused_in_files_and_configs(tmp_path):
         check_trainable(cfg)
     for name in ("paper", "navigate", "random_relative"):
         check_trainable(load_config(name))  # the shipped configs' layouts all have a way
+
+
+def test_guide_falls_back_on_the_straight_line_where_the_plan_gives_no_way():
+    sc = layout([[1.5, 0.0]], (3.0, 0.0), radius=0.3)
+    blank = sp.blank(1)
+    assert not sp.ready(blank) and sp.ready(sp.plan(sc))
+    length, direction = sp.guide(np.zeros(2), sc, blank)  # a plan not made yet: the straight line, obstacle or not
+    assert length == pytest.approx(3.0) and np.allclose(direction, [1.0, 0.0])
+    ring = layout(RING, (3.0, 0.0))  # enclosed: no way from outside the ring, so the straight line too
+    length, direction = sp.guide(np.zeros(2), ring, sp.plan(ring))
+    assert length == pytest.approx(3.0) and np.allclose(direction, [1.0, 0.0])
+    planned = sp.guide(np.zeros(2), sc, sp.plan(sc))  # with a plan, the way round
+    assert planned[0] == sp.way(np.zeros(2), sc, sp.plan(sc))[0] and planned[0] > 3.05
+    assert sp.guide(sc.goal_xy, sc, sp.plan(sc))[0] == pytest.approx(0.0, abs=1e-6)  # at the destination

@@ -50,3 +50,40 @@ def test_report_runs_every_member_of_a_study_in_c_mujoco(tmp_path):
     assert (study / "paths.png").stat().st_size > 0 and "| a/seed_1 | moved |" in (study / "report.md").read_text()
     with pytest.raises(FileNotFoundError, match="no member policy"):
         study_report.members_of(tmp_path / "study" / "a" / "seed_0" / "none")
+
+
+@pytest.mark.timeout(600)
+def test_a_navigator_study_is_reported_on_its_own_held_out_and_turned_layouts(tmp_path):
+    study = tmp_path / "nav"
+    (study / "seed_0").mkdir(parents=True)
+    shutil.copy(ROOT / "assets" / "policies" / "random_relative_wide_324M.npz", study / "seed_0" / "policy.npz")
+    out = study_report.report(study, episodes=2, workers=1, say=lambda *a: None)
+    sets = out["members"][0]["sets"]
+    assert tuple(sets) == study_report.NAV_SETS
+    held = study_report.heldout_layouts(4)
+    assert len(held) >= 10 and sets["heldout"]["names"] == list(held)
+    assert len(sets["heldout"]["outcomes"]) == len(held)  # 2 episodes asked: each held-out layout once
+    assert len(sets["headings"]["outcomes"]) == study_report.HEADINGS and len(sets["own"]["outcomes"]) == 2
+    yaws = {round(float(s.start_yaw), 3) for s in study_report.layouts(_nav_cfg(), "headings", 8, 0.0)}
+    assert len(yaws) == study_report.HEADINGS
+    assert (study / "paths.png").stat().st_size > 0 and "| seed_0 | heldout |" in (study / "report.md").read_text()
+
+
+def _nav_cfg():
+    from mjx_biped import load_config
+
+    return load_config("navigate").env
+
+
+def test_every_held_out_layout_blocks_or_tests_the_way_and_is_walkable():
+    """The hand-made layouts load (the loader refuses unwalkable ones) and most make the way longer than the line."""
+    from mjx_biped import shortest_path
+
+    held = study_report.heldout_layouts(4)
+    longer = 0
+    for name, sc in held.items():
+        length, _ = shortest_path.way(np.asarray(sc.start_xy, np.float64), sc, shortest_path.plan(sc))
+        straight = float(np.linalg.norm(sc.goal_xy - sc.start_xy))
+        assert 1.0 <= straight <= 4.0 and length < shortest_path.FAR, name  # the navigator's destination range
+        longer += length > straight + 0.05
+    assert longer >= len(held) - 2

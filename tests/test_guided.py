@@ -1,0 +1,127 @@
+"""The guided observation and progress along the shortest way (obs_mode guided, reward.progress_way): the env's
+values against NumPy's (mjx_biped.shortest_path with numpy, as the C-MuJoCo rollout computes them), the training
+batch planning only the episodes that start, within its slots, and the config's refusals."""
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from mjx_biped import brax_adapter, observation, shortest_path
+from mjx_biped.config import ConfigError, load_config
+
+N = 16  # the batch: brax_adapter.PLAN_SHARE = 8 gives it 2 planning slots a step
+
+
+@pytest.fixture(scope="module")
+def guided():
+    """A navigator env with the guided observation and progress along the way, 4-step episodes (impl=jax)."""
+    from mjx_biped import make_env
+
+    cfg = load_config("navigate", ["env.sim.impl=jax", "env.obs_mode=guided", "env.reward.progress_way=1.0",
+                                   "env.episode_length=4", "env.perturb.noise_positions=0.0"])  # fmt: skip
+    env = make_env(cfg)
+    wrap = brax_adapter.TrainingWrapper(env)
+    return env, wrap, jax.jit(wrap.reset), jax.jit(wrap.step)
+
+
+def _np(tree, i=None):
+    return jax.tree.map(lambda x: np.asarray(x if i is None else x[i], np.float64 if x.dtype == jnp.float32 else None),
+                        tree)  # fmt: skip
+
+
+def _way_numpy(env, sc, qpos, way_input=1.0):
+    """The way values the C-MuJoCo rollout computes: NumPy's plan and guide from the base pose."""
+    yaw = observation.heading(qpos[3:7])
+    return observation.way_values(sc, qpos[0:2], yaw, shortest_path.plan(sc), way_input)
+
+
+def _host(state, i):
+    sc = _np(state.scenario, i)
+    return sc._replace(obstacle_active=np.asarray(state.scenario.obstacle_active[i])), _np(state.pipeline_state.qpos, i)
+
+
+@pytest.mark.timeout(900)
+def test_reset_plans_every_env_and_its_way_values_are_numpys(guided):
+    env, _, reset, _ = guided
+    assert env.observation_size == observation.observation_size("relative", 4) + observation.WAY_SIZE
+    state = reset(jax.random.split(jax.random.PRNGKey(0), N))
+    assert bool(jnp.all(shortest_path.ready(state.way)))
+    detours = 0
+    for i in range(N):
+        sc, qpos = _host(state, i)
+        ref = _way_numpy(env, sc, qpos)
+        np.testing.assert_allclose(np.asarray(state.obs[i, -3:]), ref, atol=2e-4, err_msg=f"env {i}")
+        detours += ref[2] > np.linalg.norm(sc.goal_xy - qpos[0:2]) + 0.02
+    assert detours >= 2, "the layouts must block some straight lines for this to mean something"
+
+
+@pytest.mark.timeout(900)
+def test_the_batch_plans_the_starting_episodes_two_a_step_and_the_progress_is_along_the_way(guided):
+    env, wrap, reset, step = guided
+    state = reset(jax.random.split(jax.random.PRNGKey(1), N))
+    zero = jnp.zeros((N, 12))
+    for k in range(3):
+        prev, state = state, step(state, zero)
+        assert not bool(jnp.any(state.done)) and bool(jnp.all(shortest_path.ready(state.way)))
+        for i in range(0, N, 5):  # progress: the change of the way's length (NumPy's), as the reward pays it
+            sc, before = _host(prev, i)
+            after = _np(state.pipeline_state.qpos, i)
+            pl = shortest_path.plan(sc)
+            paid = (shortest_path.guide(before[0:2], sc, pl)[0] - shortest_path.guide(after[0:2], sc, pl)[0]) / env.dt
+            rcfg = env.config.reward
+            ref = rcfg.progress_weight * np.clip(paid, -rcfg.progress_max_speed, rcfg.progress_max_speed)
+            assert float(state.metrics["progress"][i]) == pytest.approx(ref, abs=2e-3), (k, i)
+    state = step(state, zero)  # the 4th step: every episode ends at once, and 2 of the 16 new ones get their way
+    assert bool(jnp.all(state.done))
+    for k in range(4):  # then 2 more a step, until these 4-step episodes end together again
+        assert int(jnp.sum(shortest_path.ready(state.way))) == 2 * (k + 1), k
+        for i in np.flatnonzero(np.asarray(shortest_path.ready(state.way))):
+            sc, qpos = _host(state, i)
+            np.testing.assert_allclose(np.asarray(state.obs[i, -3:]), _way_numpy(env, sc, qpos), atol=2e-4)
+        for i in np.flatnonzero(~np.asarray(shortest_path.ready(state.way))):  # waiting: the straight line
+            sc, qpos = _host(state, i)
+            d = np.linalg.norm(sc.goal_xy - qpos[0:2])
+            assert float(state.obs[i, -1]) == pytest.approx(d, abs=2e-4)
+        state = step(state, zero)
+    assert bool(jnp.all(state.done)) and int(jnp.sum(shortest_path.ready(state.way))) == 2
+
+
+@pytest.mark.timeout(600)
+def test_way_input_zero_leaves_the_way_out(guided):
+    env, wrap, reset, _ = guided
+    task = jax.tree.map(lambda x: jnp.broadcast_to(x, (N,) + x.shape), env.default_task())
+    task["way_input"] = jnp.zeros((N,))
+    state = reset(jax.random.split(jax.random.PRNGKey(0), N), task)
+    assert not np.any(np.asarray(state.obs[:, -3:]))
+    full = reset(jax.random.split(jax.random.PRNGKey(0), N))
+    np.testing.assert_array_equal(np.asarray(state.obs[:, :-3]), np.asarray(full.obs[:, :-3]))
+
+
+def test_progress_along_the_way_needs_the_guided_observation():
+    with pytest.raises(ConfigError, match=r"reward\.progress_way.*obs_mode guided"):
+        load_config("navigate", ["env.reward.progress_way=1.0"])
+    cfg = load_config("navigate", ["env.obs_mode=guided", "env.reward.progress_way=0.5"])
+    assert cfg.env.reward.progress_way == 0.5
+
+
+@pytest.mark.timeout(300)
+def test_the_c_mujoco_rollout_plans_each_episode_and_observes_the_way():
+    from mjx_biped import scenario as scenario_lib
+    from mjx_biped.rollout import MujocoRunner
+
+    cfg = load_config("navigate", ["env.obs_mode=guided"]).env
+    runner = MujocoRunner(cfg, None)
+    sc = scenario_lib.sample_random_numpy(np.random.default_rng(3), cfg.scenario)
+    phase = runner.reset(sc, np.random.default_rng(0))
+    for a, b in zip(runner.way, shortest_path.plan(sc)):
+        np.testing.assert_array_equal(a, b)
+    obs = runner.observe(phase, sc)
+    assert obs.shape == (observation.observation_size("guided", 4),)
+    np.testing.assert_allclose(obs[-3:], _way_numpy(None, sc, runner.data.qpos), atol=1e-9)
+    half = dataclasses.replace(cfg, way_input=0.5)
+    runner = MujocoRunner(half, None)
+    runner.reset(sc, np.random.default_rng(0))
+    np.testing.assert_allclose(runner.observe(phase, sc)[-3:], 0.5 * obs[-3:], atol=1e-9)
