@@ -74,6 +74,17 @@ def inside(points, centres, radii, active, xp=np):
     return xp.any((gap2 < radii**2 * (1.0 - 1e-6)) & active, axis=-1)
 
 
+def _mutual_sight(pts, centres, radii, active, xp):
+    """(M, M) bool: which of the points see each other (:func:`clear`), each pair tested once (sight is
+    symmetric, and the test is most of a plan's cost), a point not itself."""
+    m = pts.shape[0]
+    i, j = np.triu_indices(m, 1)
+    pairs = clear(pts[i], pts[j], centres, radii, active, xp)
+    index = np.full((m, m), len(i))  # the diagonal: the False appended below
+    index[i, j] = index[j, i] = np.arange(len(i))
+    return xp.concatenate([pairs, xp.zeros((1,), bool)])[index]
+
+
 def plan(scenario, inflate: float = INFLATE, k: int = CORNERS, xp=np) -> Plan:
     """Every graph node's distance to ``scenario``'s destination round its grown obstacles (see the module)."""
     centres, radii, active = _grown(scenario, inflate)
@@ -81,7 +92,7 @@ def plan(scenario, inflate: float = INFLATE, k: int = CORNERS, xp=np) -> Plan:
     pts = xp.concatenate([corners(centres, radii, k, xp), scenario.goal_xy[None, :]], axis=0)  # (M, 2)
     owner_on = xp.repeat(active, k) if n else xp.zeros((0,), bool)
     usable = xp.concatenate([owner_on & ~inside(pts[:-1], centres, radii, active, xp), xp.ones((1,), bool)])
-    sees = clear(pts[:, None, :], pts[None, :, :], centres, radii, active, xp)
+    sees = _mutual_sight(pts, centres, radii, active, xp)
     near_goal = _touching(scenario.goal_xy, centres, radii, xp)
     to_dest = clear(pts, xp.broadcast_to(scenario.goal_xy, pts.shape), centres, radii, active & ~near_goal, xp)
     last = np.arange(pts.shape[0]) == pts.shape[0] - 1
