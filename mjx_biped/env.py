@@ -244,7 +244,7 @@ class BipedEnv:
 
     def plan_way(self, sc: scenario_lib.Scenario, qpos: jax.Array, obs: jax.Array, task: Task):
         """(plan, obs) of an episode reset with ``plan_way=False``: its shortest way planned, and the way values
-        of its first observation from that plan (without observation noise: the first step only)."""
+        of its current observation ``obs`` from that plan (without their observation noise, for this one step)."""
         way = shortest_path.plan(sc, xp=jnp)
         values = observation.way_values(sc, qpos[0:2], observation.heading(qpos[3:7], jnp), way, task["way_input"], jnp)
         return way, obs.at[-observation.WAY_SIZE :].set(values.astype(obs.dtype))

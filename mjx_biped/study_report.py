@@ -228,10 +228,14 @@ def _without_paths(result: dict) -> dict:
 def table(result: dict) -> str:
     """The markdown table: per member and set, success / collision / fall / timeout and how it fails."""
     d = result["displacement_m"]
-    lines = [f"C MuJoCo, {result['episodes']} episodes per set (paper: the paper layout; moved: every obstacle "
-             f"+-{d:g} m along x; dest: the destination moved up to +-{DEST_SIDE:g} m sideways and +-{DEST_ALONG:g} m "
-             f"along; turned: the start turned up to +-{TURN_DEG:g} deg)", "",
-             "| member | set | success | collision | fall | timeout | how it fails |",
+    head = (f"C MuJoCo, {result['episodes']} episodes per set (paper: the paper layout; moved: every obstacle "
+            f"+-{d:g} m along x; dest: the destination moved up to +-{DEST_SIDE:g} m sideways and +-{DEST_ALONG:g} m "
+            f"along; turned: the start turned up to +-{TURN_DEG:g} deg)")  # fmt: skip
+    if result["members"] and "heldout" in result["members"][0]["sets"]:
+        head = (f"C MuJoCo (own: {result['episodes']} layouts of the member's own distribution; heldout: each "
+                f"hand-made layout of configs/scenarios/heldout as often, {result['episodes']}+ episodes; headings: "
+                f"the paper layout from {HEADINGS} start headings)")  # fmt: skip
+    lines = [head, "", "| member | set | success | collision | fall | timeout | how it fails |",
              "|---|---|---|---|---|---|---|"]  # fmt: skip
     for row in result["members"]:
         for which, s in row["sets"].items():
