@@ -174,8 +174,7 @@ def report(study: str | Path, episodes: int = 20, displacement: float = 0.5, wor
     study = Path(study)
     found = members_of(study)
     jobs = [(m, episodes, displacement) for m in found]
-    say(f"study report: {len(found)} members x {len(SETS)}-{len(NAV_SETS)} sets x {episodes}+ C-MuJoCo episodes on "
-        f"{workers} workers")  # fmt: skip
+    say(f"study report: {len(found)} members x {episodes}+ C-MuJoCo episodes per set on {workers} workers")
     # spawn: the caller may hold a GPU context (the seed study), which a forked child must not inherit
     with multiprocessing.get_context("spawn").Pool(max(1, min(workers, len(jobs)))) as pool:
         rows = pool.map(run_member, jobs)
