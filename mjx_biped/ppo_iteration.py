@@ -242,24 +242,35 @@ def _env_ids(envs_per_device: int) -> jax.Array:
     return jax.lax.axis_index(AXIS) * envs_per_device + jnp.arange(envs_per_device)
 
 
+def make_collector(cfg: Config, networks, env, envs_per_device: int, unrolls: int) -> Callable:
+    """``collect(ts, env_state, key) -> (env_state, data)``: an iteration's unrolls with the training state's
+    policy, the transitions as the learner takes them, (unrolls * envs, T, ...)."""
+    make_policy = ppo_networks.make_inference_fn(networks)
+
+    def collect(ts: TrainState, env_state, key):
+        env_ids = _env_ids(envs_per_device)
+        sample = make_policy(params_of(ts))
+
+        def policy(obs, k):
+            return jax.vmap(sample)(obs, jax.vmap(lambda i: jax.random.fold_in(k, i))(env_ids))
+
+        env_state, data = unroll(env, env_state, policy, key, cfg.ppo.unroll_length, unrolls)
+        # (unrolls, T, envs, ...) -> (unrolls * envs, T, ...)
+        data = jax.tree.map(lambda x: jnp.swapaxes(x, 1, 2), data)
+        return env_state, jax.tree.map(lambda x: x.reshape((-1,) + x.shape[2:]), data)
+
+    return collect
+
+
 def make_iteration(cfg: Config, networks, optimizer, env, maps: symmetry.Maps, envs_per_device: int,
                    unrolls: int) -> Callable:  # fmt: skip
     """``iteration(ts, env_state) -> (ts, env_state, loss_metrics, episode sums)``: one PPO iteration."""
     learn = make_learner(cfg, networks, optimizer, maps)
-    make_policy = ppo_networks.make_inference_fn(networks)
+    collect = make_collector(cfg, networks, env, envs_per_device, unrolls)
 
     def iteration(ts: TrainState, env_state):
         rng, k_unroll, k_sgd = jax.random.split(ts.rng, 3)
-        env_ids = _env_ids(envs_per_device)
-        sample = make_policy(params_of(ts))
-
-        def policy(obs, key):
-            return jax.vmap(sample)(obs, jax.vmap(lambda i: jax.random.fold_in(key, i))(env_ids))
-
-        env_state, data = unroll(env, env_state, policy, k_unroll, cfg.ppo.unroll_length, unrolls)
-        # (unrolls, T, envs, ...) -> (unrolls * envs, T, ...)
-        data = jax.tree.map(lambda x: jnp.swapaxes(x, 1, 2), data)
-        data = jax.tree.map(lambda x: x.reshape((-1,) + x.shape[2:]), data)
+        env_state, data = collect(ts, env_state, k_unroll)
         ts, loss_metrics = learn(ts._replace(rng=rng), data, k_sgd)
         return ts, env_state, loss_metrics, episode_sums(data)
 

@@ -8,6 +8,7 @@
 #   MODE scaling ARGS...  training vs env throughput (benchmarks/train_scaling.py ARGS)
 #   MODE variants ARGS... config variants side by side (benchmarks/variants.py ARGS)
 #   MODE breakdown ARGS... stages of one mjx.step (benchmarks/step_breakdown.py ARGS)
+#   MODE trainbreak ARGS... stages of one PPO iteration (benchmarks/train_breakdown.py ARGS), bars in $OUT
 #   MODE solver ARGS...   solver budgets against convergence, and their cost (benchmarks/solver_budget.py ARGS)
 #   MODE train NAME SECS ARGS...   train.py --output runs/NAME ARGS for at most SECS s (SIGTERM: it
 #                         checkpoints and exports), then runs/NAME.tgz under $OUT
@@ -103,6 +104,7 @@ run_mode() {
     bench) python3 benchmarks/env_step.py "$@" 2>&1 | tee -a "$OUT/bench.log" ;;
     scaling) python3 benchmarks/train_scaling.py "$@" 2>&1 | tee -a "$OUT/scaling.log" ;;
     breakdown) python3 benchmarks/step_breakdown.py "$@" 2>&1 | tee -a "$OUT/breakdown.log" ;;
+    trainbreak) python3 benchmarks/train_breakdown.py --plot "$OUT/train_breakdown.png" "$@" 2>&1 | tee -a "$OUT/trainbreak.log" ;;
     variants) python3 benchmarks/variants.py "$@" 2>&1 | tee -a "$OUT/variants.log" ;;
     solver) python3 benchmarks/solver_budget.py "$@" 2>&1 | tee -a "$OUT/solver.log" ;;
     train) train "$@" ;;

@@ -16,6 +16,7 @@ import plot_results  # noqa: E402
 import robustness as robustness_table  # noqa: E402
 import solver_budget  # noqa: E402
 import step_breakdown  # noqa: E402
+import train_breakdown  # noqa: E402
 import variants  # noqa: E402
 
 TEXT = """# Benchmark results
@@ -168,6 +169,22 @@ def test_step_breakdown_times_every_stage_of_the_step():
     stage_rows = rows[: len(step_breakdown.stages())]
     assert all(r[1] > 0 for r in stage_rows) and sum(r[2] for r in stage_rows) == pytest.approx(1.0)
     assert names[-3:] == ["sum of stages", "full mjx.step (fused)", "-> physics steps/s"] and rows[-1][1] > 0
+
+
+@pytest.mark.timeout(600)
+def test_train_breakdown_times_every_stage_of_an_iteration(tmp_path):
+    from mjx_biped import load_config
+
+    cfg = load_config("smoke", ["env.sim.impl=jax", "train.num_envs=8", "ppo.batch_size=8", "ppo.num_minibatches=2",
+                                "ppo.unroll_length=4", "ppo.symmetry=loss", "train.eval_every_steps=640",
+                                "train.eval_episodes=4", "env.episode_length=20"])  # fmt: skip
+    ms = train_breakdown.breakdown(cfg, repeats=1)
+    assert set(train_breakdown.STAGES) <= set(ms) and ms["env_steps"] == 8 * 2 * 4
+    # the stages that are whole programs cost time; the differences may come out below 0 within noise
+    assert ms["physics"] > 0 and ms["update"] > 0 and ms["eval"] > 0 and ms["iteration"] > 0
+    rows = [{**ms, "num_envs": 8, "total": sum(max(ms[k], 0.0) for k in train_breakdown.STAGES)}]
+    train_breakdown.plot(rows, tmp_path / "bars.png")
+    assert (tmp_path / "bars.png").stat().st_size > 0
 
 
 def test_cpu_baseline_of_one_sample_is_its_own_best():
