@@ -16,6 +16,9 @@ Writes to DIR (tables as .md and .csv; summary.json holds every number):
   random_layouts_seeds  the same layouts again with other episode-noise seeds (--noise-seeds)
   cases.png           three cases a user tries first: starting turned away, no obstacle at all,
                       one side of the way closed by a wall of obstacles
+  heldout             the hand-made layouts of configs/scenarios/heldout (never trained on: walls with
+                      one gap, destinations behind the start or tucked behind an obstacle, clutter at
+                      either end, long detours), --heldout-episodes each (heldout.png: every path)
   mjx_vs_mujoco       the same policy and layouts in MJX and in C MuJoCo (--mjx)
   trajectory.png      top view of the paper-layout paths (paper Fig. 2)
   fall_lean           (in summary.json and the log) which way the falls to the ground leaned: from the
@@ -116,6 +119,17 @@ def evaluation_layouts(scenario_cfg, count: int, num_obstacles: int | None = Non
     return layouts
 
 
+def heldout_layouts(num_obstacles: int) -> dict[str, scenario_lib.Scenario]:
+    """The hand-made held-out layouts (``configs/scenarios/heldout/*.json``) by file stem, in name order; none
+    for a policy of fewer obstacle slots than they use (4)."""
+    from mjx_biped.resources import data_dir
+
+    files = sorted((data_dir("configs") / "scenarios" / "heldout").glob("*.json"))
+    if num_obstacles < 4:
+        return {}
+    return {f.stem: scenario_lib.load_scenario_file(f, num_obstacles) for f in files}
+
+
 def showcase_layouts(scenario_cfg) -> dict[str, scenario_lib.Scenario]:
     """Three fixed cases: the paper layout from a start facing away, an empty floor, a one-side wall."""
     from mjx_biped.resources import data_dir
@@ -198,7 +212,7 @@ def evaluate(policy_path: Path, output: Path, episodes: int = 100, sweep_episode
              seed: int = 0, mjx: bool = False, log=print, layout_overrides: Sequence[str] = (),
              noise_seeds: Sequence[int] = (), sim_overrides: Sequence[str] = (),
              heading_episodes: int = 10, physics_episodes: int = 0,
-             perturb_overrides: Sequence[str] = ()) -> dict:  # fmt: skip
+             perturb_overrides: Sequence[str] = (), heldout_episodes: int = 5) -> dict:  # fmt: skip
     """Every section of the module docstring, in order; returns summary.json's contents."""
     policy = NumpyPolicy(policy_path)
     trained = policy.config()
@@ -236,6 +250,8 @@ def evaluate(policy_path: Path, output: Path, episodes: int = 100, sweep_episode
     layouts, rrates = _random_layouts(run, layout_cfg, random_layouts, random_obstacles, layout_overrides,
                                       noise_seeds)  # fmt: skip
     _cases(run)
+    if heldout_episodes:
+        _held_out(run, heldout_episodes)
     if physics_episodes:
         _physics(run, physics_episodes)
     if mjx:
@@ -363,6 +379,31 @@ def _cases(run: _Run) -> None:
     run.log("cases: " + ", ".join(f"{t} -> {r.outcome}" for t, (_, r) in zip(shows, shown)))
 
 
+def _held_out(run: _Run, episodes: int) -> None:
+    """6. The hand-made held-out layouts, ``episodes`` each."""
+    from mjx_biped.plotting import paths_grid
+
+    held = heldout_layouts(run.cfg.scenario.max_obstacles)
+    if not held:
+        run.log("held-out layouts: none for a policy of fewer than 4 obstacle slots")
+        return
+    rows, panels, everything = [], [], []
+    for i, (name, sc) in enumerate(held.items()):
+        res = [run.runner.episode(sc, np.random.default_rng([run.seed, 13, i])) for _ in range(episodes)]
+        everything += res
+        rows.append({"layout": name, **outcome_rates(res)})
+        title = f"{name}: {rows[-1]['success_rate']:.0%}"
+        panels.append((title, sc, [r.path_xy for r in res], [r.outcome for r in res]))
+    overall = outcome_rates(everything)
+    run.summary["heldout"] = rows
+    run.summary["heldout_success"] = overall["success_rate"]
+    write_table([*rows, {"layout": "all", **overall}], run.output / "heldout", ["layout", *RATE_COLUMNS])
+    paths_grid(panels, run.output / "heldout.png", 4, f"{run.name}: held-out layouts, {plural(episodes, 'episode')} "
+               "each", xlim=(-3.0, 4.0), ylim=(-2.0, 2.5))  # fmt: skip
+    run.log(f"held-out layouts ({len(rows)} x {plural(episodes, 'episode')}): {episode.outcome_line(overall)}; "
+            "per layout " + " ".join(f"{r['layout']}:{r['success_rate']:.2f}" for r in rows))  # fmt: skip
+
+
 def _physics(run: _Run, episodes: int) -> None:
     """6. The paper layout under pushes, friction, mass, gains, delay and noise (mjx_biped.robustness)."""
     from mjx_biped import robustness
@@ -477,6 +518,7 @@ def _parser() -> OneLineParser:
     p.add_argument("--magnitudes", type=str, default=",".join(str(m) for m in DEFAULT_MAGNITUDES),
                    help="comma-separated displacements (m, >= 0)")  # fmt: skip
     p.add_argument("--random-layouts", type=int, default=100, help="unseen random layouts (>= 1)")
+    p.add_argument("--heldout-episodes", type=int, default=5, help="episodes per held-out layout (0: none)")
     p.add_argument("--random-obstacles", default="training", metavar="N|training",
                    help="obstacles per random layout: a number, or 'training' (the policy's own mix)")  # fmt: skip
     p.add_argument("--seed", type=int, default=0, help="episode-noise seed (>= 0)")
@@ -509,8 +551,9 @@ def _checked(p: OneLineParser, args) -> tuple[tuple[float, ...], int | None]:
     for name in ("episodes", "heading_episodes", "sweep_episodes", "random_layouts"):
         if getattr(args, name) < 1:
             p.error(f"--{name.replace('_', '-')} must be >= 1")
-    if args.physics_episodes < 0:
-        p.error(f"--physics-episodes must be >= 0, got {args.physics_episodes}")
+    for name in ("physics_episodes", "heldout_episodes"):
+        if getattr(args, name) < 0:
+            p.error(f"--{name.replace('_', '-')} must be >= 0, got {getattr(args, name)}")
     if args.seed < 0 or any(n < 0 for n in args.noise_seeds):
         p.error(f"--seed and --noise-seeds must be >= 0, got {args.seed} and {args.noise_seeds}")
     if args.random_obstacles == "training":
@@ -534,7 +577,7 @@ def main(argv: list[str] | None = None) -> int:
                            obstacles, args.seed, args.mjx, layout_overrides=args.layouts_set,
                            noise_seeds=args.noise_seeds, sim_overrides=args.sim_set,
                            heading_episodes=args.heading_episodes, physics_episodes=args.physics_episodes,
-                           perturb_overrides=args.perturb_set)  # fmt: skip
+                           perturb_overrides=args.perturb_set, heldout_episodes=args.heldout_episodes)  # fmt: skip
     except (PolicyFileError, ConfigError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

@@ -66,12 +66,10 @@ def sets_for(env_cfg) -> tuple[str, ...]:
     return SETS if env_cfg.scenario.kind == "paper" else NAV_SETS
 
 
-def heldout_layouts(num_obstacles: int) -> dict[str, scenario_lib.Scenario]:
-    """The hand-made held-out layouts (``configs/scenarios/heldout/*.json``) by file stem, in name order."""
-    from mjx_biped.resources import data_dir
+def _heldout(env_cfg) -> dict:
+    from mjx_biped.evaluate import heldout_layouts
 
-    files = sorted((data_dir("configs") / "scenarios" / "heldout").glob("*.json"))
-    return {f.stem: scenario_lib.load_scenario_file(f, num_obstacles) for f in files}
+    return heldout_layouts(env_cfg.scenario.max_obstacles)
 
 
 def _nav_layouts(env_cfg, which: str, episodes: int) -> list:
@@ -83,7 +81,7 @@ def _nav_layouts(env_cfg, which: str, episodes: int) -> list:
         return [scenario_lib.sample_random_numpy(np.random.default_rng([REPORT_SEED, i]), env_cfg.scenario)
                 for i in range(episodes)]  # fmt: skip
     if which == "heldout":
-        pool = list(heldout_layouts(env_cfg.scenario.max_obstacles).values())
+        pool = list(_heldout(env_cfg).values())
     else:
         paper = scenario_lib.paper_scenario(env_cfg.scenario)
         pool = [turned(paper, -180.0 + 360.0 * k / HEADINGS) for k in range(HEADINGS)]
@@ -155,7 +153,7 @@ def run_member(job: tuple) -> dict:
         scenes = layouts(env_cfg, which, episodes, displacement)
         results = [runner.episode(sc, rng) for sc in scenes]
         r = rates(results)
-        names = list(heldout_layouts(env_cfg.scenario.max_obstacles)) if which == "heldout" else ["first"]
+        names = list(_heldout(env_cfg)) if which == "heldout" else ["first"]
         drawn = len(names)
         out["sets"][which] = {
             "rates": {k: r[f"{k}_rate"] for k in ("success", "collision", "fall", "timeout", "reached")},

@@ -183,17 +183,22 @@ def test_evaluate_writes_tables_and_plots(smoke_run, tmp_path):
                         "--output", str(out), "--episodes", "2", "--sweep-episodes", "1", "--magnitudes", "0,1.5",
                         "--random-layouts", "2", "--mjx", "--noise-seeds", "7", "--sim-set", "ls_iterations=3",
                         "--heading-episodes", "1", "--layouts-set", "kind=random",
-                        "--layouts-set", "lateral_range=1.0", "--physics-episodes", "1"],
+                        "--layouts-set", "lateral_range=1.0", "--physics-episodes", "1", "--heldout-episodes", "1"],
                        capture_output=True, text=True, timeout=1100)  # fmt: skip
     assert r.returncode == 0, r.stderr[-3000:]
     for name in ("trajectory.png", "paper_layout.md", "paper_layout.csv", "start_headings.md", "start_headings.png",
                  "robustness.csv", "robustness.md", "robustness.png", "random_layouts.md", "random_layouts.png",
                  "random_layouts_seeds.md", "cases.png", "mjx_vs_mujoco.md", "physics.md", "physics.png",
-                 "summary.json"):  # fmt: skip
+                 "heldout.md", "heldout.png", "summary.json"):  # fmt: skip
         assert (out / name).is_file(), name
     summary = json.loads((out / "summary.json").read_text())
     assert [r["heading_deg"] for r in summary["start_headings"]] == [0, 45, 90, 135, 180, 225, 270, 315]
     assert set(summary["cases"]) == {"turned away (180 deg)", "no obstacle", "wall on the left"}
+    from mjx_biped.evaluate import heldout_layouts
+
+    assert [row["layout"] for row in summary["heldout"]] == list(heldout_layouts(4))
+    assert all(row["episodes"] == 1 for row in summary["heldout"]) and 0 <= summary["heldout_success"] <= 1
+    assert "held-out layouts (12 x 1 episode)" in r.stdout
     assert isinstance(summary["c_mujoco_warnings"], dict)
     from mjx_biped.numpy_policy import NumpyPolicy
 

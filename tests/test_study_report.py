@@ -8,6 +8,7 @@ import pytest
 from conftest import ROOT
 
 from mjx_biped import study_report
+from mjx_biped.evaluate import heldout_layouts
 from mjx_biped.rollout import EpisodeResult
 
 
@@ -60,7 +61,7 @@ def test_a_navigator_study_is_reported_on_its_own_held_out_and_turned_layouts(tm
     out = study_report.report(study, episodes=2, workers=1, say=lambda *a: None)
     sets = out["members"][0]["sets"]
     assert tuple(sets) == study_report.NAV_SETS
-    held = study_report.heldout_layouts(4)
+    held = heldout_layouts(4)
     assert len(held) >= 10 and sets["heldout"]["names"] == list(held)
     assert len(sets["heldout"]["outcomes"]) == len(held)  # 2 episodes asked: each held-out layout once
     assert len(sets["headings"]["outcomes"]) == study_report.HEADINGS and len(sets["own"]["outcomes"]) == 2
@@ -79,7 +80,7 @@ def test_every_held_out_layout_blocks_or_tests_the_way_and_is_walkable():
     """The hand-made layouts load (the loader refuses unwalkable ones) and most make the way longer than the line."""
     from mjx_biped import shortest_path
 
-    held = study_report.heldout_layouts(4)
+    held = heldout_layouts(4)
     longer = 0
     for name, sc in held.items():
         length, _ = shortest_path.way(np.asarray(sc.start_xy, np.float64), sc, shortest_path.plan(sc))
