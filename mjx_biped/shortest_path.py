@@ -4,8 +4,8 @@ A visibility graph over the floor: each active obstacle, grown by the robot's ha
 ``K`` corners on a circle just outside it (the polygon they make contains the grown circle), and the
 destination is one more node. Two points see each other when the segment between them keeps clear of every
 grown obstacle. :func:`plan` computes, once per layout (at reset), every node's distance to the destination
-along the graph (Bellman-Ford: ``n_nodes - 1`` rounds of min-plus over a fixed-size matrix, so the shapes are
-static); :func:`way` then gives, for any base position, the length of the shortest way from there and its
+along the graph (Bellman-Ford: rounds of min-plus over a fixed-size matrix until no distance changes, at most
+``n_nodes - 1``, so the shapes are static); :func:`way` then gives, for any base position, the length of the shortest way from there and its
 first leg's direction (towards the next corner, or the destination when it is in sight).
 
 Corners inside another grown obstacle, and points from which nothing is in sight, are infinitely far: a
@@ -14,7 +14,8 @@ destination enclosed by obstacles, or behind a gap narrower than the robot, has 
 geodesic along each arc (K = 12: 3.5 %), exact on open floor (the straight line).
 
 Every function takes the array namespace ``xp`` (numpy or jax.numpy) and uses elementwise and reduction
-operations only; obstacle slots are fixed, inactive ones take no part.
+operations only (and, in JAX, one while loop for the rounds); obstacle slots are fixed, inactive ones take no part.
+:func:`guide` falls back on the straight line where a plan gives no way, and :func:`blank` is a plan not made yet.
 """
 
 from __future__ import annotations
