@@ -5,8 +5,9 @@ A visibility graph over the floor: each active obstacle, grown by the robot's ha
 destination is one more node. Two points see each other when the segment between them keeps clear of every
 grown obstacle. :func:`plan` computes, once per layout (at reset), every node's distance to the destination
 along the graph (Bellman-Ford: rounds of min-plus over a fixed-size matrix until no distance changes, at most
-``n_nodes - 1``, so the shapes are static); :func:`way` then gives, for any base position, the length of the shortest way from there and its
-first leg's direction (towards the next corner, or the destination when it is in sight).
+``n_nodes - 1``, so the shapes are static); :func:`way` then gives, for any base position, the length of the
+shortest way from there and its first leg's direction (towards the next corner, or the destination when it is
+in sight).
 
 Corners inside another grown obstacle, and points from which nothing is in sight, are infinitely far: a
 destination enclosed by obstacles, or behind a gap narrower than the robot, has no finite way from the start
