@@ -3,6 +3,7 @@ values against NumPy's (mjx_biped.shortest_path with numpy, as the C-MuJoCo roll
 batch planning only the episodes that start, within its slots, and the config's refusals."""
 
 import dataclasses
+import types
 
 import jax
 import jax.numpy as jnp
@@ -125,3 +126,26 @@ def test_the_c_mujoco_rollout_plans_each_episode_and_observes_the_way():
     runner = MujocoRunner(half, None)
     runner.reset(sc, np.random.default_rng(0))
     np.testing.assert_allclose(runner.observe(phase, sc)[-3:], 0.5 * obs[-3:], atol=1e-9)
+
+
+@pytest.mark.timeout(600)
+def test_the_distance_progress_is_paid_on_is_the_way_round_a_blocking_obstacle(guided):
+    """env._course on a layout whose straight line is blocked: the way's length (NumPy's) at progress_way 1, the
+    straight line at 0, the blend between."""
+    env, _, _, _ = guided
+    state = jax.jit(env.reset)(jax.random.PRNGKey(0))
+    sc = state.scenario._replace(
+        obstacles_xy=jnp.asarray([[1.5, 0.0], [9.0, 9.0], [9.0, -9.0], [-9.0, 9.0]], jnp.float32),
+        obstacle_radius=jnp.full((4,), 0.3, jnp.float32), obstacle_active=jnp.asarray([True, False, False, False]),
+        goal_xy=jnp.asarray([3.0, 0.0], jnp.float32), start_xy=jnp.zeros(2, jnp.float32))  # fmt: skip
+    state = state.replace(scenario=sc, way=shortest_path.plan(sc, xp=jnp))
+    host = _np(sc)._replace(obstacle_active=np.asarray(sc.obstacle_active))
+    xy = np.array([0.4, -0.1])
+    along = shortest_path.way(xy, host, shortest_path.plan(host))[0]
+    straight = float(np.linalg.norm(host.goal_xy - xy))
+    assert along > straight + 0.05
+    at = jnp.asarray(xy, jnp.float32)
+    course = jax.jit(lambda s, share: env._course(at, s, types.SimpleNamespace(progress_way=share)))
+    for share in (0.0, 0.5, 1.0):
+        want = (1 - share) * straight + share * along
+        assert float(course(state, share)) == pytest.approx(want, abs=1e-4), share
