@@ -123,9 +123,9 @@ class RewardConfig:
     # weight of the closing speed on the destination (m/s, clipped at progress_max_speed; 0 = off, as in the paper)
     progress_weight: float = 0.0
     progress_max_speed: float = field(0.5, **_POSITIVE)
-    # what the progress is measured along: the straight line to the destination (0), the shortest way round
-    # the obstacles (1; needs obs_mode guided, which plans it) or a blend of the two
-    progress_way: float = field(0.0, **_SHARE)
+    # the distance to the destination the goal, arrival and progress terms read: the straight line (0), the
+    # shortest way round the obstacles (1; needs obs_mode guided, which plans it) or a blend of the two
+    way_distance: float = field(0.0, **_SHARE)
     # share of the progress paid in an episode that a fall or collision takes back (0: none; 1: all, so that
     # falling forward or walking into an obstacle pays nothing for the ground it covered)
     progress_forfeit: float = field(0.0, **_SHARE)
@@ -366,9 +366,9 @@ class EnvConfig:
 
     def validate(self) -> None:
         _require(
-            self.reward.progress_way == 0 or self.obs_mode == "guided",
-            "reward.progress_way",
-            f"measures progress along the shortest way, which only obs_mode guided plans (got {self.obs_mode!r})",
+            self.reward.way_distance == 0 or self.obs_mode == "guided",
+            "reward.way_distance",
+            f"measures the distance along the shortest way, which only obs_mode guided plans (got {self.obs_mode!r})",
         )
 
 

@@ -305,14 +305,13 @@ class BipedEnv:
             "base_acceleration": rewards.base_acceleration_score(reads.base_acc),
             "sideways": rewards.sideways_score(qvel[0:2], qpos[3:7], rcfg.sideways_speed),
         }
-        terms.update(
-            rewards.distance_terms(qpos[0:2], sc.goal_xy, sc.start_xy, sc.obstacles_xy, sc.obstacle_active, rcfg)
-        )
+        course = self._course(qpos[0:2], state, rcfg)  # the straight line, or the way round (way_distance)
+        terms.update(rewards.distance_terms(qpos[0:2], sc.goal_xy, sc.start_xy, sc.obstacles_xy, sc.obstacle_active,
+                                            rcfg, course))  # fmt: skip
         # from the state's own base position: after an auto-reset that is the new episode's start
         prev = self._course(state.pipeline_state.qpos[0:2], state, rcfg)
-        terms["progress"] = rcfg.progress_weight * rewards.progress_score(
-            prev, self._course(qpos[0:2], state, rcfg), self.dt, rcfg.progress_max_speed
-        )
+        progress = rewards.progress_score(prev, course, self.dt, rcfg.progress_max_speed)
+        terms["progress"] = rcfg.progress_weight * progress
         distance = jnp.linalg.norm(qpos[0:2] - sc.goal_xy)
         radius = self.config.scenario.success_radius
         terms["stall"] = rcfg.stall_weight * rewards.stall_score(qvel[0:2], distance, radius, rcfg.stall_speed)
@@ -397,12 +396,13 @@ class BipedEnv:
 
     # ------------------------------------------------------------ helpers
     def _course(self, xy: jax.Array, state: EnvState, rcfg) -> jax.Array:
-        """The distance from ``xy`` to the destination that progress is paid on (rewards.course_distance)."""
+        """The distance from ``xy`` to the destination the goal, arrival and progress terms read
+        (rewards.course_distance)."""
         sc = state.scenario
         straight = jnp.linalg.norm(xy - sc.goal_xy)
         if state.way is None:
             return straight
-        return rewards.course_distance(straight, shortest_path.guide(xy, sc, state.way, xp=jnp)[0], rcfg.progress_way)
+        return rewards.course_distance(straight, shortest_path.guide(xy, sc, state.way, xp=jnp)[0], rcfg.way_distance)
 
     def _touches(self, data, sc: scenario_lib.Scenario) -> tuple[jax.Array, jax.Array]:
         """(self-collision, obstacle contact) at the last substep's geom poses, the episode's obstacle radii."""

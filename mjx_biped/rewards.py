@@ -113,27 +113,31 @@ def distance_terms(
     obstacles_xy: jnp.ndarray,
     obstacle_active: jnp.ndarray,
     cfg,
+    goal_distance: jnp.ndarray | None = None,
 ) -> dict[str, jnp.ndarray]:
     """Weighted distance terms: goal (+0.95), arrival, each active obstacle (-0.2), start (-0.5).
 
     ``arrival`` is a second destination term, ``arrival_weight * exp(-arrival_k d)``, sharp where
     the goal term is broad: it pays for getting to the destination and staying there (0 in the paper).
-    ``obstacles_xy``: (..., N, 2); ``obstacle_active``: (..., N) bool; ``cfg``: RewardConfig (or its
-    traced view).
+    ``goal_distance``: the d of both destination terms (default |p_base - p_goal|; the env gives a
+    :func:`course_distance`). ``obstacles_xy``: (..., N, 2); ``obstacle_active``: (..., N) bool; ``cfg``:
+    RewardConfig (or its traced view).
     """
     obs = distance_score(base_xy[..., None, :], obstacles_xy, cfg.obstacle_k)
+    d = jnp.linalg.norm(base_xy - goal_xy, axis=-1) if goal_distance is None else goal_distance
     return {
-        "goal": cfg.goal_weight * distance_score(base_xy, goal_xy, cfg.goal_k),
-        "arrival": cfg.arrival_weight * distance_score(base_xy, goal_xy, cfg.arrival_k),
+        "goal": cfg.goal_weight * jnp.exp(-cfg.goal_k * d),
+        "arrival": cfg.arrival_weight * jnp.exp(-cfg.arrival_k * d),
         "obstacles": cfg.obstacle_weight * jnp.sum(jnp.where(obstacle_active, obs, 0.0), axis=-1),
         "start": cfg.start_weight * distance_score(base_xy, start_xy, cfg.start_k),
     }
 
 
 def course_distance(straight: jnp.ndarray, along_way: jnp.ndarray, share) -> jnp.ndarray:
-    """(1 - s) * |p - p_goal| + s * L_way(p): the distance to the destination that progress is paid on, the
-    straight line (s = 0) or the length of the shortest way round the obstacles (s = 1, ``progress_way``;
-    :func:`mjx_biped.shortest_path.guide`). Along the way, walking round an obstacle is progress too."""
+    """(1 - s) * |p - p_goal| + s * L_way(p): the distance to the destination the goal, arrival and progress
+    terms read, the straight line (s = 0) or the length of the shortest way round the obstacles (s = 1,
+    ``way_distance``; :func:`mjx_biped.shortest_path.guide`). Along the way, walking round an obstacle is
+    progress too, and standing behind one no nearer the destination than the way round it."""
     return (1.0 - share) * straight + share * along_way
 
 

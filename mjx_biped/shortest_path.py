@@ -149,7 +149,7 @@ def way(p, scenario, the_plan: Plan, inflate: float = INFLATE, xp=np):
 def guide(p, scenario, the_plan: Plan, inflate: float = INFLATE, xp=np):
     """(length, direction) as :func:`way`, or the straight line to the destination where the plan gives no way
     (a plan not made yet, :func:`blank`, or a base cornered inside obstacles): what the guided observation and
-    the progress along the way read, finite everywhere."""
+    the rewards along the way read, finite everywhere."""
     length, direction = way(p, scenario, the_plan, inflate, xp)
     rel = scenario.goal_xy - p
     straight = xp.linalg.norm(rel)

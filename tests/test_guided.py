@@ -1,4 +1,4 @@
-"""The guided observation and progress along the shortest way (obs_mode guided, reward.progress_way): the env's
+"""The guided observation and progress along the shortest way (obs_mode guided, reward.way_distance): the env's
 values against NumPy's (mjx_biped.shortest_path with numpy, as the C-MuJoCo rollout computes them), the training
 batch planning only the episodes that start, within its slots, and the config's refusals."""
 
@@ -21,7 +21,7 @@ def guided():
     """A navigator env with the guided observation and progress along the way, 4-step episodes (impl=jax)."""
     from mjx_biped import make_env
 
-    cfg = load_config("navigate", ["env.sim.impl=jax", "env.obs_mode=guided", "env.reward.progress_way=1.0",
+    cfg = load_config("navigate", ["env.sim.impl=jax", "env.obs_mode=guided", "env.reward.way_distance=1.0",
                                    "env.episode_length=4", "env.perturb.noise_positions=0.0"])  # fmt: skip
     env = make_env(cfg)
     wrap = brax_adapter.TrainingWrapper(env)
@@ -75,6 +75,8 @@ def test_the_batch_plans_the_starting_episodes_two_a_step_and_the_progress_is_al
             rcfg = env.config.reward
             ref = rcfg.progress_weight * np.clip(paid, -rcfg.progress_max_speed, rcfg.progress_max_speed)
             assert float(state.metrics["progress"][i]) == pytest.approx(ref, abs=2e-3), (k, i)
+            goal = rcfg.goal_weight * np.exp(-rcfg.goal_k * shortest_path.guide(after[0:2], sc, pl)[0])
+            assert float(state.metrics["goal"][i]) == pytest.approx(goal, abs=1e-4), (k, i)  # the way's length too
     state = step(state, zero)  # the 4th step: every episode ends at once, and 2 of the 16 new ones get their way
     assert bool(jnp.all(state.done))
     for k in range(4):  # then 2 more a step, until these 4-step episodes end together again
@@ -102,10 +104,10 @@ def test_way_input_zero_leaves_the_way_out(guided):
 
 
 def test_progress_along_the_way_needs_the_guided_observation():
-    with pytest.raises(ConfigError, match=r"reward\.progress_way.*obs_mode guided"):
-        load_config("navigate", ["env.reward.progress_way=1.0"])
-    cfg = load_config("navigate", ["env.obs_mode=guided", "env.reward.progress_way=0.5"])
-    assert cfg.env.reward.progress_way == 0.5
+    with pytest.raises(ConfigError, match=r"reward\.way_distance.*obs_mode guided"):
+        load_config("navigate", ["env.reward.way_distance=1.0"])
+    cfg = load_config("navigate", ["env.obs_mode=guided", "env.reward.way_distance=0.5"])
+    assert cfg.env.reward.way_distance == 0.5
 
 
 @pytest.mark.timeout(300)
@@ -130,7 +132,7 @@ def test_the_c_mujoco_rollout_plans_each_episode_and_observes_the_way():
 
 @pytest.mark.timeout(600)
 def test_the_distance_progress_is_paid_on_is_the_way_round_a_blocking_obstacle(guided):
-    """env._course on a layout whose straight line is blocked: the way's length (NumPy's) at progress_way 1, the
+    """env._course on a layout whose straight line is blocked: the way's length (NumPy's) at way_distance 1, the
     straight line at 0, the blend between."""
     env, _, _, _ = guided
     state = jax.jit(env.reset)(jax.random.PRNGKey(0))
@@ -145,7 +147,7 @@ def test_the_distance_progress_is_paid_on_is_the_way_round_a_blocking_obstacle(g
     straight = float(np.linalg.norm(host.goal_xy - xy))
     assert along > straight + 0.05
     at = jnp.asarray(xy, jnp.float32)
-    course = jax.jit(lambda s, share: env._course(at, s, types.SimpleNamespace(progress_way=share)))
+    course = jax.jit(lambda s, share: env._course(at, s, types.SimpleNamespace(way_distance=share)))
     for share in (0.0, 0.5, 1.0):
         want = (1 - share) * straight + share * along
         assert float(course(state, share)) == pytest.approx(want, abs=1e-4), share

@@ -178,6 +178,13 @@ def test_distance_terms():
     close(out["start"], -0.5 * np.exp(-cfg.start_k * d(start)))
     od = np.linalg.norm(base[:, None] - obs, axis=-1)
     close(out["obstacles"], -0.2 * np.sum(np.where(active, np.exp(-cfg.obstacle_k * od), 0), -1))
+    # a distance of their own for the two destination terms (the way round the obstacles): the rest unchanged
+    cfg = dataclasses.replace(cfg, arrival_weight=0.5)
+    way = d(goal) + RNG.uniform(0, 2, N)
+    out = jax.jit(rewards.distance_terms, static_argnums=5)(base, goal, start, obs, active, cfg, way)
+    close(out["goal"], 0.95 * np.exp(-cfg.goal_k * way))
+    close(out["arrival"], 0.5 * np.exp(-cfg.arrival_k * way))
+    close(out["start"], -0.5 * np.exp(-cfg.start_k * d(start)))
 
 
 def test_total_reward_weights():
