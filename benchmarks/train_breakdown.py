@@ -90,11 +90,13 @@ def _random_steps(step, steps: int):
     """``run(state, key)``: ``steps`` calls of ``step(state, random actions)``."""
     import jax
 
+    from mjx_biped.ppo_iteration import AXIS
+
     def run(state, key):
         n = state.obs.shape[0]
         body = lambda s, k: (step(s, jax.random.uniform(k, (n, 12), minval=-1.0, maxval=1.0)), ())  # noqa: E731
-        return jax.lax.scan(body, state, jax.random.split(jax.random.fold_in(key, jax.lax.axis_index("devices")),
-                                                          steps))[0]  # fmt: skip
+        keys = jax.random.split(jax.random.fold_in(key, jax.lax.axis_index(AXIS)), steps)  # each device its own
+        return jax.lax.scan(body, state, keys)[0]
 
     return run
 

@@ -285,8 +285,9 @@ class BipedEnv:
         action, push, p = perturb.disturb(state.perturb, action, yaw, u_push, pcfg, self.dt, jnp)
         return action, push, p, rng
 
-    def _terms(self, state: EnvState, data: mjx.Data, action: jax.Array, rcfg) -> dict[str, jax.Array]:
-        """Every reward term of the step that took ``state`` to ``data`` (rewards.py), unweighted but progress."""
+    def _terms(self, state: EnvState, data: mjx.Data, action: jax.Array, rcfg, prev: jax.Array) -> dict[str, jax.Array]:
+        """Every reward term of the step that took ``state`` to ``data`` (rewards.py), unweighted but progress;
+        ``prev``: the state's own :meth:`_course` (after an auto-reset, from the new episode's start)."""
         sc, reads = state.scenario, physics.readout(data, self.model_info)
         qpos, qvel = data.qpos, data.qvel
         force, foot_pos = reads.touch, reads.foot_pos
@@ -308,8 +309,6 @@ class BipedEnv:
         course = self._course(qpos[0:2], state, rcfg)  # the straight line, or the way round (way_distance)
         terms.update(rewards.distance_terms(qpos[0:2], sc.goal_xy, sc.start_xy, sc.obstacles_xy, sc.obstacle_active,
                                             rcfg, course))  # fmt: skip
-        # from the state's own base position: after an auto-reset that is the new episode's start
-        prev = self._course(state.pipeline_state.qpos[0:2], state, rcfg)
         progress = rewards.progress_score(prev, course, self.dt, rcfg.progress_max_speed)
         terms["progress"] = rcfg.progress_weight * progress
         distance = jnp.linalg.norm(qpos[0:2] - sc.goal_xy)
@@ -330,7 +329,8 @@ class BipedEnv:
         action, push, p, rng = self._disturb(state, action)
         data = self.physics_step(state, action, push)
         sc, qpos, qvel = state.scenario, data.qpos, data.qvel
-        terms = self._terms(state, data, action, rcfg)
+        prev = self._course(state.pipeline_state.qpos[0:2], state, rcfg)
+        terms = self._terms(state, data, action, rcfg, prev)
         reward = rewards.total_reward(terms, rcfg)
 
         self_hit, obstacle_hit = self._touches(data, sc)
@@ -348,8 +348,7 @@ class BipedEnv:
         # a diverged step ends the episode like a fall: its own terms are unknown (0), but it pays the penalty
         # (not 0, which could pay) and gives back the progress, both known from the state before it
         ended = res.terminated.astype(reward.dtype)
-        paid = rewards.progress_paid(self._course(sc.start_xy, state, rcfg),
-                                     self._course(state.pipeline_state.qpos[0:2], state, rcfg), self.dt)  # fmt: skip
+        paid = rewards.progress_paid(self._course(sc.start_xy, state, rcfg), prev, self.dt)
         forfeit = ended * rcfg.progress_forfeit * rcfg.progress_weight * paid
         reward = jnp.where(jnp.isfinite(reward) & finite, reward, 0.0)
         reward = reward + rcfg.termination_penalty * ended - rcfg.w_distance * forfeit

@@ -124,9 +124,9 @@ def heldout_layouts(num_obstacles: int) -> dict[str, scenario_lib.Scenario]:
     for a policy of fewer obstacle slots than they use (4)."""
     from mjx_biped.resources import data_dir
 
-    files = sorted((data_dir("configs") / "scenarios" / "heldout").glob("*.json"))
     if num_obstacles < 4:
         return {}
+    files = sorted((data_dir("configs") / "scenarios" / "heldout").glob("*.json"))
     return {f.stem: scenario_lib.load_scenario_file(f, num_obstacles) for f in files}
 
 

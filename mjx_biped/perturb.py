@@ -20,7 +20,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from mjx_biped.observation import CLOCK_SIZE, ROBOT_STATE_SIZE
+from mjx_biped.observation import CLOCK_SIZE, ROBOT_STATE_SIZE, WAY_SIZE
 
 MAX_DELAY = 2
 NUM_JOINTS = 12
@@ -183,7 +183,7 @@ def noise_scales(mode: str, num_obstacles: int, pcfg) -> np.ndarray:
     if mode == "paper":
         task = np.r_[np.full(2 * num_obstacles + 2 + 2, pos), yaw, yaw]
     else:  # relative; guided adds the way's direction and length (its positions' noise, as a planner would err)
-        way = np.full(3 if mode == "guided" else 0, pos)
+        way = np.full(WAY_SIZE if mode == "guided" else 0, pos)
         task = np.r_[np.tile([pos, pos, 0.0, 0.0], num_obstacles), np.full(4, pos), way]
     assert robot.size == ROBOT_STATE_SIZE
     return np.r_[robot, np.zeros(CLOCK_SIZE), task].astype(np.float32)

@@ -108,6 +108,12 @@ def test_progress_along_the_way_needs_the_guided_observation():
         load_config("navigate", ["env.reward.way_distance=1.0"])
     cfg = load_config("navigate", ["env.obs_mode=guided", "env.reward.way_distance=0.5"])
     assert cfg.env.reward.way_distance == 0.5
+    from mjx_biped.config import config_from_dict, config_to_dict
+
+    d = config_to_dict(load_config("navigate"))
+    d["curriculum"]["stages"][1]["set"]["reward.way_distance"] = 1.0  # a stage may move it, the relative obs can't
+    with pytest.raises(ConfigError, match=r"curriculum\.stages\[1\]\.set\.reward\.way_distance"):
+        config_from_dict(d)
 
 
 @pytest.mark.timeout(300)
