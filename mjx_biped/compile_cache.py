@@ -3,9 +3,9 @@ compiled programs instead of compiling them again.
 
 Where: ``$MJX_BIPED_COMPILE_CACHE``, else ``$XDG_CACHE_HOME/mjx_biped/jax`` (``~/.cache/mjx_biped/jax``);
 ``MJX_BIPED_COMPILE_CACHE=off`` turns it off, and JAX's own ``JAX_COMPILATION_CACHE_DIR``, when set, is
-used as it is. Programs that compile in under a second stay out (JAX's default threshold). JAX keeps no
-program that calls the host, so with ``env.sim.impl: c`` the training step and the evaluation compile
-each start (docs/cpu.md); the rest loads.
+used as it is. Programs that compile in under a second stay out (JAX's default threshold). impl=c's
+programs are kept too: C MuJoCo is a named FFI target in them (:mod:`mjx_biped.host_call`), not a
+Python callback, which JAX would not cache.
 """
 
 from __future__ import annotations

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import contextlib
 import copy
+import hashlib
 import os
 import threading
 from collections import Counter
@@ -78,6 +79,15 @@ class HostBatch:
         self._models: list[mujoco.MjModel] = []  # per-env models, when fields are given
         self._written: dict[str, np.ndarray] = {}  # the field values each of them holds
         self.warnings: Counter = Counter()  # C MuJoCo's, of steps no caller collected them for
+
+    @property
+    def key(self) -> str:
+        """What this batch steps, in 16 hex digits: the same for the same model (its binary form), substeps,
+        threads and push in any process; a compiled program that calls it is named by it (impl=c's cache)."""
+        buf = np.empty(mujoco.mj_sizeModel(self.model), np.uint8)
+        mujoco.mj_saveModel(self.model, None, buf)
+        what = f"{self.substeps}:{self.threads}:{int(self.push)}:".encode()
+        return hashlib.sha256(what + buf.tobytes()).hexdigest()[:16]
 
     def step(self, qpos, qvel, warmstart, ctrl, mocap_pos, xfrc_applied, fields: dict) -> tuple:
         """One control step of every env: arrays with any leading batch shape ``(...)``.

@@ -7,8 +7,10 @@ trainer are written once:
   when warp-lang imports, c on a CPU, where training on C MuJoCo runs ~4x
   faster than on MJX: docs/cpu.md); :func:`impl_reason` says why.
 - ``c``: C MuJoCo on the host's cores (:class:`mjx_biped.host_sim.HostBatch`),
-  called from the jitted step through ``jax.pure_callback`` with a batched
-  vmap method (one call per control step for the whole batch). The env's state
+  called from the jitted step as a named XLA FFI target on a CPU (so the step's
+  program is cached like any other: :mod:`mjx_biped.host_call`), through
+  ``jax.pure_callback`` on a GPU, with a batched vmap method (one call per
+  control step for the whole batch). The env's state
   is then a :class:`HostData` (the physics state and the step's reads) instead
   of MJX's ``Data``; :func:`readout` gives the env the same reads from either.
 - Warp's contact buffer is shared by every world of a batch (``naconmax``
@@ -31,8 +33,11 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import functools
+import hashlib
 import io
 import os
+import warnings
+from collections import Counter
 from typing import Any
 
 import jax
@@ -44,6 +49,7 @@ from flax import struct
 with contextlib.redirect_stdout(io.StringIO()):  # mjx prints "Failed to import warp" when warp-lang is absent
     from mujoco import mjx
 
+from mjx_biped import host_call
 from mjx_biped import readout as readout_lib
 from mjx_biped.config import ConfigError, SimConfig
 from mjx_biped.host_sim import HostBatch
@@ -144,6 +150,7 @@ class Physics:
     naconmax: int  # contacts per env (warp: times max_worlds in the shared buffer)
     njmax: int  # constraint rows per env
     host: HostBatch | None = None  # impl=c's stepper
+    host_name: str = ""  # impl=c: its key and how many batches of that key this process made before it
     reason: str = "as configured"  # why this impl (impl_reason)
 
     def describe(self) -> str:
@@ -171,6 +178,9 @@ def for_env(env_cfg, max_worlds: int = 1) -> tuple[Physics, mujoco.MjModel, obje
     return dataclasses.replace(phys, reason=impl_reason(env_cfg.sim, impl, warp_ok)), mj_model, info
 
 
+_HOST_KEYS: Counter = Counter()  # impl=c batches made in this process, by key
+
+
 def _host_physics(mj_model: mujoco.MjModel, info, env_cfg, max_worlds: int) -> Physics:
     sim = env_cfg.sim
     host = HostBatch(mj_model, info, sim.substeps, sim.threads, push=env_cfg.perturb.push_on)
@@ -181,7 +191,9 @@ def _host_physics(mj_model: mujoco.MjModel, info, env_cfg, max_worlds: int) -> P
                      mocap_pos=f32(d.mocap_pos), xfrc_applied=f32(d.xfrc_applied),
                      reads=jax.tree.map(lambda x: jnp.zeros(np.shape(x), jnp.float32), shapes))  # fmt: skip
     need_con, need_rows = buffer_sizes(mj_model)
-    return Physics("c", None, data0, max_worlds, need_con, need_rows, host)
+    name = f"{host.key}_{_HOST_KEYS[host.key]}"  # each env its own batch (and warnings), named the same each run
+    _HOST_KEYS[host.key] += 1
+    return Physics("c", None, data0, max_worlds, need_con, need_rows, host, name)
 
 
 def build(mj_model: mujoco.MjModel, sim: SimConfig, max_worlds: int = 1, warp_ok: bool = True) -> Physics:
@@ -222,14 +234,37 @@ def _host_step(phys: Physics, data: HostData, fields: dict) -> HostData:
     """One control step in C MuJoCo: a host call for the whole batch when vmapped (``broadcast_all``)."""
     like = lambda x: jax.ShapeDtypeStruct(jnp.shape(x), jnp.float32)  # noqa: E731
     shapes = (like(data.qpos), like(data.qvel), like(data.qvel), jax.tree.map(like, data.reads))
-
-    def host(*args):
-        return jax.tree.map(lambda x: np.asarray(x, np.float32), phys.host.step(*args))
-
-    qpos, qvel, qacc, reads = jax.pure_callback(host, shapes, data.qpos, data.qvel, data.qacc_warmstart, data.ctrl,
-                                                data.mocap_pos, data.xfrc_applied, fields,
-                                                vmap_method="broadcast_all")  # fmt: skip
+    args = (data.qpos, data.qvel, data.qacc_warmstart, data.ctrl, data.mocap_pos, data.xfrc_applied, fields)
+    flat_args, tree_in = jax.tree.flatten(args)
+    # on a GPU the buffers are on the device, where pure_callback copies them
+    name = _host_target(phys, tree_in) if jax.default_backend() == "cpu" else None
+    if name is None:
+        host = lambda *a: jax.tree.map(lambda x: np.asarray(x, np.float32), phys.host.step(*a))  # noqa: E731
+        out = jax.pure_callback(host, shapes, *args, vmap_method="broadcast_all")
+    else:
+        flat_shapes, tree_out = jax.tree.flatten(shapes)
+        out = tree_out.unflatten(host_call.call(name, flat_shapes, *flat_args))
+    qpos, qvel, qacc, reads = out
     return data.replace(qpos=qpos, qvel=qvel, qacc_warmstart=qacc, reads=reads)
+
+
+def _host_target(phys: Physics, tree_in) -> str | None:
+    """The FFI target stepping ``phys.host`` on inputs of structure ``tree_in`` (the per-env model fields given
+    differ between call sites): named by what it steps, so a second process's program is the first's."""
+    fields = ",".join(sorted(tree_in.unflatten(range(tree_in.num_leaves))[-1]))
+    name = f"mjx_biped_c_{phys.host_name}_{hashlib.sha256(fields.encode()).hexdigest()[:8]}"
+
+    def step(inputs, outputs):
+        *state, field_values = tree_in.unflatten(inputs)
+        for out, value in zip(outputs, jax.tree.leaves(phys.host.step(*state, field_values))):
+            np.copyto(out, value, casting="unsafe")
+
+    try:
+        return host_call.target(name, step)
+    except Exception as e:  # noqa: BLE001 - an XLA whose FFI the bridge does not speak: the callback still steps
+        warnings.warn(f"impl=c: C MuJoCo is called through jax.pure_callback, whose programs JAX does not cache "
+                      f"(the FFI target was refused: {e})", RuntimeWarning, stacklevel=2)  # fmt: skip
+        return None
 
 
 def readout(data, info) -> readout_lib.Readout:

@@ -41,7 +41,7 @@ from mjx_biped import physics  # noqa: F401
 # isort: split
 from brax.training.agents.ppo import networks as ppo_networks
 
-from mjx_biped import atomic, distributed, faults, ppo_iteration, provenance, run_dir, run_lock, symmetry
+from mjx_biped import atomic, distributed, faults, ppo_iteration, process_role, provenance, run_dir, run_lock, symmetry
 from mjx_biped import checkpoint as ckpt
 from mjx_biped.brax_adapter import TrainingWrapper
 from mjx_biped.call_size import CallSizer
@@ -198,18 +198,12 @@ class Trainer:
         self.init_from = run_dir.init_from_dir(Path(init_from)) if init_from is not None else None
         self._origin: dict = {"init_from": None, "init_env_steps": None}  # warm-start source, kept across resumes
         self._sessions: list[dict] = []  # each train.py session of this run (resumes): its commit, device, start
-        # multi-process: the others take process 0's config (train.py shares it) and never read the run directory
-        if resume and distributed.is_writer():
-            if self.output is None:
-                raise ConfigError("", "--resume needs the run directory")
-            cfg = run_dir.resume_config(self.output, cfg)
-        elif self.output is not None and distributed.is_writer():
-            run_dir.check_new_run_dir(self.output)
-        self.cfg = cfg
+        self.role = process_role.of_this_process()  # alone, or process 0 or another process of a job
+        self.cfg = cfg = self.role.run_config(cfg, self.output, resume)
         devices = jax.devices()
         self.devices = devices
         self.mesh = Mesh(np.array(devices), (AXIS,))
-        self.layout = Layout.of(cfg, jax.local_device_count(), jax.process_count())
+        self.layout = Layout.of(cfg, jax.local_device_count(), self.role.processes)
         t = cfg.train
         # Warp sizes its contact buffer by the most worlds one device steps at once
         worlds = max(self.layout.envs_per_device, t.eval_episodes if t.eval_every_steps > 0 else 1)
@@ -235,7 +229,7 @@ class Trainer:
 
     def _env_reset(self, key: jax.Array, task) -> object:
         # the whole job's envs, the same keys on every process: each process makes its own devices' shards
-        n = self.cfg.train.num_envs * jax.process_count()
+        n = self.role.envs(self.cfg.train.num_envs)
         keys = np.asarray(jax.random.split(key, n))
         batched = jax.tree.map(lambda v: np.broadcast_to(v, (n,) + np.shape(v)), task)
         return self._reset(*distributed.put((keys, batched), NamedSharding(self.mesh, P(AXIS))))
@@ -252,10 +246,8 @@ class Trainer:
     def _sizer(self) -> CallSizer:
         """Calls sized by time (train.call_seconds) unless the config fixes their size or a job's processes must
         all run the same count."""
-        t, most = self.cfg.train, self.layout.iterations_per_call
-        if t.iterations_per_call or jax.process_count() > 1:
-            return CallSizer.fixed(most)
-        return CallSizer(most, t.call_seconds)
+        t = self.cfg.train
+        return self.role.sizer(self.layout.iterations_per_call, t.call_seconds, fixed=bool(t.iterations_per_call))
 
     def _build_eval(self):
         from mjx_biped.mjx_rollout import evaluation_rates, run_episodes
@@ -283,7 +275,7 @@ class Trainer:
         self._announce(rs)
         evaluate = self._build_eval() if self.cfg.train.eval_every_steps > 0 else None
         # in a job every process takes SIGTERM as a stop of the job (the processes agree on it after each call)
-        stop = StopFlag(enabled=rs.out is not None or jax.process_count() > 1)
+        stop = StopFlag(enabled=self.role.takes_stop(rs.out is not None))
         try:
             call = 0
             while not rs.finished:
@@ -295,7 +287,7 @@ class Trainer:
                     on_progress(row)
                 if self.curriculum.update(rs.steps, evaluated):
                     self._next_stage(rs, evaluated)
-                if jax.process_count() > 1 and distributed.any_process(stop.flag) and not stop.flag:
+                if self.role.stopped_elsewhere(stop.flag):
                     stop.flag, stop.why = True, "another process of the job stopped"
                 self._checkpoint_if_due(rs, last=rs.finished or stop.flag)
                 if stop.flag:
@@ -318,11 +310,9 @@ class Trainer:
     def _open(self) -> _RunState:
         """The run directory locked (run_lock), then the starting state and the env batch; a failure lets the lock
         go and leaves no directory the run made."""
-        if self.output is not None and self._lock is None and distributed.is_writer():  # multi-process: one writes
-            self._lock = run_lock.acquire(self.output, "--resume" if self.resume else "--output")
+        self._lock = self.role.lock(self.output, self.resume, self._lock)
         try:
-            if self.output is not None and not self.resume and distributed.is_writer():
-                run_dir.check_new_run_dir(self.output)  # again, under the lock: one that ended meanwhile
+            self.role.recheck(self.output, self.resume)
             return self._open_locked()
         except BaseException:
             self._release(remove_new=True)
@@ -334,19 +324,17 @@ class Trainer:
             self._lock = None
 
     def _open_locked(self) -> _RunState:
-        cfg, out, t = self.cfg, self.output, self.cfg.train
+        cfg, t = self.cfg, self.cfg.train
         ts = init_train_state(cfg, self.networks, self.obs_size, self.optimizer, jax.random.PRNGKey(t.seed))
-        mngr, where = None, {"start_step": 0, "wall_before": 0.0, "marks": {}, "earlier": [], "curriculum": None}
-        if distributed.is_writer():  # multi-process: process 0 reads, restores and writes; the others get its state
-            ts, where = self._starting_state(ts, where)
-            if out is not None:
-                out.mkdir(parents=True, exist_ok=True)
-                atomic.write_text(out / "config.yaml", dump_config(cfg))
-                mngr = ckpt.manager(out / run_dir.CHECKPOINTS, keep=t.keep_checkpoints)
-        else:
-            out = None
-        ts, where = distributed.from_writer(ts, {**where, "origin": self._origin})
+        where = {"start_step": 0, "wall_before": 0.0, "marks": {}, "earlier": [], "curriculum": None,
+                 "origin": self._origin}  # fmt: skip
+        ts, where = self.role.starting(self._starting_state, ts, where)  # a job: process 0's, on every process
         self._origin = where.pop("origin")
+        out, mngr = self.role.run_dir(self.output), None
+        if out is not None:
+            out.mkdir(parents=True, exist_ok=True)
+            atomic.write_text(out / "config.yaml", dump_config(cfg))
+            mngr = ckpt.manager(out / run_dir.CHECKPOINTS, keep=t.keep_checkpoints)
         if where["curriculum"] is not None:
             self.curriculum.restore(where["curriculum"])
         return self._run_state(ts, out, mngr, where)
@@ -357,15 +345,15 @@ class Trainer:
         # before the run's directory is made: a source that cannot be read leaves nothing behind
         if self.init_from is not None and not self.resume:
             ts, init_steps = self._warm_start(ts)
-            self._origin = {"init_from": str(self.init_from), "init_env_steps": init_steps}
+            where = {**where, "origin": {"init_from": str(self.init_from), "init_env_steps": init_steps}}
         if out is not None and self.resume:
             ckdir = out / run_dir.CHECKPOINTS
             ts, meta = run_dir.restore_newest_intact(ckdir, ts, out / run_dir.DAMAGED, self._log)
             where = {"start_step": int(meta["env_steps"]), "wall_before": float(meta.get("wall_time_s", 0.0)),
                      "marks": dict(meta.get("success_marks") or {}), "earlier": list(meta.get("sessions") or []),
-                     "curriculum": meta.get("curriculum")}  # fmt: skip
-            # a resumed warm start still names the run it started from
-            self._origin = {k: meta.get(k) for k in ("init_from", "init_env_steps")}
+                     "curriculum": meta.get("curriculum"),
+                     # a resumed warm start still names the run it started from
+                     "origin": {k: meta.get(k) for k in ("init_from", "init_env_steps")}}  # fmt: skip
             self._log(f"resumed {ckdir} at {where['start_step']:,} env steps ({where['wall_before']:.0f} s of "
                       "training before)")  # fmt: skip
         return ts, where
@@ -382,7 +370,7 @@ class Trainer:
         total_iters = lay.iterations(t.num_timesteps, start_step)
         # after a resume every env starts over: until each has finished an episode begun after it (2 episode
         # lengths), the episodes that end are the short ones alone, a false dip in the curve; left blank
-        envs = t.num_envs * jax.process_count()  # env steps count every process's envs
+        envs = self.role.envs(t.num_envs)  # env steps count every process's envs
         rs = _RunState(out=out, mngr=mngr, log=log, clock=self._clock, start_step=start_step, wall_before=wall_before,
                        marks=marks, total_iters=total_iters, sizer=self._sizer(),
                        settled=start_step + 2 * cfg.env.episode_length * envs if self.resume else start_step,
@@ -406,7 +394,7 @@ class Trainer:
         target = rs.target(lay)
         self._log(
             f"{cfg.name}: {t.num_envs:,} envs on {lay.num_devices} x {self.devices[0].device_kind}"
-            + (f" in each of {jax.process_count()} processes" if jax.process_count() > 1 else "")
+            + self.role.describe()
             + f", {self.env.simulator}, {lay.steps_per_iteration:,} env steps/iteration, "
             + (f"up to {plural(lay.iterations_per_call, 'iteration')}/call (about {rs.sizer.seconds:g} s each, the "
                f"first one iteration), {plural(rs.total_iters, 'iteration')} in all"
@@ -438,7 +426,7 @@ class Trainer:
         limit = distributed.call_limit(max(rs.call_times, default=None))
         with distributed.Watchdog(limit, distributed.lost(f"training call {call + 1} did not end within {limit} s")):
             out, done = call_watching(self._chunk, stop, rs.rep, rs.env_state, np.int32(n_iters),
-                                      drop=jax.process_count() == 1)  # fmt: skip
+                                      drop=self.role.drop_calls)  # fmt: skip
         if not done:
             self._log(f"{stop.why}: stopping; the call in progress is dropped")
             rs.dropped = True
@@ -644,7 +632,7 @@ class Trainer:
         self._log(f"curriculum: the state that ended stage {n}: {d} (for --init-from)")
 
     def _log(self, msg: str) -> None:
-        if self.verbose and jax.process_index() == 0:
+        if self.verbose and self.role.prints:
             print(msg, flush=True)
 
 
