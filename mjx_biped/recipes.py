@@ -84,6 +84,8 @@ def members(base: Config, recipes: Sequence[tuple[str, list]], seeds: Sequence[i
     names = [r for r, _ in recipes]
     if len(set(names)) != len(names):
         raise ConfigError("--recipe", f"each recipe name once, got {names}")
+    if len(set(seeds)) != len(seeds):  # two members of one name would share a run directory
+        raise ConfigError("--seeds", f"each seed once, got {list(seeds)}")
     out = []
     for name, overrides in recipes:
         cfg = config_from_dict(config_to_dict(base), overrides) if overrides else base

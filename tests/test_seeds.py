@@ -183,6 +183,8 @@ def test_recipes_refuse_what_cannot_be_traced_in_one_line(cfg):
         assert e.value.field == field and "\n" not in str(e.value)
     with pytest.raises(ConfigError, match="each recipe name once"):
         members(cfg, [("a", []), ("a", [])], [0])
+    with pytest.raises(ConfigError, match=r"each seed once, got \[3, 1, 3\]"):
+        members(cfg, [("a", [])], [3, 1, 3])
     with pytest.raises(ConfigError, match="ppo.learning_rate"):
         members(cfg, [("a", [("ppo.learning_rate", -1.0)])], [0])  # each member's config validated
     ms = members(cfg, [("base", []), ("sym", [("ppo.symmetry", "loss")])], [0, 1])
