@@ -21,6 +21,8 @@
 #                         a line's leading NAME=VALUE words are its environment
 #   MODE caches           Warp's compiled kernels and JAX's compiled programs to $OUT/caches.tgz; carried
 #                         back as .in/caches.tgz, setup puts them in place, so a fresh machine starts warm
+#                         (call B has no room for it: carry .in with the last warpA call, [".wA2", ".in"]; the
+#                         machine keeps it for call B. The screen of 2026-12-24 compiled 145 s without it)
 #   detach MODES...       as first word: run the modes in a session of their own, which outlives this call
 #                         (the machine stays while calls follow each other); its files go to /tmp/gs
 #   Several modes in one call: separate them with "--", e.g. setup -- check -- train paper 400 --seed 0
