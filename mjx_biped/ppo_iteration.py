@@ -115,7 +115,6 @@ def loss_gradient(cfg: Config, networks, maps: symmetry.Maps, hp: dict | None = 
     p, hp = cfg.ppo, hp or static_values(cfg)
     loss_fn = functools.partial(
         ppo_losses.compute_ppo_loss,
-        ppo_network=networks,
         entropy_cost=hp["entropy_cost"],
         discounting=p.discounting,
         reward_scaling=p.reward_scaling,
@@ -124,7 +123,9 @@ def loss_gradient(cfg: Config, networks, maps: symmetry.Maps, hp: dict | None = 
         normalize_advantage=p.normalize_advantage,
     )
     if p.symmetry == "loss":
-        loss_fn = symmetry.with_symmetry_loss(loss_fn, networks.policy_network.apply, maps, hp["symmetry_coef"])
+        loss_fn = symmetry.with_symmetry_loss(loss_fn, networks, maps, hp["symmetry_coef"])
+    else:
+        loss_fn = functools.partial(loss_fn, ppo_network=networks)
     return gradients.loss_and_pgrad(loss_fn, pmap_axis_name=AXIS, has_aux=True)
 
 

@@ -15,6 +15,7 @@ The asymmetry of a policy is ``mean |pi(M_o o) - M_a pi(o)|`` of its determinist
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 
 import jax
@@ -44,12 +45,29 @@ def symmetry_loss(policy_apply: Callable, normalizer, policy_params, obs: jax.Ar
     return jnp.mean((mu_m - maps.act(mu, jnp)) ** 2)
 
 
-def with_symmetry_loss(loss_fn: Callable, policy_apply: Callable, maps: Maps, coef: float) -> Callable:
-    """``loss_fn`` (Brax's PPO loss signature) plus ``coef`` times :func:`symmetry_loss` on its batch."""
+def with_symmetry_loss(loss_fn: Callable, networks, maps: Maps, coef: float) -> Callable:
+    """``loss_fn`` (Brax's PPO loss, taking ``ppo_network``) plus ``coef`` times :func:`symmetry_loss` on its batch.
+
+    The policy runs once on the batch and its mirror together, and Brax's loss is handed those logits (a
+    policy network whose apply returns them), so the PPO and symmetry terms share one forward and one backward
+    pass of ``mu(o)``: the same loss and gradient as three separate passes, at two thirds of the policy's work
+    (on a 2-core CPU the symmetry loss was 23 % of a training iteration).
+    """
 
     def loss(params, normalizer, data, rng):
-        total, metrics = loss_fn(params, normalizer, data, rng)
-        sym = symmetry_loss(policy_apply, normalizer, params.policy, data.observation, maps)
+        obs = data.observation
+        both = networks.policy_network.apply(normalizer, params.policy, jnp.concatenate([obs, maps.obs(obs, jnp)]))
+        logits, mirrored = both[: obs.shape[0]], both[obs.shape[0] :]
+        time_major = jnp.swapaxes(logits, 0, 1)  # Brax puts time first before it applies the policy
+
+        def apply(_normalizer, _params, seen):
+            if seen.shape != time_major.shape[:-1] + seen.shape[-1:]:
+                raise ValueError(f"the PPO loss applied its policy to {seen.shape}, not the batch's observations")
+            return time_major
+
+        shared = networks.replace(policy_network=dataclasses.replace(networks.policy_network, apply=apply))
+        total, metrics = loss_fn(params, normalizer, data, rng, ppo_network=shared)
+        sym = jnp.mean((maps.loc(mirrored) - maps.act(maps.loc(logits), jnp)) ** 2)
         return total + coef * sym, {**metrics, "total_loss": total + coef * sym, "symmetry_loss": sym}
 
     return loss

@@ -171,3 +171,44 @@ def test_mirrored_samples_are_exact_for_a_symmetric_policy_and_mirror_back():
     back = symmetry.mirrored_transitions(m, maps)
     for a, b in zip(jax.tree.leaves(back), jax.tree.leaves(data)):
         np.testing.assert_allclose(a, b, atol=1e-6)
+
+
+def test_the_shared_forward_symmetry_loss_equals_three_separate_passes_in_value_and_gradient(paper_cfg):
+    """with_symmetry_loss hands Brax's PPO loss the logits of one joint pass over the batch and its mirror; the
+    loss and its gradient must be those of Brax's loss plus symmetry_loss, each applying the policy itself."""
+    import functools
+
+    from brax.training.agents.ppo import losses as ppo_losses
+    from brax.training.types import Transition
+
+    from mjx_biped.ppo_iteration import init_train_state, make_networks, make_optimizer
+
+    cfg = paper_cfg
+    maps = symmetry.Maps(cfg.env.obs_mode, 4, 12)
+    n_obs, batch, steps = len(maps.obs.perm), 6, 5
+    nets = make_networks(cfg, n_obs, 12)
+    ts = init_train_state(cfg, nets, n_obs, make_optimizer(cfg), jax.random.PRNGKey(0))
+    params, normalizer = ts.params, ts.normalizer
+    r = np.random.default_rng(3)
+    f = lambda *shape: jnp.asarray(r.normal(size=shape), jnp.float32)  # noqa: E731
+    data = Transition(observation=f(batch, steps, n_obs), action=f(batch, steps, 12), reward=f(batch, steps),
+                      discount=jnp.ones((batch, steps)), next_observation=f(batch, steps, n_obs),
+                      extras={"state_extras": {"truncation": jnp.zeros((batch, steps))},
+                              "policy_extras": {"raw_action": f(batch, steps, 12), "log_prob": f(batch, steps),
+                                                "distribution_params": f(batch, steps, 24)}})  # fmt: skip
+    brax_loss = functools.partial(ppo_losses.compute_ppo_loss, entropy_cost=0.01, discounting=0.99,
+                                  reward_scaling=1.0, gae_lambda=0.95, clipping_epsilon=0.2)  # fmt: skip
+
+    def separate(p):
+        total, _ = brax_loss(p, normalizer, data, jax.random.PRNGKey(1), ppo_network=nets)
+        return total + 0.7 * symmetry.symmetry_loss(nets.policy_network.apply, normalizer, p.policy,
+                                                    data.observation, maps)  # fmt: skip
+
+    shared = symmetry.with_symmetry_loss(brax_loss, nets, maps, 0.7)
+    (got, metrics), grads = jax.value_and_grad(lambda p: shared(p, normalizer, data, jax.random.PRNGKey(1)),
+                                               has_aux=True)(params)  # fmt: skip
+    want, want_grads = jax.value_and_grad(separate)(params)
+    assert float(metrics["symmetry_loss"]) > 1e-4  # an asymmetric policy: the term is there
+    np.testing.assert_allclose(float(got), float(want), rtol=1e-5)
+    for g, w in zip(jax.tree.leaves(grads), jax.tree.leaves(want_grads)):
+        np.testing.assert_allclose(np.asarray(g), np.asarray(w), rtol=1e-4, atol=1e-6)
