@@ -16,6 +16,8 @@
 #                         together in one process), then runs/NAME.tgz under $OUT
 #   MODE trainbg NAME SECS ARGS... the same in the background (runs share the GPU); MODE wait waits for them
 #   MODE collect SECS     (a later call) wait up to SECS s for a detached session, then bring its files to $OUT
+#   MODE budget SECS      the session's device time left, from now: later train and seeds lines shorten their SECS to
+#                         fit it with room for their report and a collect (150 s; train 60 s), or are skipped
 #   MODE queue [N]        the first N (default: all) lines of scripts/gpu_queue.txt, the runs any session makes
 #                         the moment a GPU comes, most valuable first; a failing line does not stop the next;
 #                         a line's leading NAME=VALUE words are its environment
@@ -96,9 +98,21 @@ train() {
   tar czf "$OUT/$name.tgz" "$run"
 }
 
+# SECS and what must follow it (RESERVE s: a report, the tarball, the collect call) fitted into the session's
+# budget (mode budget); prints the seconds to run, or nothing where too few are left to be worth a start
+fit_secs() {
+  local secs=$1 reserve=$2
+  if [ -n "${GS_DEADLINE:-}" ]; then
+    local room=$((GS_DEADLINE - SECONDS - reserve))
+    [ "$room" -lt "$secs" ] && secs=$room
+  fi
+  [ "$secs" -ge 90 ] && echo "$secs"
+}
+
 run_mode() {
   local mode=$1; shift
   case "$mode" in
+    budget) export GS_DEADLINE=$((SECONDS + $1)); echo "budget: $1 s from now for the modes that follow" ;;
     warpA) mkdir -p /tmp/wp && cp .wA*/warp.so.xz.part* /tmp/wp/ && ls -la /tmp/wp ;;  # whichever .wA* is carried
     caches) caches ;;
     setup) setup ;;
@@ -109,9 +123,15 @@ run_mode() {
     trainbreak) python3 benchmarks/train_breakdown.py --plot "$OUT/train_breakdown.png" "$@" 2>&1 | tee -a "$OUT/trainbreak.log" ;;
     variants) python3 benchmarks/variants.py "$@" 2>&1 | tee -a "$OUT/variants.log" ;;
     solver) python3 benchmarks/solver_budget.py "$@" 2>&1 | tee -a "$OUT/solver.log" ;;
-    train) train "$@" ;;
+    train)
+      local secs; secs=$(fit_secs "$2" 60) || { echo "train $1: too little of the budget left; skipped"; return 0; }
+      [ "$secs" != "$2" ] && echo "train $1: ${secs} s of its $2 (the budget)"
+      train "$1" "$secs" "${@:3}" ;;
     seeds)
-      local name=$1 secs=$2 t0=$SECONDS; shift 2
+      local name=$1 secs t0=$SECONDS
+      secs=$(fit_secs "$2" 150) || { echo "seeds $1: too little of the budget left; skipped"; return 0; }
+      [ "$secs" != "$2" ] && echo "seeds $name: ${secs} s of its $2 (the budget)"
+      shift 2
       # its own limit stops it with everything written; the hard one (300 s on: the C-MuJoCo report comes
       # after the training) only if that fails
       study() { timeout -s TERM -k 60 $(($1 + 300)) python3 benchmarks/seeds.py --output "runs/$name" --time-limit "$@" \

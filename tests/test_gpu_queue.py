@@ -78,3 +78,19 @@ def test_each_line_parses_and_its_config_and_recipes_load(words, monkeypatch):
     if getattr(ns, "cull_at", None):
         CullRule(tuple(ns.cull_at), ns.cull_margin, ns.cull_keep, ns.cull_on)
     assert cfg.train.num_envs > 0
+
+
+@pytest.mark.timeout(30)
+def test_a_budget_shortens_a_run_to_fit_with_room_for_its_report_or_skips_it():
+    import subprocess
+
+    fn = re.search(r"^fit_secs\(\) \{.*?^\}", (ROOT / "scripts" / "gpu_session.sh").read_text(), re.S | re.M).group(0)
+
+    def fit(deadline):
+        env = f"GS_DEADLINE={deadline}; " if deadline is not None else ""
+        script = f"{fn}\nSECONDS=0; {env}fit_secs 760 150 || echo skip"
+        return subprocess.run(["bash", "-c", script], capture_output=True, text=True, timeout=20).stdout.strip()
+
+    assert fit(None) == "760"  # no budget given: the line's own SECS
+    assert fit(2000) == "760" and fit(400) == "250"  # 400 s left: 150 of them kept for the report and collect
+    assert fit(200) == "skip"  # 50 s of training is not worth a start
