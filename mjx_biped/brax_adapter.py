@@ -34,7 +34,10 @@ import jax.numpy as jnp
 from mjx_biped import episode, physics, rewards, shortest_path
 from mjx_biped.env import PHYSICS_KEYS, BipedEnv, EnvState
 
-PLAN_SHARE = 8  # guided: plan at most batch / PLAN_SHARE starting episodes per step
+# guided: plan at most batch / PLAN_SHARE starting episodes per step. The slots are planned every step, used or not:
+# 8 (256 of 2048 envs) cost 12 % of the env's time on a 2-core CPU, 32 (64 slots) 5 %, while even episodes of
+# 60 steps (random actions) start about 34 a step (RESULTS.md, 2026-12-24)
+PLAN_SHARE = 32
 
 # per-episode statistics published when an episode ends: return and length, the outcome (one-hot, exactly
 # one is 1), the fall split by cause, first arrival and its time (0 where not reached), final distance,

@@ -13,7 +13,8 @@ import pytest
 from mjx_biped import brax_adapter, observation, shortest_path
 from mjx_biped.config import ConfigError, load_config
 
-N = 16  # the batch: brax_adapter.PLAN_SHARE = 8 gives it 2 planning slots a step
+N = 16  # the batch: brax_adapter.PLAN_SHARE gives it SLOTS planning slots a step
+SLOTS = max(1, -(-N // brax_adapter.PLAN_SHARE))
 
 
 @pytest.fixture(scope="module")
@@ -60,7 +61,7 @@ def test_reset_plans_every_env_and_its_way_values_are_numpys(guided):
 
 
 @pytest.mark.timeout(900)
-def test_the_batch_plans_the_starting_episodes_two_a_step_and_the_progress_is_along_the_way(guided):
+def test_the_batch_plans_the_starting_episodes_a_few_a_step_and_the_progress_is_along_the_way(guided):
     env, wrap, reset, step = guided
     state = reset(jax.random.split(jax.random.PRNGKey(1), N))
     zero = jnp.zeros((N, 12))
@@ -77,10 +78,10 @@ def test_the_batch_plans_the_starting_episodes_two_a_step_and_the_progress_is_al
             assert float(state.metrics["progress"][i]) == pytest.approx(ref, abs=2e-3), (k, i)
             goal = rcfg.goal_weight * np.exp(-rcfg.goal_k * shortest_path.guide(after[0:2], sc, pl)[0])
             assert float(state.metrics["goal"][i]) == pytest.approx(goal, abs=1e-4), (k, i)  # the way's length too
-    state = step(state, zero)  # the 4th step: every episode ends at once, and 2 of the 16 new ones get their way
+    state = step(state, zero)  # the 4th step: every episode ends at once, and SLOTS of the 16 new ones get their way
     assert bool(jnp.all(state.done))
-    for k in range(4):  # then 2 more a step, until these 4-step episodes end together again
-        assert int(jnp.sum(shortest_path.ready(state.way))) == 2 * (k + 1), k
+    for k in range(4):  # then SLOTS more a step, until these 4-step episodes end together again
+        assert int(jnp.sum(shortest_path.ready(state.way))) == SLOTS * (k + 1), k
         for i in np.flatnonzero(np.asarray(shortest_path.ready(state.way))):
             sc, qpos = _host(state, i)
             np.testing.assert_allclose(np.asarray(state.obs[i, -3:]), _way_numpy(env, sc, qpos), atol=2e-4)
@@ -89,7 +90,7 @@ def test_the_batch_plans_the_starting_episodes_two_a_step_and_the_progress_is_al
             d = np.linalg.norm(sc.goal_xy - qpos[0:2])
             assert float(state.obs[i, -1]) == pytest.approx(d, abs=2e-4)
         state = step(state, zero)
-    assert bool(jnp.all(state.done)) and int(jnp.sum(shortest_path.ready(state.way))) == 2
+    assert bool(jnp.all(state.done)) and int(jnp.sum(shortest_path.ready(state.way))) == SLOTS
 
 
 @pytest.mark.timeout(600)
