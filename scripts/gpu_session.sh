@@ -17,7 +17,7 @@
 #   MODE trainbg NAME SECS ARGS... the same in the background (runs share the GPU); MODE wait waits for them
 #   MODE collect SECS     (a later call) wait up to SECS s for a detached session, then bring its files to $OUT
 #   MODE budget SECS      the session's device time left, from now: later train and seeds lines shorten their SECS to
-#                         fit it with room for their report and a collect (150 s; train 60 s), or are skipped
+#                         fit it with room for their report and a collect (200 s; train 60 s), or are skipped
 #   MODE queue [N]        the first N (default: all) lines of scripts/gpu_queue.txt, the runs any session makes
 #                         the moment a GPU comes, most valuable first; a failing line does not stop the next;
 #                         a line's leading NAME=VALUE words are its environment
@@ -129,7 +129,7 @@ run_mode() {
       train "$1" "$secs" "${@:3}" ;;
     seeds)
       local name=$1 secs t0=$SECONDS
-      secs=$(fit_secs "$2" 150) || { echo "seeds $1: too little of the budget left; skipped"; return 0; }
+      secs=$(fit_secs "$2" 200) || { echo "seeds $1: too little of the budget left; skipped"; return 0; }
       [ "$secs" != "$2" ] && echo "seeds $name: ${secs} s of its $2 (the budget)"
       shift 2
       # its own limit stops it with everything written; the hard one (300 s on: the C-MuJoCo report comes

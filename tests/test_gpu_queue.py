@@ -88,9 +88,9 @@ def test_a_budget_shortens_a_run_to_fit_with_room_for_its_report_or_skips_it():
 
     def fit(deadline):
         env = f"GS_DEADLINE={deadline}; " if deadline is not None else ""
-        script = f"{fn}\nSECONDS=0; {env}fit_secs 760 150 || echo skip"
+        script = f"{fn}\nSECONDS=0; {env}fit_secs 760 200 || echo skip"
         return subprocess.run(["bash", "-c", script], capture_output=True, text=True, timeout=20).stdout.strip()
 
     assert fit(None) == "760"  # no budget given: the line's own SECS
-    assert fit(2000) == "760" and fit(400) == "250"  # 400 s left: 150 of them kept for the report and collect
-    assert fit(200) == "skip"  # 50 s of training is not worth a start
+    assert fit(2000) == "760" and fit(400) == "200"  # 400 s left: 200 of them kept for the report and collect
+    assert fit(250) == "skip"  # 50 s of training is not worth a start
