@@ -141,7 +141,7 @@ def bench_mujoco_cpu(cfg, num_envs: int, steps: int, threads: int, repeats: int 
             "threads": threads}  # fmt: skip
 
 
-def main(argv=None) -> int:
+def parse(argv):
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--config", default="paper")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
@@ -157,42 +157,25 @@ def main(argv=None) -> int:
     p.add_argument("--no-physics", action="store_true", help="skip the bare mjx.step measurement")
     p.add_argument("--no-record", action="store_true", help="do not append to benchmarks/RESULTS.md")
     p.add_argument("--timeout", type=int, default=600, help="seconds per num_envs before giving up (0: none)")
-    args = p.parse_args(argv)
+    return p.parse_args(argv)
 
-    def hung(signum, frame):
-        # a safety net: CPU runs stalled here before mjx_biped/batching.py chunked large batches; fail fast, say so
-        print(f"error: no result within {args.timeout} s (stalled XLA run?); rows so far: {rows}", file=sys.stderr)
-        os._exit(3)
 
-    if args.timeout and hasattr(signal, "SIGALRM"):
-        signal.signal(signal.SIGALRM, hung)
-
-    from mjx_biped.config import load_config
-    from mjx_biped.physics import resolve_impl
-
-    base = load_config(args.config, args.set)
-    rows = []
-    for impl, n, threads in [(i, n, t) for i in args.impl for n in args.num_envs for t in args.threads]:
-        cfg = load_config(args.config, [*args.set, f"env.sim.impl={impl}", f"env.sim.threads={threads}"])
-        impl = resolve_impl(cfg.env.sim)
-        if impl != "c" and threads != args.threads[0]:
-            continue  # MJX takes no thread count: one row per size
-        if args.timeout and hasattr(signal, "SIGALRM"):
-            signal.alarm(args.timeout)
-        e = bench_env(cfg, n, args.steps, args.repeats)
-        row = [impl, threads if impl == "c" else "-", n, e["ctrl_sps"], e["phys_sps"], e["compile_s"]]
-        ph = None if args.no_physics or impl == "c" else bench_physics(cfg, n, args.steps, args.repeats)
+def measure_row(cfg, impl: str, n: int, threads: int, args) -> list:
+    """One table row: the env (and the bare physics, the C MuJoCo baseline as asked) at ``n`` envs."""
+    e = bench_env(cfg, n, args.steps, args.repeats)
+    row = [impl, threads if impl == "c" else "-", n, e["ctrl_sps"], e["phys_sps"], e["compile_s"]]
+    ph = None if args.no_physics or impl == "c" else bench_physics(cfg, n, args.steps, args.repeats)
+    if not args.no_physics:
+        row += [ph["phys_sps"], ph["compile_s"]] if ph else ["-", "-"]
+    if args.cpu_baseline:
+        c = bench_mujoco_cpu(cfg, n, args.steps, threads, repeats=args.repeats)
+        row += [c["best_phys_sps"]]
         if not args.no_physics:
-            row += [ph["phys_sps"], ph["compile_s"]] if ph else ["-", "-"]
-        if args.cpu_baseline:
-            c = bench_mujoco_cpu(cfg, n, args.steps, threads, repeats=args.repeats)
-            row += [c["best_phys_sps"]]
-            if not args.no_physics:
-                row += [ph["phys_sps"] / c["best_phys_sps"] if ph else e["phys_sps"] / c["best_phys_sps"]]
-        rows.append(row)
-        print(" ".join(f"{v:,.0f}" if isinstance(v, float) and v > 100 else str(v) for v in row), flush=True)
-    if hasattr(signal, "SIGALRM"):
-        signal.alarm(0)
+            row += [ph["phys_sps"] / c["best_phys_sps"] if ph else e["phys_sps"] / c["best_phys_sps"]]
+    return row
+
+
+def headers_of(args) -> list[str]:
     headers = ["impl", "threads", "num_envs", "env ctrl steps/s", "env physics steps/s", "env compile s"]
     if not args.no_physics:
         headers += ["bare mjx.step physics steps/s", "mjx compile s"]
@@ -200,7 +183,38 @@ def main(argv=None) -> int:
         headers += [f"C MuJoCo rollout physics steps/s (same threads, best of {args.repeats})"]
         if not args.no_physics:
             headers += ["MJX (impl=c: env) / C MuJoCo"]
-    table = markdown_table(headers, rows)
+    return headers
+
+
+def main(argv=None) -> int:
+    args = parse(argv)
+    rows = []
+
+    def hung(signum, frame):
+        # a safety net: CPU runs stalled here before mjx_biped/batching.py chunked large batches; fail fast, say so
+        print(f"error: no result within {args.timeout} s (stalled XLA run?); rows so far: {rows}", file=sys.stderr)
+        os._exit(3)
+
+    alarm = bool(args.timeout) and hasattr(signal, "SIGALRM")
+    if alarm:
+        signal.signal(signal.SIGALRM, hung)
+
+    from mjx_biped.config import load_config
+    from mjx_biped.physics import resolve_impl
+
+    base = load_config(args.config, args.set)
+    for impl, n, threads in [(i, n, t) for i in args.impl for n in args.num_envs for t in args.threads]:
+        cfg = load_config(args.config, [*args.set, f"env.sim.impl={impl}", f"env.sim.threads={threads}"])
+        impl = resolve_impl(cfg.env.sim)
+        if impl != "c" and threads != args.threads[0]:
+            continue  # MJX takes no thread count: one row per size
+        if alarm:
+            signal.alarm(args.timeout)
+        rows.append(measure_row(cfg, impl, n, threads, args))
+        print(" ".join(f"{v:,.0f}" if isinstance(v, float) and v > 100 else str(v) for v in rows[-1]), flush=True)
+    if alarm:
+        signal.alarm(0)
+    table = markdown_table(headers_of(args), rows)
     print(table)
     if not args.no_record:
         append_results(

@@ -189,7 +189,7 @@ def relative_error(x: np.ndarray, ref: np.ndarray) -> tuple[float, float]:
     return float(np.median(err)), float(np.percentile(err, 99))
 
 
-def main(argv=None) -> int:
+def parse(argv):
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument(
         "--policy",
@@ -219,7 +219,34 @@ def main(argv=None) -> int:
         ok, why = physics.warp_status()
         if not ok:
             p.error(f"--impl warp cannot run here: {why}")
+    return p, args
 
+
+def budget_rows(args, model, env_cfg, states, ref) -> list[list]:
+    """Each backend at each budget: its errors against its own converged answer and C MuJoCo's, and its cost."""
+    rows = []
+    for impl in args.impl:
+        # the reference budget is usually in the list too: one solve (for MJX, one compile) serves both
+        @functools.cache
+        def solve(newton, ls, impl=impl):
+            if impl == "c":
+                return c_forward(model, states, newton, ls)
+            return mjx_forward(env_cfg, states, impl, newton, ls, args.repeats, args.batch)
+
+        own = solve(*REFERENCE[:2])  # the backend's own answer at the reference budget (its float precision)
+        for newton, ls in args.budget:
+            r = solve(newton, ls)
+            cells = [relative_error(r["qacc"], own["qacc"]), relative_error(r["qfrc"], own["qfrc"]),
+                     relative_error(r["qfrc"], ref["qfrc"])]  # fmt: skip
+            limit, ls_limit = ("-" if v is None else f"{v:.1%}" for v in (r["at_limit"], r["ls_limit"]))
+            rows.append([{"c": "C MuJoCo"}.get(impl, f"MJX {impl}"), f"{newton}/{ls}",
+                         *(f"{m:.1e} / {q:.1e}" for m, q in cells), limit, ls_limit, f"{r['ms']:.1f}"])  # fmt: skip
+            print(" | ".join(rows[-1]), flush=True)
+    return rows
+
+
+def main(argv=None) -> int:
+    p, args = parse(argv)
     t0 = time.monotonic()
     try:
         states, model, env_cfg, outcomes = collect_states(args.policy, args.config, args.every, args.episodes,
@@ -239,25 +266,7 @@ def main(argv=None) -> int:
                "constraint force error vs own converged (median / p99)",
                "constraint force error vs C converged (median / p99)", "stopped unconverged", "line search at budget",
                f"ms per forward (C: {n} states; MJX: batch of {max(n, args.batch)})"]  # fmt: skip
-    rows = []
-    for impl in args.impl:
-        # the reference budget is usually in the list too: one solve (for MJX, one compile) serves both
-        @functools.cache
-        def solve(newton, ls, impl=impl):
-            if impl == "c":
-                return c_forward(model, states, newton, ls)
-            return mjx_forward(env_cfg, states, impl, newton, ls, args.repeats, args.batch)
-
-        own = solve(*REFERENCE[:2])  # the backend's own answer at the reference budget (its float precision)
-        for newton, ls in args.budget:
-            r = solve(newton, ls)
-            cells = [relative_error(r["qacc"], own["qacc"]), relative_error(r["qfrc"], own["qfrc"]),
-                     relative_error(r["qfrc"], ref["qfrc"])]  # fmt: skip
-            limit, ls_limit = ("-" if v is None else f"{v:.1%}" for v in (r["at_limit"], r["ls_limit"]))
-            rows.append([{"c": "C MuJoCo"}.get(impl, f"MJX {impl}"), f"{newton}/{ls}",
-                         *(f"{m:.1e} / {q:.1e}" for m, q in cells), limit, ls_limit, f"{r['ms']:.1f}"])  # fmt: skip
-            print(" | ".join(rows[-1]), flush=True)
-    table = markdown_table(headers, rows)
+    table = markdown_table(headers, budget_rows(args, model, env_cfg, states, ref))
     steps = "every control step" if args.every == 1 else f"every {args.every}th control step"
     print(table)
     if not args.no_record:
