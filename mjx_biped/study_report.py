@@ -138,46 +138,51 @@ def failure_line(results) -> str:
     return "; ".join(parts) or "no failure"
 
 
-def run_member(job: tuple) -> dict:
-    """One member's episodes of every set (a worker's job: ``(member_dir, episodes, displacement)``)."""
+def _sets_of(member: Path) -> tuple[str, ...]:
+    from mjx_biped.numpy_policy import NumpyPolicy
+
+    return sets_for(NumpyPolicy(member / "policy.npz").config().env)
+
+
+def run_set(job: tuple) -> tuple[str, str, dict]:
+    """One member's episodes of one set (a worker's job: ``(member_dir, set, episodes, displacement)``)."""
     from mjx_biped.numpy_policy import NumpyPolicy
     from mjx_biped.rollout import MujocoRunner, rates
 
-    member, episodes, displacement = job
+    member, which, episodes, displacement = job
     policy = NumpyPolicy(member / "policy.npz")
     env_cfg = policy.config().env
     runner = MujocoRunner(env_cfg, policy)
-    out = {"member": str(member), "sets": {}}
-    for which in sets_for(env_cfg):
-        rng = np.random.default_rng(REPORT_SEED)
-        scenes = layouts(env_cfg, which, episodes, displacement)
-        results = [runner.episode(sc, rng) for sc in scenes]
-        r = rates(results)
-        names = list(_heldout(env_cfg)) if which == "heldout" else ["first"]
-        drawn = len(names)
-        out["sets"][which] = {
-            "rates": {k: r[f"{k}_rate"] for k in ("success", "collision", "fall", "timeout", "reached")},
-            "failures": failure_line(results),
-            "layouts": [scenario_lib.to_json(sc) for sc in scenes[:drawn]],  # episode i ran layouts[i % drawn]
-            "names": names,
-            "paths": [np.asarray(x.path_xy).round(3).tolist() for x in results],
-            "outcomes": [x.outcome for x in results],
-        }
-    return out
+    rng = np.random.default_rng(REPORT_SEED)
+    scenes = layouts(env_cfg, which, episodes, displacement)
+    results = [runner.episode(sc, rng) for sc in scenes]
+    r = rates(results)
+    names = list(_heldout(env_cfg)) if which == "heldout" else ["first"]
+    drawn = len(names)
+    row = {
+        "rates": {k: r[f"{k}_rate"] for k in ("success", "collision", "fall", "timeout", "reached")},
+        "failures": failure_line(results),
+        "layouts": [scenario_lib.to_json(sc) for sc in scenes[:drawn]],  # episode i ran layouts[i % drawn]
+        "names": names,
+        "paths": [np.asarray(x.path_xy).round(3).tolist() for x in results],
+        "outcomes": [x.outcome for x in results],
+    }
+    return str(member), which, row
 
 
 def report(study: str | Path, episodes: int = 20, displacement: float = 0.5, workers: int = 2,
            say=print) -> dict:  # fmt: skip
-    """Run every member (``workers`` processes), write report.json, report.md and paths.png; return the report."""
+    """Run every member's sets (``workers`` processes, a job each), write report.json, report.md and paths.png;
+    return the report."""
     study = Path(study)
     found = members_of(study)
-    jobs = [(m, episodes, displacement) for m in found]
-    say(f"study report: {len(found)} members x {episodes}+ C-MuJoCo episodes per set on {workers} workers")
+    jobs = [(m, which, episodes, displacement) for m in found for which in _sets_of(m)]
+    say(f"study report: {len(found)} members x {episodes}+ C-MuJoCo episodes per set, {len(jobs)} jobs on "
+        f"{workers} workers")  # fmt: skip
     # spawn: the caller may hold a GPU context (the seed study), which a forked child must not inherit
     with multiprocessing.get_context("spawn").Pool(max(1, min(workers, len(jobs)))) as pool:
-        rows = pool.map(run_member, jobs)
-    for row in rows:
-        row["member"] = str(Path(row["member"]).relative_to(study))
+        done = pool.map(run_set, jobs)
+    rows = [{"member": str(m.relative_to(study)), "sets": {w: r for k, w, r in done if k == str(m)}} for m in found]
     result = {"episodes": episodes, "displacement_m": displacement, "members": rows}
     atomic.write_text(study / "report.json", json.dumps(_without_paths(result), indent=1))
     atomic.write_text(study / "report.md", table(result))
