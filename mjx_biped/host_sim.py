@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import contextlib
 import copy
+import functools
 import hashlib
 import os
 import threading
@@ -80,7 +81,7 @@ class HostBatch:
         self._written: dict[str, np.ndarray] = {}  # the field values each of them holds
         self.warnings: Counter = Counter()  # C MuJoCo's, of steps no caller collected them for
 
-    @property
+    @functools.cached_property
     def key(self) -> str:
         """What this batch steps, in 16 hex digits: the same for the same model (its binary form), substeps,
         threads and push in any process; a compiled program that calls it is named by it (impl=c's cache)."""

@@ -191,8 +191,9 @@ def _host_physics(mj_model: mujoco.MjModel, info, env_cfg, max_worlds: int) -> P
                      mocap_pos=f32(d.mocap_pos), xfrc_applied=f32(d.xfrc_applied),
                      reads=jax.tree.map(lambda x: jnp.zeros(np.shape(x), jnp.float32), shapes))  # fmt: skip
     need_con, need_rows = buffer_sizes(mj_model)
-    name = f"{host.key}_{_HOST_KEYS[host.key]}"  # each env its own batch (and warnings), named the same each run
-    _HOST_KEYS[host.key] += 1
+    key = host.key
+    name = f"{key}_{_HOST_KEYS[key]}"  # each env its own batch (and warnings), named the same each run
+    _HOST_KEYS[key] += 1
     return Physics("c", None, data0, max_worlds, need_con, need_rows, host, name)
 
 

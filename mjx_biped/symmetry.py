@@ -40,9 +40,13 @@ class Maps:
 
 def symmetry_loss(policy_apply: Callable, normalizer, policy_params, obs: jax.Array, maps: Maps) -> jax.Array:
     """mean((mu(M_o o) - M_a mu(o))^2) over a batch of observations (pre-tanh units)."""
-    mu = maps.loc(policy_apply(normalizer, policy_params, obs))
-    mu_m = maps.loc(policy_apply(normalizer, policy_params, maps.obs(obs, jnp)))
-    return jnp.mean((mu_m - maps.act(mu, jnp)) ** 2)
+    logits = policy_apply(normalizer, policy_params, obs)
+    return _mirror_error(logits, policy_apply(normalizer, policy_params, maps.obs(obs, jnp)), maps)
+
+
+def _mirror_error(logits: jax.Array, mirrored: jax.Array, maps: Maps) -> jax.Array:
+    """mean((mu_mirrored - M_a mu)^2) of the policy's outputs on observations and on their mirror."""
+    return jnp.mean((maps.loc(mirrored) - maps.act(maps.loc(logits), jnp)) ** 2)
 
 
 def with_symmetry_loss(loss_fn: Callable, networks, maps: Maps, coef: float) -> Callable:
@@ -67,7 +71,7 @@ def with_symmetry_loss(loss_fn: Callable, networks, maps: Maps, coef: float) -> 
 
         shared = networks.replace(policy_network=dataclasses.replace(networks.policy_network, apply=apply))
         total, metrics = loss_fn(params, normalizer, data, rng, ppo_network=shared)
-        sym = jnp.mean((maps.loc(mirrored) - maps.act(maps.loc(logits), jnp)) ** 2)
+        sym = _mirror_error(logits, mirrored, maps)
         return total + coef * sym, {**metrics, "total_loss": total + coef * sym, "symmetry_loss": sym}
 
     return loss
