@@ -9,11 +9,13 @@ The trainer asks its role, never the process index.
 
 from __future__ import annotations
 
+import json
 from collections.abc import Callable
 from pathlib import Path
 
 from mjx_biped import distributed, run_dir, run_lock
 from mjx_biped.call_size import CallSizer
+from mjx_biped.checkpoint import CheckpointError
 from mjx_biped.config import Config, ConfigError
 
 
@@ -76,18 +78,35 @@ class Alone:
 
 
 class JobLead(Alone):
-    """Process 0 of a job: the run directory's and the printing's, and the job's agreements."""
+    """Process 0 of a job: the run directory's and the printing's, and the job's agreements.
+
+    Each step where process 0 may refuse the run (its config against the checkpoint, the directory, the state
+    to load) ends in an agreement (:meth:`_agreed`): the others would otherwise wait for it in a collective it
+    never joins, and the job would end only at the runtime's shutdown barrier, 300 s later, with a C++ trace."""
 
     drop_calls = False  # the others would wait on a call it dropped
 
     def __init__(self, processes: int):
         self.processes = processes
 
-    def starting(self, load: Callable, ts, where: dict):
-        return distributed.from_writer(*self._loaded(load, ts, where))
+    def _agreed(self, work: Callable):
+        """``work()``'s result; its ConfigError or CheckpointError told to every process, then raised."""
+        try:
+            got = work()
+        except (ConfigError, CheckpointError) as e:
+            _said(str(e))
+            raise
+        _said(None)
+        return got
 
-    def _loaded(self, load: Callable, ts, where: dict):
-        return load(ts, where)
+    def run_config(self, cfg: Config, output: Path | None, resume: bool) -> Config:
+        return self._agreed(lambda: Alone.run_config(self, cfg, output, resume))
+
+    def recheck(self, output: Path | None, resume: bool) -> None:
+        self._agreed(lambda: Alone.recheck(self, output, resume))
+
+    def starting(self, load: Callable, ts, where: dict):
+        return distributed.from_writer(*self._agreed(lambda: load(ts, where)))
 
     def takes_stop(self, writes: bool) -> bool:
         return True  # every process takes SIGTERM as a stop of the job (they agree after each call)
@@ -108,20 +127,33 @@ class JobMember(JobLead):
 
     prints = False
 
+    def _agreed(self, work: Callable):
+        """``work()``'s result (this process's part of the step), or process 0's refusal of the step raised here."""
+        got = work()
+        refusal = _said(None)
+        if refusal:
+            raise ConfigError("", f"process 0 stopped: {refusal}")
+        return got
+
     def run_config(self, cfg: Config, output: Path | None, resume: bool) -> Config:
-        return cfg
+        return self._agreed(lambda: cfg)
 
     def lock(self, output: Path | None, resume: bool, held: run_lock.RunLock | None) -> run_lock.RunLock | None:
         return None
 
     def recheck(self, output: Path | None, resume: bool) -> None:
-        pass
+        self._agreed(lambda: None)
 
     def run_dir(self, output: Path | None) -> Path | None:
         return None
 
-    def _loaded(self, load: Callable, ts, where: dict):
-        return ts, where  # replaced by process 0's
+    def starting(self, load: Callable, ts, where: dict):
+        return distributed.from_writer(*self._agreed(lambda: (ts, where)))  # replaced by process 0's
+
+
+def _said(text: str | None) -> str | None:
+    """Process 0's ``text`` on every process (a job's collective: every process calls it at the same point)."""
+    return json.loads(distributed.share(json.dumps(text)))
 
 
 def of_this_process() -> Alone:

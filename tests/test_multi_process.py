@@ -5,6 +5,7 @@ A file of its own: each test starts processes that compile their own programs.
 """
 
 import os
+import shutil
 import signal
 import socket
 import subprocess
@@ -98,6 +99,11 @@ def _cli(tmp_path, port, pid, *extra) -> list[str]:
             "--coordinator", f"localhost:{port}", "--num-processes", "2", "--process-id", str(pid), *extra]  # fmt: skip
 
 
+def _finished_checkpoints(run) -> list:
+    """Checkpoints written whole (the manifest is written last; orbax's temporary directory holds a meta too)."""
+    return list((run / "checkpoints").glob("[0-9]*/files.sha256.json"))
+
+
 @pytest.mark.timeout(900)
 def test_a_killed_job_resumes_from_its_checkpoint_on_both_processes(tmp_path):
     """train.py on 2 processes, one run directory; every process killed after the first checkpoint; both
@@ -106,7 +112,7 @@ def test_a_killed_job_resumes_from_its_checkpoint_on_both_processes(tmp_path):
     port = _port()
     procs = [_start(_cli(tmp_path, port, i, "--output", str(run)), _env(1), tmp_path) for i in (0, 1)]
     deadline = time.monotonic() + 600
-    while not any((run / "checkpoints").glob("*/meta")) and time.monotonic() < deadline:
+    while not _finished_checkpoints(run) and time.monotonic() < deadline:
         if any(p.poll() is not None for p in procs):
             break
         time.sleep(0.5)
@@ -114,16 +120,28 @@ def test_a_killed_job_resumes_from_its_checkpoint_on_both_processes(tmp_path):
         if p.poll() is None:
             os.killpg(p.pid, signal.SIGKILL)
     first = _wait_all(procs)
-    assert any((run / "checkpoints").glob("*/meta")), first[0][1][-3000:]
+    assert _finished_checkpoints(run), first[0][1][-3000:]
     port = _port()
     again = _wait_all([_start(_cli(tmp_path, port, i, "--resume", str(run)), _env(1), tmp_path) for i in (0, 1)])
-    for rc, text in again:
-        assert rc == 0, text[-3000:]
+    for i, (rc, text) in enumerate(again):
+        assert rc == 0, f"process {i}: {text[-3000:]}"
     # each process says where the job's files are: process 1 writes none of them, but names them
     assert f"outputs in {run}\n" in again[0][1] and f"outputs in {run} (written by process 0" in again[1][1]
     steps = [int(float(r["env_steps"])) for r in csv_rows(run / "metrics.csv")]
     # a job's iteration counts both processes' env steps: 2 x 8 envs x 10 steps x 2 unrolls = 320
     assert steps == [320, 640], steps  # continued from the checkpoint (320), each row once
+    # a run holding only a checkpoint orbax was still writing: process 0 cannot resume it, and says so on every
+    # process at once (the others once waited for its state until the runtime's shutdown barrier gave up, 300 s)
+    broken = tmp_path / "broken"
+    shutil.copytree(run, broken, ignore=shutil.ignore_patterns("*.lock"))
+    for d in (broken / "checkpoints").iterdir():
+        d.rename(d.with_name(f"{d.name}.orbax-checkpoint-tmp-1"))
+    t0, port = time.monotonic(), _port()
+    (rc0, text0), (rc1, text1) = _wait_all([_start(_cli(tmp_path, port, i, "--resume", str(broken)), _env(1), tmp_path)
+                                            for i in (0, 1)], timeout=240)  # fmt: skip
+    assert rc0 == 2 and "unfinished" in text0 and "Traceback" not in text0, text0[-2000:]
+    assert rc1 == 2 and "process 0 stopped: no checkpoint found" in text1, text1[-2000:]
+    assert time.monotonic() - t0 < 120
 
 
 @pytest.mark.timeout(300)

@@ -275,10 +275,11 @@ def test_init_from_warm_starts_a_changed_task(smoke_run):
 def test_sigterm_mid_call_stops_within_seconds_with_a_checkpoint_and_a_policy(tmp_path):
     """A call takes far longer than the stop may: the run drops it, checkpoints the last finished one."""
     out = tmp_path / "run"
-    # calls of 128 iterations (about 30 s on 2 cores, 6 x the stop's 5 s grace): SIGTERM lands inside the second
+    # calls of 640 iterations (about 30 s on 2 cores, 6 x the stop's 5 s grace; 128 were 6 s once impl=c's host
+    # step became an XLA custom call, and the second call then ended within the grace): SIGTERM lands inside it
     sets = [
-        "train.num_timesteps=400000",
-        "train.iterations_per_call=128",
+        "train.num_timesteps=1300000",
+        "train.iterations_per_call=640",
         "env.episode_length=40",
         "train.checkpoint_every_steps=1",
         "env.sim.impl=c",  # JAX runs a program that calls the host within the call: the stop must still be seen
@@ -312,7 +313,7 @@ def test_sigterm_mid_call_stops_within_seconds_with_a_checkpoint_and_a_policy(tm
     assert drop_s is not None and drop_s < 20, f"the stop was seen after {drop_s} s"
     assert exit_s < 35, f"the process exited {exit_s:.1f} s after SIGTERM"
     steps = sorted(int(p.name) for p in (out / "checkpoints").iterdir() if p.name.isdigit())
-    assert steps == [640 * 128]  # the first call's state: the dropped one (had it been waited for) is not saved
+    assert steps == [640 * 640]  # the first call's state: the dropped one (had it been waited for) is not saved
     assert (out / "policy.npz").is_file() and (out / "summary.json").is_file()
 
 
