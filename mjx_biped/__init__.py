@@ -17,7 +17,7 @@ _LAZY = {
     "make_env": ("mjx_biped.env", "make_env"),
     "BipedEnv": ("mjx_biped.env", "BipedEnv"),
     "EnvState": ("mjx_biped.env", "EnvState"),
-    "train": ("mjx_biped.training", "train"),
+    "train": ("mjx_biped.run_kind", "train"),
     "TrainResult": ("mjx_biped.training", "TrainResult"),
     "export_policy": ("mjx_biped.export", "export_policy"),
     "NumpyPolicy": ("mjx_biped.numpy_policy", "NumpyPolicy"),

@@ -168,12 +168,11 @@ def main(argv: list[str] | None = None) -> int:
     if not args.quiet:
         print(where)
     from mjx_biped.checkpoint import CheckpointError
-    from mjx_biped.training import Trainer
+    from mjx_biped.run_kind import make_run
 
     try:
-        trainer = Trainer(cfg, output, resume=resume, verbose=not args.quiet, init_from=init_from,
-                          export=not args.no_export, lock=lock)  # fmt: skip
-        result = trainer.run()
+        result = make_run(cfg, output, resume=resume, verbose=not args.quiet, init_from=init_from,
+                          export=not args.no_export, lock=lock, in_job=args.coordinator is not None).run()  # fmt: skip
     except (ConfigError, CheckpointError) as e:
         print(f"error: {e}", file=sys.stderr)
         distributed.leave()

@@ -493,11 +493,32 @@ class CurriculumConfig:
 
 
 @dataclasses.dataclass(frozen=True)
+class PopulationConfig:
+    """train.py trains ``members`` copies of the config with other seeds together, stops those that lag, and
+    keeps the best by its evaluation (mjx_biped.population); 1: one run, as before."""
+
+    members: int = field(1, ge=1)
+    # member k's seed: train.seed + k * seed_stride (member 0 is train.seed itself: --seed 8 with 4 members
+    # trains 8, 1008, 2008 and 3008)
+    seed_stride: int = field(1000, ge=1)
+    # members more than cull_margin below the leader's score (cull_on: progress or both) stop at these shares
+    # of the budget (mjx_biped.culling); () culls nobody
+    cull_at: tuple[float, ...] = (0.5, 0.75)
+    cull_margin: float = field(0.3, gt=0, le=1)
+    cull_on: Literal["progress", "both"] = "progress"
+
+    def validate(self) -> None:
+        _require(list(self.cull_at) == sorted(set(self.cull_at)) and all(0 < a < 1 for a in self.cull_at),
+                 "cull_at", f"shares of the budget in (0, 1), increasing, got {list(self.cull_at)}")  # fmt: skip
+
+
+@dataclasses.dataclass(frozen=True)
 class Config:
     env: EnvConfig = EnvConfig()
     ppo: PPOConfig = PPOConfig()
     train: TrainConfig = TrainConfig()
     curriculum: CurriculumConfig = CurriculumConfig()
+    population: PopulationConfig = PopulationConfig()
     name: str = "custom"
 
     def validate(self) -> None:

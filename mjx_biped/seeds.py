@@ -44,7 +44,7 @@ from mjx_biped import physics  # noqa: F401
 # isort: split
 from brax.training.agents.ppo import networks as ppo_networks
 
-from mjx_biped import atomic, ppo_iteration, provenance, recipes, run_lock, symmetry
+from mjx_biped import atomic, faults, ppo_iteration, provenance, recipes, run_lock, study_state, symmetry
 from mjx_biped.brax_adapter import TrainingWrapper
 from mjx_biped.config import Config, ConfigError, check_trainable, dump_config
 from mjx_biped.culling import CullRule, checkpoint_due, lagging, points_passed
@@ -74,6 +74,9 @@ class SeedStudy:
     # per member stopped for lagging (mjx_biped.culling): its env steps, score and the leader's then
     culled: dict = dataclasses.field(default_factory=dict)
     saved_env_steps: int = 0  # member env steps the culled members did not train
+    cull: CullRule | None = None  # the rule it culled by
+    # per member still training at the end: its last weights (normalizer, policy, value), NumPy
+    params: dict = dataclasses.field(default_factory=dict, repr=False)
 
 
 class _Batched:
@@ -176,80 +179,150 @@ def train_seeds(cfg: Config, seeds: list[int], output: str | Path, time_limit_s:
     default: ``cfg`` alone, unnamed) with every seed of ``seeds``, together, for ``cfg.train.num_timesteps``
     env steps each (see the module); with ``cull``, members that lag stop at its points (mjx_biped.culling)."""
     check_seeds(seeds)
+    plan = study_state.Plan(cfg, list(seeds), recipe_list or [("", [])], cull)
+    return _locked(plan, Path(output), time_limit_s, verbose, resume=False)
+
+
+def resume_seeds(output: str | Path, time_limit_s: float | None = None, verbose: bool = True) -> SeedStudy:
+    """Carry the study in ``output`` on from its newest checkpoint to its end (:mod:`mjx_biped.study_state`)."""
+    out = Path(output)
+    plan = study_state.read_plan(out)
+    if not study_state.has_checkpoint(out):
+        raise ConfigError("--resume", f"{out} holds no checkpoint of its study (it stopped before its first "
+                                      "evaluation): start it again with --output")  # fmt: skip
+    return _locked(plan, out, time_limit_s, verbose, resume=True)
+
+
+def _locked(plan: study_state.Plan, out: Path, time_limit_s: float | None, verbose: bool,
+            resume: bool) -> SeedStudy:  # fmt: skip
+    cfg = plan.config
     if jax.process_count() > 1:
         raise ConfigError("--coordinator", "a seed study trains its members in one process (on all its local "
                                            "devices); run it on one host, or train.py across hosts")  # fmt: skip
     if cfg.train.eval_every_steps <= 0:
         raise ConfigError("train.eval_every_steps", "the seed study measures evaluation success: must be > 0")
-    members = recipes.members(cfg, recipe_list or [("", [])], seeds)
+    members = recipes.members(cfg, plan.recipes, plan.seeds)
     for m in members:
         check_trainable(m.config)
-    out = Path(output)
     lock = run_lock.acquire(out)  # one writer: a second study of this directory stops here
     try:
-        if any(p.name != run_lock.LOCK_FILE for p in out.iterdir()):
+        if not resume and any(p.name != run_lock.LOCK_FILE for p in out.iterdir()):
             raise ConfigError("--output", f"{out} is not empty: a study writes a directory of its own")
-        return _study(cfg, members, out, time_limit_s, verbose, cull)
+        return _study(plan, members, out, time_limit_s, verbose, resume)
     except BaseException:
-        lock.release(remove_new=True)
+        lock.release(remove_new=not resume)
         raise
     finally:
         lock.release()
 
 
-def _study(cfg: Config, members: list[recipes.Member], out: Path, time_limit_s: float | None,
-           verbose: bool, cull: CullRule | None) -> SeedStudy:  # fmt: skip
+def _study(plan: study_state.Plan, members: list[recipes.Member], out: Path, time_limit_s: float | None,
+           verbose: bool, resume: bool) -> SeedStudy:  # fmt: skip
+    cfg, cull = plan.config, plan.cull
     clock = Stopwatch()
     say = print if verbose else (lambda *a, **k: None)
-    b = _Batched(cfg, members)
+    book = study_state.book_of(out) if resume else None
+    active = [m for m in members if book is None or m.name in book["active"]]
+    b = _Batched(cfg, active)
     S, t, target = len(members), cfg.train, b.target
-    logs = [MetricsLog(out / m.name, target, tensorboard=False) for m in members]
-    atomic.write_text(out / "config.yaml", dump_config(cfg))
-    for m in members:
-        atomic.write_text(out / m.name / "config.yaml", dump_config(m.config))
+    steps = book["steps"] if book else None
+    logs = [MetricsLog(out / m.name, target, resume_step=steps, tensorboard=False) if m in active else None
+            for m in members]  # fmt: skip
+    if not resume:
+        study_state.write_plan(out, plan)
+        for m in members:
+            atomic.write_text(out / m.name / "config.yaml", dump_config(m.config))
     say(f"{cfg.name}: {S} members ({', '.join(m.name for m in members)}), {t.num_envs:,} envs each "
-        f"({S * t.num_envs:,} in one batch) on {jax.devices()[0].device_kind}, {b.env.simulator}; "
+        f"({len(active) * t.num_envs:,} in one batch) on {jax.devices()[0].device_kind}, {b.env.simulator}; "
         f"{fmt_steps(target)} env steps per member")  # fmt: skip
     if cull is not None:
         say(f"culling: at {', '.join(f'{a:.0%}' for a in cull.at)} of the budget, members more than {cull.margin:g} "
             f"below the leader's {cull.on} score stop (at least {cull.keep} kept)")  # fmt: skip
-    state = _Loop(cfg, b, out, logs, clock, say, cull)
+    state = _Loop(cfg, b, out, logs, clock, say, cull, members)
     try:
+        if book is not None:
+            state.resume(book)
         state.run(time_limit_s)
     finally:
         for log in logs:
-            log.close()
+            if log is not None:
+                log.close()
     return state.finish(cfg)
 
 
 class _Loop:
-    """The study's host loop: calls, evaluations, marks, logs, exports, and the culling of lagging members.
+    """The study's host loop: calls, evaluations, marks, logs, exports, checkpoints, and the culling of lagging
+    members.
 
     Per-member records are indexed by the member's place in the study (``self.members``); the population
     in training (``self.b``) holds the members still active, ``self.active[k]`` being its ``k``-th."""
 
-    def __init__(self, cfg: Config, b: _Batched, out: Path, logs: list[MetricsLog], clock, say,
-                 cull: CullRule | None = None):  # fmt: skip
-        self.cfg, self.b, self.members, self.out, self.logs = cfg, b, b.members, out, logs
+    def __init__(self, cfg: Config, b: _Batched, out: Path, logs: list[MetricsLog | None], clock, say,
+                 cull: CullRule | None, members: list[recipes.Member]):  # fmt: skip
+        self.cfg, self.b, self.members, self.out, self.logs = cfg, b, members, out, logs
         self.clock, self.say = clock, say
+        self.session = Stopwatch()  # this session's time (the time limit's), from the study's start like clock
+        self.session.t0 = clock.t0
         n = len(self.members)
-        self.active = list(range(n))
+        self.active = [members.index(m) for m in b.members]
         self.cull, self.culled, self.judged = cull, {}, 0
         self.marks: list[dict] = [{} for _ in range(n)]
         self.final: list[dict] = [{} for _ in range(n)]
         self.passed = [False] * n  # first stage's threshold passed (policy_stage1.npz written)
         self.steps, self.first_call_s, self.steady_rates, self.stopped = 0, float("nan"), [], ""
-        self.host_ts, self.calls_since_build = None, 0
+        self.host_ts, self.calls_since_build, self.last_eval, self.saved_at = None, 0, 0, -1
         self.target = b.target
         cur = Curriculum(b.cfg)  # the first stage's end, as train.py would see it (0.9 without a curriculum)
         self.threshold = cur.stages[0].success if cur.active and cur.stages[0].success > 0 else 0.9
 
+    # what a checkpoint keeps of the loop (study_state): each a JSON value
+    BOOK = ("active", "culled", "judged", "marks", "final", "passed", "steps", "first_call_s", "steady_rates",
+            "last_eval")  # fmt: skip
+
+    def _book(self) -> dict:
+        book = {k: getattr(self, k) for k in self.BOOK}
+        book["active"] = [self.members[i].name for i in self.active]
+        book["final"] = [{k: _finite_or_none(v) for k, v in row.items()} for row in self.final]
+        return {**book, "first_call_s": _finite_or_none(self.first_call_s), "wall_time_s": self.clock()}
+
+    def resume(self, book: dict) -> None:
+        """The loop as the checkpoint left it, with its members' training states (on the host)."""
+        names = [m.name for m in self.members]
+        for k in self.BOOK:
+            setattr(self, k, book[k])
+        self.active = [names.index(n) for n in book["active"]]
+        self.final = [{k: float("nan") if v is None else v for k, v in row.items()} for row in book["final"]]
+        self.first_call_s = float("nan") if book["first_call_s"] is None else book["first_call_s"]
+        self.clock.t0 -= book["wall_time_s"]  # the study's wall-clock goes on from where it stopped
+        self.host_ts, self.saved_at = self._restored(), self.steps
+        self.say(f"resumed at {fmt_steps(self.steps)} env steps/member ({book['wall_time_s']:.0f} s before), "
+                 f"{len(self.active)} of {len(self.members)} members active")  # fmt: skip
+
+    def _restored(self):
+        target = jax.device_get(self.b.init(jnp.stack([jax.random.PRNGKey(m.seed) for m in self.b.members])))
+        host_ts, _ = study_state.restore(self.out, target, self.say)
+        return host_ts
+
+    def _save(self, mngr) -> None:
+        if self.host_ts is not None and self.steps != self.saved_at:
+            study_state.save(mngr, self.host_ts, self.steps, self._book())
+            self.saved_at = self.steps
+
     def run(self, time_limit_s: float | None) -> None:
-        lay, t = self.b.layout, self.b.cfg.train
-        rep, env_state = self.b.start()
-        eval_key, last_eval = jax.random.PRNGKey(t.seed + 7919), 0
-        total_iters, done = lay.iterations(t.num_timesteps), 0
-        stop = StopFlag(enabled=True)
+        mngr = study_state.manager(self.out)
+        try:
+            self._calls(time_limit_s, mngr)
+        finally:
+            self._save(mngr)  # a stop, a time limit or an error keeps the last finished call
+            mngr.close()
+
+    def _calls(self, time_limit_s: float | None, mngr) -> None:
+        lay, t, session = self.b.layout, self.b.cfg.train, self.session
+        total_iters, done = lay.iterations(t.num_timesteps), self.steps // lay.steps_per_iteration
+        resumed = self.host_ts is not None  # new draws for a resume's envs: its own salt
+        rep, env_state = self.b.carry_on(self.host_ts, 1000 + done) if resumed else self.b.start()
+        eval_key = jax.random.PRNGKey(t.seed + 7919)
+        stop, calls = StopFlag(enabled=True), 0
         try:
             while done < total_iters:
                 n = min(lay.iterations_per_call, total_iters - done)
@@ -260,24 +333,28 @@ class _Loop:
                     break
                 rep, env_state, loss_m, sums = out
                 self.host_ts, sums, loss_m = jax.device_get((rep, sums, loss_m))
+                faults.point("call", str(self.steps))  # the reliability tests' kill: nothing of this call kept yet
                 took = time.monotonic() - t0
                 sps = n * lay.steps_per_iteration * len(self.active) / took
                 self.calls_since_build += 1
                 if self.calls_since_build > 1:  # a population's first call compiles
                     self.steady_rates.append(sps)
-                if done == 0:
-                    self.first_call_s = self.clock()
-                    self.say(f"first call done after {self.first_call_s:.1f} s (compile included)")
+                calls += 1
+                if calls == 1:
+                    self.first_call_s = self.first_call_s if resumed else session()
+                    self.say(f"first call done after {session():.1f} s (compile included)")
                     stop.arm()
                 done += n
                 self.steps += n * lay.steps_per_iteration
                 ev = None
-                if self.steps - last_eval >= t.eval_every_steps or done == total_iters:
-                    ev, last_eval = jax.device_get(self.b.evaluate(ppo_iteration.params_of(rep), eval_key)), self.steps
+                if self.steps - self.last_eval >= t.eval_every_steps or done == total_iters:
+                    ev = jax.device_get(self.b.evaluate(ppo_iteration.params_of(rep), eval_key))
+                    self.last_eval = self.steps
                 self._record(sps, sums, loss_m, ev)
                 if ev is not None and done < total_iters:
                     rep, env_state = self._judge(ev, rep, env_state)
-                if stop.flag or (time_limit_s and self.clock() + 1.5 * took > time_limit_s):
+                    self._save(mngr)
+                if stop.flag or (time_limit_s and session() + 1.5 * took > time_limit_s):
                     self.stopped = stop.why or f"time limit {time_limit_s:.0f} s"
                     break
         finally:
@@ -348,6 +425,7 @@ class _Loop:
         export_policy(ppo_iteration.params_of(_seed_tree(self.host_ts, k)), m.config, path, meta)
 
     def finish(self, cfg: Config) -> SeedStudy:
+        """Every active member's policy and summary, the study's seeds.json and seeds.png."""
         from mjx_biped.plotting import success_curves
 
         if self.host_ts is not None:
@@ -358,7 +436,8 @@ class _Loop:
         saved = sum(c["saved_env_steps"] for c in self.culled.values())
         impl = self.b.env.impl
         study = SeedStudy(cfg, [m.seed for m in self.members], self.steps, self.clock(), self.first_call_s, steady,
-                          impl, self.marks, self.final, self.stopped, names, self.culled, saved)  # fmt: skip
+                          impl, self.marks, self.final, self.stopped, names, self.culled, saved,
+                          self.cull, self._last_params())  # fmt: skip
         for i, m in enumerate(self.members):  # what benchmarks/ablation.py reads of a run directory
             one = {
                 "seed": m.seed,
@@ -368,7 +447,7 @@ class _Loop:
                 **provenance.record(),
             }
             atomic.write_text(self.out / m.name / "summary.json", json.dumps(one, indent=2))
-        summary = {k: v for k, v in dataclasses.asdict(study).items() if k != "config"}
+        summary = {k: v for k, v in dataclasses.asdict(study).items() if k not in ("config", "params")}
         summary.update(provenance.record(), config=cfg.name, num_envs_per_seed=cfg.train.num_envs,
                        recipes={m.recipe: recipes.describe(m) for m in self.members},
                        saved_share=saved / max(1, self.target * len(self.members)))  # fmt: skip
@@ -381,6 +460,12 @@ class _Loop:
                      f"({summary['saved_share']:.0%} of the budget) not trained")  # fmt: skip
         self.say(f"seed study: {self.out}/seeds.json" + (f" (stopped: {self.stopped})" if self.stopped else ""))
         return study
+
+    def _last_params(self) -> dict:
+        if self.host_ts is None:
+            return {}
+        return {self.members[i].name: ppo_iteration.params_of(_seed_tree(self.host_ts, k))
+                for k, i in enumerate(self.active)}  # fmt: skip
 
 
 def _finite_or_none(x):

@@ -653,19 +653,3 @@ def _replica_spread(tree) -> float:
 
 def _finite(x):
     return float(x) if x is not None and math.isfinite(x) else None
-
-
-def train(
-    config: Config,
-    output: str | Path | None = None,
-    resume: bool = False,
-    verbose: bool = True,
-    init_from: str | Path | None = None,
-    export: bool = True,
-) -> TrainResult:
-    """Train ``config``, as ``train.py`` does (see :class:`Trainer`).
-
-    With ``output``, a new run needs a directory that holds no other run, and the run writes
-    checkpoints, logs, plots, summary.json and (``export``) policy.npz there.
-    """
-    return Trainer(config, output, resume=resume, verbose=verbose, init_from=init_from, export=export).run()

@@ -11,9 +11,11 @@
 #   MODE trainbreak ARGS... stages of one PPO iteration (benchmarks/train_breakdown.py ARGS), bars in $OUT
 #   MODE solver ARGS...   solver budgets against convergence, and their cost (benchmarks/solver_budget.py ARGS)
 #   MODE train NAME SECS ARGS...   train.py --output runs/NAME ARGS for at most SECS s (SIGTERM: it
-#                         checkpoints and exports), then runs/NAME.tgz under $OUT
+#                         checkpoints and exports), then runs/NAME.tgz under $OUT; with .in/NAME.tgz carried
+#                         (an earlier session's run), train.py --resume runs/NAME instead
 #   MODE seeds NAME SECS ARGS...   benchmarks/seeds.py --output runs/NAME --time-limit SECS ARGS (seeds trained
-#                         together in one process), then runs/NAME.tgz under $OUT
+#                         together in one process), then runs/NAME.tgz under $OUT; with .in/NAME.tgz carried
+#                         (an earlier session's, stopped), --resume runs/NAME instead: on from its checkpoint
 #   MODE trainbg NAME SECS ARGS... the same in the background (runs share the GPU); MODE wait waits for them
 #   MODE collect SECS     (a later call) wait up to SECS s for a detached session, then bring its files to $OUT
 #   MODE budget SECS      the session's device time left, from now: later train and seeds lines shorten their SECS to
@@ -86,14 +88,17 @@ train() {
   local log=$OUT/train_$name.log t0=$SECONDS
   : >"$log"
   # SECS ARGS...: train.py for at most SECS s, its output also in the run's log
-  timed() { local s=$1; shift; timeout -s TERM -k 60 "$s" python3 train.py --output "$run" "$@" 2>&1 | tee -a "$log"; }
-  timed "$secs" "$@"
-  local rc=${PIPESTATUS[0]} took=$((SECONDS - t0)) left=$((secs - SECONDS + t0))
+  timed() { local s=$1; shift; timeout -s TERM -k 60 "$s" python3 train.py "$@" 2>&1 | tee -a "$log"; return "${PIPESTATUS[0]}"; }
+  if [ -f "$run/config.yaml" ] && [[ " $* " != *" --resume "* ]]; then  # carried: on from its checkpoint
+    timed "$secs" --resume "$run"; tar czf "$OUT/$name.tgz" "$run"; return
+  fi
+  timed "$secs" --output "$run" "$@"
+  local rc=$? took=$((SECONDS - t0)) left=$((secs - SECONDS + t0))  # (a function's PIPESTATUS is its own: returned)
   # Warp is untested on a new machine: a run that dies in its first 4 minutes starts again on impl=jax
   if [ "$rc" -ne 0 ] && [ "$rc" -ne 124 ] && [[ " $* " != *" --resume "* ]] && [ "$took" -lt 240 ] && [ "$left" -gt 120 ]; then
     echo "train $name: exit $rc after ${took}s; again with env.sim.impl=jax for ${left}s" | tee -a "$log"
     rm -rf "$run"
-    timed "$left" "$@" --set env.sim.impl=jax
+    timed "$left" --output "$run" "$@" --set env.sim.impl=jax
   fi
   tar czf "$OUT/$name.tgz" "$run"
 }
@@ -134,13 +139,19 @@ run_mode() {
       shift 2
       # its own limit stops it with everything written; the hard one (300 s on: the C-MuJoCo report comes
       # after the training) only if that fails
-      study() { timeout -s TERM -k 60 $(($1 + 300)) python3 benchmarks/seeds.py --output "runs/$name" --time-limit "$@" \
+      study() { timeout -s TERM -k 60 $(($1 + 300)) python3 benchmarks/seeds.py --time-limit "$@" \
         2>&1 | tee -a "$OUT/train_$name.log"; return "${PIPESTATUS[0]}"; }
-      study "$secs" "$@"
+      # an earlier session's study (carried as .in/NAME.tgz) goes on from its checkpoint, as it started
+      [ -f ".in/$name.tgz" ] && [ ! -d "runs/$name" ] && tar xzf ".in/$name.tgz"
+      if [ -f "runs/$name/study.json" ]; then
+        study "$secs" --resume "runs/$name"
+        tar czf "$OUT/$name.tgz" "runs/$name"; return
+      fi
+      study "$secs" --output "runs/$name" "$@"
       local rc=$? left=$((secs - SECONDS + t0))
       if [ "$rc" -ne 0 ] && [ "$left" -gt 180 ]; then  # as train: Warp untested here, again on impl=jax
         echo "seeds $name: exit $rc; again with env.sim.impl=jax for ${left}s" | tee -a "$OUT/train_$name.log"
-        rm -rf "runs/$name"; study "$left" "$@" --set env.sim.impl=jax
+        rm -rf "runs/$name"; study "$left" --output "runs/$name" "$@" --set env.sim.impl=jax
       fi
       tar czf "$OUT/$name.tgz" "runs/$name" ;;
     trainbg)

@@ -94,3 +94,43 @@ def test_a_budget_shortens_a_run_to_fit_with_room_for_its_report_or_skips_it():
     assert fit(None) == "760"  # no budget given: the line's own SECS
     assert fit(2000) == "760" and fit(400) == "200"  # 400 s left: 200 of them kept for the report and collect
     assert fit(250) == "skip"  # 50 s of training is not worth a start
+
+
+def test_a_train_line_retries_on_impl_jax_after_an_early_failure_and_resumes_a_carried_run(tmp_path):
+    """scripts/gpu_session.sh train with a stand-in python3 that logs its arguments and exits with $CODE."""
+    import shutil
+    import subprocess
+    import tarfile
+
+    bin_dir = tmp_path / "bin"
+    bin_dir.mkdir()
+    fake = bin_dir / "python3"
+    fake.write_text('#!/bin/bash\necho "$*" >> "$CALLS"\nmkdir -p runs/r\nexit "${CODE:-0}"\n')
+    fake.chmod(0o755)
+
+    def session(code: int, *args, mode="train"):
+        calls = tmp_path / "calls.txt"
+        calls.unlink(missing_ok=True)
+        env = {"PATH": f"{bin_dir}:/usr/bin:/bin", "OUT": str(tmp_path / "out"), "CALLS": str(calls), "CODE": str(code)}
+        (tmp_path / "out").mkdir(exist_ok=True)
+        subprocess.run(["bash", str(ROOT / "scripts" / "gpu_session.sh"), mode, "r", "600", *args], cwd=tmp_path,
+                       env=env, capture_output=True, text=True, timeout=60, check=True)  # fmt: skip
+        return calls.read_text().splitlines()
+
+    # a run that dies early (Warp untested on a new machine) runs again on impl=jax; a run that ends well does not
+    first = "train.py --output runs/r --config paper"
+    assert session(3, "--config", "paper") == [first, f"{first} --set env.sim.impl=jax"]
+    assert session(0, "--config", "paper") == [first]
+    # an earlier session's run carried as .in/r.tgz: on from its checkpoint, as it started
+    (tmp_path / "runs" / "r").mkdir(parents=True, exist_ok=True)
+    (tmp_path / "runs" / "r" / "config.yaml").write_text("name: paper\n")
+    (tmp_path / ".in").mkdir()
+    with tarfile.open(tmp_path / ".in" / "r.tgz", "w:gz") as tar:
+        tar.add(tmp_path / "runs", arcname="runs")
+    shutil.rmtree(tmp_path / "runs")
+    assert session(0, "--config", "paper") == ["train.py --resume runs/r"]
+    assert (tmp_path / "out" / "r.tgz").is_file()
+    # a seed study likewise, once it has its plan (study.json)
+    (tmp_path / "runs" / "r" / "study.json").write_text("{}")
+    assert session(0, "--config", "paper", "--seeds", "0", mode="seeds") == [
+        "benchmarks/seeds.py --time-limit 600 --resume runs/r"]  # fmt: skip

@@ -6,7 +6,7 @@ import sys
 
 import numpy as np
 import pytest
-from conftest import ROOT
+from conftest import ROOT, csv_rows
 
 SET = [("train.num_envs", 8), ("train.num_timesteps", 2560), ("train.log_every_steps", 1280),
        ("env.episode_length", 40), ("train.eval_every_steps", 1280), ("train.eval_episodes", 4)]  # fmt: skip
@@ -115,6 +115,42 @@ def test_a_culled_member_stops_and_the_others_carry_on_as_if_it_had_never_been_t
     assert alone.meta["env_steps"] == 2560
     for a, b in zip(alone.weights, together.weights):
         np.testing.assert_allclose(a, b, rtol=1e-4, atol=1e-5)
+
+
+@pytest.mark.timeout(900)
+def test_a_stopped_study_resumes_from_its_checkpoint_with_its_culled_members_left_out(cfg, tmp_path, monkeypatch):
+    """Stopped by its time limit after its first call, where seed 0 was culled: the checkpoint holds seed 5
+    alone; resumed, seed 5 goes on from those weights to the end, and seed 0's files stay as they were."""
+    import jax
+
+    from mjx_biped import seeds, study_state
+    from mjx_biped.culling import CullRule
+    from mjx_biped.numpy_policy import NumpyPolicy
+
+    monkeypatch.setattr(seeds, "lagging", lambda scores, rule: [0])
+    out = tmp_path / "cut"
+    first = seeds.train_seeds(cfg, [0, 5], out, 1e-3, verbose=False, cull=CullRule(at=(0.5,)))
+    assert first.stopped.startswith("time limit") and first.env_steps == 1280 and list(first.culled) == ["seed_0"]
+    assert study_state.book_of(out)["active"] == ["seed_5"]
+    stopped = NumpyPolicy(out / "seed_5" / "policy.npz")  # exported at the stop, from the checkpoint's state
+    seed0 = [(out / "seed_0" / f).read_bytes() for f in ("metrics.csv", "policy.npz", "summary.json")]
+    restored = []
+    real = seeds._Loop._restored
+    monkeypatch.setattr(seeds._Loop, "_restored", lambda self: restored.append(real(self)) or restored[-1])
+    again = seeds.resume_seeds(out, verbose=False)
+    assert len(restored) == 1 and jax.tree.leaves(restored[0].params)[0].shape[0] == 1  # seed 5 alone
+    kernel = [np.asarray(x)[0] for x in jax.tree.leaves(restored[0].params.policy) if np.ndim(x) == 3][0]
+    np.testing.assert_allclose(kernel, stopped.weights[0], rtol=1e-6)
+    assert not again.stopped and again.env_steps == 2560 and list(again.culled) == ["seed_0"]
+    assert again.saved_env_steps == 1280 and again.wall_time_s > first.wall_time_s
+    assert [(out / "seed_0" / f).read_bytes() for f in ("metrics.csv", "policy.npz", "summary.json")] == seed0
+    assert [int(float(r["env_steps"])) for r in csv_rows(out / "seed_5" / "metrics.csv")] == [1280, 2560]
+    done = NumpyPolicy(out / "seed_5" / "policy.npz")
+    assert done.meta["env_steps"] == 2560 and not np.allclose(done.weights[0], stopped.weights[0])
+    summary = json.loads((out / "seeds.json").read_text())
+    assert summary["saved_share"] == pytest.approx(0.25) and summary["cull"]["at"] == [0.5]
+    with pytest.raises(seeds.ConfigError, match="not a resumable seed study"):
+        seeds.resume_seeds(out / "seed_5", verbose=False)
 
 
 def test_seed_study_refuses_bad_inputs(cfg, tmp_path):
