@@ -497,6 +497,7 @@ class PopulationConfig:
     """train.py trains ``members`` copies of the config with other seeds together, stops those that lag, and
     keeps the best by its evaluation (mjx_biped.population); 1: one run, as before."""
 
+    # seeds trained together in one run, the best-evaluated kept (1: one run, as before)
     members: int = field(1, ge=1)
     # member k's seed: train.seed + k * seed_stride (member 0 is train.seed itself: --seed 8 with 4 members
     # trains 8, 1008, 2008 and 3008)
@@ -504,8 +505,8 @@ class PopulationConfig:
     # members more than cull_margin below the leader's score (cull_on: progress or both) stop at these shares
     # of the budget (mjx_biped.culling); () culls nobody
     cull_at: tuple[float, ...] = (0.5, 0.75)
-    cull_margin: float = field(0.3, gt=0, le=1)
-    cull_on: Literal["progress", "both"] = "progress"
+    cull_margin: float = field(0.3, gt=0, le=1)  # how far below the leader's score a member may fall
+    cull_on: Literal["progress", "both"] = "progress"  # the score: mean progress share, or its mean with success
 
     def validate(self) -> None:
         _require(list(self.cull_at) == sorted(set(self.cull_at)) and all(0 < a < 1 for a in self.cull_at),

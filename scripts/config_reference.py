@@ -84,7 +84,7 @@ def render() -> str:
              "`configs/` or with `train.py --set SECTION.FIELD=VALUE`; the shipped configs' values are shown",
              "beside the default. Curriculum stages (`curriculum.stages`) are listed in each config file.", "",
              "[Back to the README](../README.md)", ""]  # fmt: skip
-    for section in ("env", "ppo", "train"):
+    for section in ("env", "ppo", "train", "population"):
         cls = typing.get_type_hints(config_mod.Config)[section]
         header = "| field | type | default | valid | " + " | ".join(SHIPPED) + " | what it is |"
         lines += [f"## `{section}`", "", header, "|---|---|---|---|" + "---|" * len(SHIPPED) + "---|"]

@@ -92,7 +92,7 @@ def test_defaults_pass_every_nested_section_s_rules(monkeypatch):
     assert config_from_dict(config_to_dict(Config())) == Config()
     assert set(seen) == {"SimConfig", "ClockConfig", "RewardConfig", "ScenarioConfig", "TerminationConfig",
                          "EnvConfig", "PerturbConfig", "PPOConfig", "TrainConfig", "CurriculumConfig",
-                         "Config"}  # fmt: skip
+                         "PopulationConfig", "Config"}  # fmt: skip
 
 
 def test_old_keys_of_stored_configs_still_load():
