@@ -6,6 +6,7 @@
 #   MODE check            the GPU tests (tests/test_gpu.py): warp against jax, resets, overflow reports
 #   MODE bench ARGS...    env throughput table (benchmarks/env_step.py ARGS)
 #   MODE scaling ARGS...  training vs env throughput (benchmarks/train_scaling.py ARGS)
+#   MODE hostsplit ARGS... impl=c's env step: C rollout, the Python round it, XLA (benchmarks/host_step_split.py)
 #   MODE variants ARGS... config variants side by side (benchmarks/variants.py ARGS)
 #   MODE breakdown ARGS... stages of one mjx.step (benchmarks/step_breakdown.py ARGS)
 #   MODE trainbreak ARGS... stages of one PPO iteration (benchmarks/train_breakdown.py ARGS), bars in $OUT
@@ -124,6 +125,7 @@ run_mode() {
     check) JAX_PLATFORMS=cuda python3 -m pytest -q -p no:cacheprovider tests/test_gpu.py 2>&1 | tee "$OUT/check.log" ;;  # conftest defaults to the CPU
     bench) python3 benchmarks/env_step.py "$@" 2>&1 | tee -a "$OUT/bench.log" ;;
     scaling) python3 benchmarks/train_scaling.py "$@" 2>&1 | tee -a "$OUT/scaling.log" ;;
+    hostsplit) python3 benchmarks/host_step_split.py "$@" 2>&1 | tee -a "$OUT/hostsplit.log" ;;
     breakdown) python3 benchmarks/step_breakdown.py "$@" 2>&1 | tee -a "$OUT/breakdown.log" ;;
     trainbreak) python3 benchmarks/train_breakdown.py --plot "$OUT/train_breakdown.png" "$@" 2>&1 | tee -a "$OUT/trainbreak.log" ;;
     variants) python3 benchmarks/variants.py "$@" 2>&1 | tee -a "$OUT/variants.log" ;;

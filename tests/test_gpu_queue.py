@@ -15,7 +15,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 # queue mode -> the module whose main parses its arguments
 MODES = {"bench": "env_step", "scaling": "train_scaling", "breakdown": "step_breakdown", "variants": "variants",
          "solver": "solver_budget", "trainbreak": "train_breakdown", "seeds": "seeds", "train": "mjx_biped.cli",
-         "trainbg": "mjx_biped.cli"}  # fmt: skip
+         "trainbg": "mjx_biped.cli", "hostsplit": "host_step_split"}  # fmt: skip
 
 
 class _Parsed(Exception):
