@@ -99,12 +99,24 @@ def test_the_replay_keeps_each_recipes_best_evaluated_seed_and_compares_it_with_
     sets = lambda p: {"paper": {"rates": {"success": p}}, "moved": {"rates": {"success": p / 2}}}  # noqa: E731
     (study / "report.json").write_text(json.dumps({"members": [{"member": n, "sets": sets(p)} for n, p in
                                                                zip(names, paper)]}))  # fmt: skip
+    (study / "config.yaml").write_text(
+        "env: {scenario: {paper_destination: [3.0, 0.0]}}\ntrain: {num_timesteps: 100}\n"
+    )
+    # the logged evaluations: a/seed_0 far behind on progress at half the budget (the default rule stops it there)
+    progress = {"a/seed_0": (0.1, 0.1), "a/seed_1": (0.8, 0.9), "b/seed_0": (0.5, 0.6), "b/seed_1": (0.4, 0.6)}
+    for name, (half, end) in progress.items():
+        (study / name).mkdir(parents=True)
+        lines = ["env_steps,eval/success_rate,eval/progress", f"50,0.0,{half}", f"100,0.0,{end}"]
+        (study / name / "metrics.csv").write_text("\n".join(lines) + "\n")
     rows = population_replay.replay(study)
     assert [(r["recipe"], r["kept"]) for r in rows] == [("a", "a/seed_1"), ("b", "b/seed_0")]
     assert rows[0]["mean"] == {"paper": 0.5, "moved": 0.25} and rows[1]["worst"]["paper"] == 0.6
+    assert rows[0]["stopped"] == {"a/seed_0": 50} and rows[0]["saved"] == 0.25 and rows[1]["stopped"] == {}
+    assert rows[0]["kept_culling"] == "a/seed_1"
     assert population_replay.main([str(study), "--no-results"]) == 0
     out = capsys.readouterr().out
     assert "kept 0.80 on average, of a single run 0.60" in out and "within 0.1 of it, in 1 of 2" in out
+    assert "12% of the budget saved on average and the same member kept in 2 of 2" in out
 
 
 @pytest.mark.timeout(600)
