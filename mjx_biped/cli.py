@@ -191,7 +191,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {distributed.lost(first)}", file=sys.stderr, flush=True)
         os._exit(3)  # the runtime's shutdown barrier would wait for the dead process, then abort with a trace
     how = f"stopped ({result.stopped})" if result.stopped else "done"
-    print(f"{how}: {result.env_steps:,} env steps in {result.wall_time_s:.1f} s "
+    each = f"{result.members} members x " if result.members > 1 else ""
+    print(f"{how}: {each}{result.env_steps:,} env steps in {result.wall_time_s:.1f} s "
           f"(first step after {result.time_to_first_step_s:.1f} s); outputs in {where_out}")  # fmt: skip
     code = 130 if result.stopped == "interrupted" else 0
     distributed.leave()

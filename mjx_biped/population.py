@@ -135,7 +135,7 @@ class PopulationRun:
         atomic.write_text(self.out / "summary.json", json.dumps(summary, indent=2))
         return TrainResult(self.cfg, self.out, study.env_steps, study.wall_time_s, study.time_to_first_call_s,
                            params, dict(finals[name]), self.out / STUDY / study_state.CHECKPOINTS,
-                           policy, [], study.stopped)  # fmt: skip
+                           policy, [], study.stopped, len(study.members))  # fmt: skip
 
 
 def _or_none(x):

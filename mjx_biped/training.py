@@ -69,6 +69,7 @@ class TrainResult:
     policy_path: Path | None = None
     history: list[dict] = dataclasses.field(default_factory=list)
     stopped: str = ""  # "SIGTERM" or "interrupted" when a signal ended the run early
+    members: int = 1  # a population's (mjx_biped.population): env_steps is each member's
 
 
 # ------------------------------------------------------------------ layout

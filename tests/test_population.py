@@ -43,6 +43,7 @@ def test_a_population_killed_after_its_first_checkpoint_resumes_and_keeps_its_be
     done = _train("--resume", str(run))
     assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-2000:]
     assert "resumed at 1.28k env steps/member" in done.stdout and "population of 2 x 2,560 env steps" in done.stdout
+    assert "done: 2 members x 2,560 env steps in" in done.stdout
     summary = json.loads((run / "summary.json").read_text())["population"]
     assert summary["members"] == ["seed_0", "seed_1000"] and summary["chosen"] in summary["members"]
     chosen = run / "population" / summary["chosen"]
