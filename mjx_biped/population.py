@@ -102,11 +102,12 @@ class PopulationRun:
 
     def _keep(self, study: seeds.SeedStudy) -> TrainResult:
         """The chosen member's policy, log and summary at the top of the run directory."""
-        finals = dict(zip(study.members, study.final))
+        finals = dict(zip(study.members, study.last_eval))  # a stop's last row may hold no evaluation
         name = choose(finals, study.culled)
         k = study.members.index(name)
         why = {n: {"eval_success": _or_none(r.get("eval/success_rate")),
-                   "eval_progress": _or_none(r.get("eval/progress"))} for n, r in finals.items()}  # fmt: skip
+                   "eval_progress": _or_none(r.get("eval/progress")),
+                   "at_env_steps": r.get("env_steps")} for n, r in finals.items()}  # fmt: skip
         record = {"members": study.members, "chosen": name, "seed": study.seeds[k], "last_evaluation": why,
                   "culled": study.culled, "member_env_steps": study.env_steps,
                   "study": str(self.out / STUDY)}  # fmt: skip
@@ -134,7 +135,7 @@ class PopulationRun:
                    **provenance.record()}  # fmt: skip
         atomic.write_text(self.out / "summary.json", json.dumps(summary, indent=2))
         return TrainResult(self.cfg, self.out, study.env_steps, study.wall_time_s, study.time_to_first_call_s,
-                           params, dict(finals[name]), self.out / STUDY / study_state.CHECKPOINTS,
+                           params, dict(study.final[k]), self.out / STUDY / study_state.CHECKPOINTS,
                            policy, [], study.stopped, len(study.members))  # fmt: skip
 
 

@@ -77,6 +77,8 @@ class SeedStudy:
     cull: CullRule | None = None  # the rule it culled by
     # per member still training at the end: its last weights (normalizer, policy, value), NumPy
     params: dict = dataclasses.field(default_factory=dict, repr=False)
+    # per member: its last evaluation's columns (env_steps, eval/...), which a stop's last row may not hold
+    last_eval: list = dataclasses.field(default_factory=list)
 
 
 class _Batched:
@@ -268,6 +270,7 @@ class _Loop:
         self.cull, self.culled, self.judged = cull, {}, 0
         self.marks: list[dict] = [{} for _ in range(n)]
         self.final: list[dict] = [{} for _ in range(n)]
+        self.evaluated: list[dict] = [{} for _ in range(n)]  # per member: its last evaluation's columns
         self.passed = [False] * n  # first stage's threshold passed (policy_stage1.npz written)
         self.steps, self.first_call_s, self.steady_rates, self.stopped = 0, float("nan"), [], ""
         self.host_ts, self.calls_since_build, self.last_eval, self.saved_at = None, 0, 0, -1
@@ -276,13 +279,14 @@ class _Loop:
         self.threshold = cur.stages[0].success if cur.active and cur.stages[0].success > 0 else 0.9
 
     # what a checkpoint keeps of the loop (study_state): each a JSON value
-    BOOK = ("active", "culled", "judged", "marks", "final", "passed", "steps", "first_call_s", "steady_rates",
-            "last_eval")  # fmt: skip
+    BOOK = ("active", "culled", "judged", "marks", "final", "evaluated", "passed", "steps", "first_call_s",
+            "steady_rates", "last_eval")  # fmt: skip
 
     def _book(self) -> dict:
         book = {k: getattr(self, k) for k in self.BOOK}
         book["active"] = [self.members[i].name for i in self.active]
-        book["final"] = [{k: _finite_or_none(v) for k, v in row.items()} for row in self.final]
+        for key in ("final", "evaluated"):
+            book[key] = [{k: _finite_or_none(v) for k, v in row.items()} for row in getattr(self, key)]
         return {**book, "first_call_s": _finite_or_none(self.first_call_s), "wall_time_s": self.clock()}
 
     def resume(self, book: dict) -> None:
@@ -291,7 +295,8 @@ class _Loop:
         for k in self.BOOK:
             setattr(self, k, book[k])
         self.active = [names.index(n) for n in book["active"]]
-        self.final = [{k: float("nan") if v is None else v for k, v in row.items()} for row in book["final"]]
+        for key in ("final", "evaluated"):
+            setattr(self, key, [{k: float("nan") if v is None else v for k, v in row.items()} for row in book[key]])
         self.first_call_s = float("nan") if book["first_call_s"] is None else book["first_call_s"]
         self.clock.t0 -= book["wall_time_s"]  # the study's wall-clock goes on from where it stopped
         self.host_ts, self.saved_at = self._restored(), self.steps
@@ -378,7 +383,7 @@ class _Loop:
             return rep, env_state
         for k in drop:
             i = self.active[k]
-            self._export(k, self.out / self.members[i].name / "policy.npz", self.final[i].get("eval/success_rate"))
+            self._export(k, self.out / self.members[i].name / "policy.npz", self._last_success(i))
             self.culled[self.members[i].name] = {"env_steps": self.steps, "score": scores[k], "leader": leader,
                                                  "saved_env_steps": self.target - self.steps}  # fmt: skip
             self.logs[i].close()
@@ -400,7 +405,8 @@ class _Loop:
             m = self.members[i]
             row = ppo_iteration.metrics_row(self.steps, wall, sps, _seed_tree(sums, k), _seed_tree(loss_m, k))
             if ev is not None:
-                row.update(eval_columns(_seed_tree(ev, k)))
+                self.evaluated[i] = {"env_steps": self.steps, **eval_columns(_seed_tree(ev, k))}
+                row.update(self.evaluated[i])
                 success = row["eval/success_rate"]
                 record_marks(self.marks[i], success, self.steps, wall)
                 if success >= self.threshold and not self.passed[i]:
@@ -430,14 +436,14 @@ class _Loop:
 
         if self.host_ts is not None:
             for k, i in enumerate(self.active):
-                self._export(k, self.out / self.members[i].name / "policy.npz", self.final[i].get("eval/success_rate"))
+                self._export(k, self.out / self.members[i].name / "policy.npz", self._last_success(i))
         names = [m.name for m in self.members]
         steady = float(np.median(self.steady_rates)) if self.steady_rates else float("nan")
         saved = sum(c["saved_env_steps"] for c in self.culled.values())
         impl = self.b.env.impl
         study = SeedStudy(cfg, [m.seed for m in self.members], self.steps, self.clock(), self.first_call_s, steady,
                           impl, self.marks, self.final, self.stopped, names, self.culled, saved,
-                          self.cull, self._last_params())  # fmt: skip
+                          self.cull, self._last_params(), self.evaluated)  # fmt: skip
         for i, m in enumerate(self.members):  # what benchmarks/ablation.py reads of a run directory
             one = {
                 "seed": m.seed,
@@ -460,6 +466,9 @@ class _Loop:
                      f"({summary['saved_share']:.0%} of the budget) not trained")  # fmt: skip
         self.say(f"seed study: {self.out}/seeds.json" + (f" (stopped: {self.stopped})" if self.stopped else ""))
         return study
+
+    def _last_success(self, i: int) -> float | None:
+        return self.evaluated[i].get("eval/success_rate")
 
     def _last_params(self) -> dict:
         if self.host_ts is None:

@@ -132,3 +132,27 @@ def test_the_librarys_train_runs_a_population_by_the_same_rules(tmp_path):
     assert NumpyPolicy(got.policy_path).meta["population"]["members"] == ["seed_0", "seed_1000"]
     with pytest.raises(ConfigError, match="already holds a run"):
         train(cfg, output=tmp_path / "lib", verbose=False)
+
+
+@pytest.mark.timeout(600)
+def test_a_stopped_population_keeps_its_member_by_the_last_evaluation_not_the_last_row(tmp_path, monkeypatch):
+    """SIGTERM inside the third call (evaluations at 2560 and at the end only): the run stops at 3840 with a last
+    row that holds no evaluation, and the member is chosen, and its choice recorded, by the evaluation at 2560."""
+    import signal
+
+    from mjx_biped import load_config, seeds
+    from mjx_biped.population import PopulationRun
+
+    def point(name, detail=""):  # after the third call's device work, before its row
+        if name == "call" and detail == "2560":
+            os.kill(os.getpid(), signal.SIGTERM)
+
+    monkeypatch.setattr(seeds.faults, "point", point)
+    cfg = load_config("smoke", [*SETS, "train.num_timesteps=5120", "train.eval_every_steps=2560"])
+    got = PopulationRun(cfg, tmp_path / "p", verbose=False).run()
+    assert got.stopped == "SIGTERM" and got.env_steps == 3840 and got.members == 2
+    record = json.loads((tmp_path / "p" / "summary.json").read_text())["population"]
+    assert all(v["at_env_steps"] == 2560 and v["eval_success"] is not None for v in record["last_evaluation"].values())
+    assert (
+        "eval/success_rate" not in got.metrics or got.metrics["eval/success_rate"] != got.metrics["eval/success_rate"]
+    )
