@@ -140,14 +140,14 @@ def test_a_stopped_population_keeps_its_member_by_the_last_evaluation_not_the_la
     row that holds no evaluation, and the member is chosen, and its choice recorded, by the evaluation at 2560."""
     import signal
 
-    from mjx_biped import load_config, seeds
+    from mjx_biped import faults, load_config
     from mjx_biped.population import PopulationRun
 
     def point(name, detail=""):  # after the third call's device work, before its row
         if name == "call" and detail == "2560":
             os.kill(os.getpid(), signal.SIGTERM)
 
-    monkeypatch.setattr(seeds.faults, "point", point)
+    monkeypatch.setattr(faults, "point", point)
     cfg = load_config("smoke", [*SETS, "train.num_timesteps=5120", "train.eval_every_steps=2560"])
     got = PopulationRun(cfg, tmp_path / "p", verbose=False).run()
     assert got.stopped == "SIGTERM" and got.env_steps == 3840 and got.members == 2

@@ -95,12 +95,12 @@ def test_a_culled_member_stops_and_the_others_carry_on_as_if_it_had_never_been_t
     """The rule's verdict forced (seed 0 lags at half the budget; the rule itself: tests/test_culling.py): seed 0
     stops there with its policy and a summary line, and seed 5, trained on alone in a population of one with
     its own training state and envs, ends with the weights it has in the study that culled nobody."""
-    from mjx_biped import seeds
+    from mjx_biped import seeds, study_loop
     from mjx_biped.culling import CullRule
     from mjx_biped.numpy_policy import NumpyPolicy
 
     judged = []
-    monkeypatch.setattr(seeds, "lagging", lambda scores, rule: judged.append(list(scores)) or [0])
+    monkeypatch.setattr(study_loop, "lagging", lambda scores, rule: judged.append(list(scores)) or [0])
     study = seeds.train_seeds(cfg, [0, 5], tmp_path / "culled", verbose=False, cull=CullRule(at=(0.5,)))
     assert len(judged) == 1 and len(judged[0]) == 2 and all(0 <= x <= 1 for x in judged[0])
     assert list(study.culled) == ["seed_0"] and study.culled["seed_0"]["env_steps"] == 1280
@@ -123,11 +123,11 @@ def test_a_stopped_study_resumes_from_its_checkpoint_with_its_culled_members_lef
     alone; resumed, seed 5 goes on from those weights to the end, and seed 0's files stay as they were."""
     import jax
 
-    from mjx_biped import seeds, study_state
+    from mjx_biped import seeds, study_loop, study_state
     from mjx_biped.culling import CullRule
     from mjx_biped.numpy_policy import NumpyPolicy
 
-    monkeypatch.setattr(seeds, "lagging", lambda scores, rule: [0])
+    monkeypatch.setattr(study_loop, "lagging", lambda scores, rule: [0])
     out = tmp_path / "cut"
     first = seeds.train_seeds(cfg, [0, 5], out, 1e-3, verbose=False, cull=CullRule(at=(0.5,)))
     assert first.stopped.startswith("time limit") and first.env_steps == 1280 and list(first.culled) == ["seed_0"]
@@ -135,8 +135,8 @@ def test_a_stopped_study_resumes_from_its_checkpoint_with_its_culled_members_lef
     stopped = NumpyPolicy(out / "seed_5" / "policy.npz")  # exported at the stop, from the checkpoint's state
     seed0 = [(out / "seed_0" / f).read_bytes() for f in ("metrics.csv", "policy.npz", "summary.json")]
     restored = []
-    real = seeds._Loop._restored
-    monkeypatch.setattr(seeds._Loop, "_restored", lambda self: restored.append(real(self)) or restored[-1])
+    real = study_loop.StudyLoop._restored
+    monkeypatch.setattr(study_loop.StudyLoop, "_restored", lambda self: restored.append(real(self)) or restored[-1])
     again = seeds.resume_seeds(out, verbose=False)
     assert len(restored) == 1 and jax.tree.leaves(restored[0].params)[0].shape[0] == 1  # seed 5 alone
     kernel = [np.asarray(x)[0] for x in jax.tree.leaves(restored[0].params.policy) if np.ndim(x) == 3][0]
