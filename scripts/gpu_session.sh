@@ -82,16 +82,37 @@ caches() {
   echo "caches: ${kb} KiB even without JAX's, too large to carry; left out"; rm -f "$OUT/caches.tgz"
 }
 
+# a run's archive under $OUT within the 16 MiB a file may come back with: when the whole is larger, its
+# checkpoints (2 MB a population member) go to NAME_ckpt.tgz, so the results come back whatever happens to them
+pack() {
+  local name=$1 run=$2 limit=${PACK_LIMIT:-$((15 * 1024 * 1024))}
+  tar czf "$OUT/$name.tgz" "$run"
+  if [ "$(stat -c %s "$OUT/$name.tgz")" -gt "$limit" ]; then
+    tar czf "$OUT/$name.tgz" --exclude=checkpoints "$run"
+    find "$run" -type d -name checkpoints -print0 | xargs -0 tar czf "$OUT/${name}_ckpt.tgz"
+    echo "$name: its checkpoints in ${name}_ckpt.tgz (the whole was over $((limit / 1048576)) MiB)"
+  fi
+}
+
+# an earlier session's run carried as .in/NAME.tgz (and its checkpoints, .in/NAME_ckpt.tgz, where split off)
+unpack() {
+  local name=$1 run=$2
+  [ -d "$run" ] && return 0
+  [ -f ".in/$name.tgz" ] && tar xzf ".in/$name.tgz"
+  [ -f ".in/${name}_ckpt.tgz" ] && tar xzf ".in/${name}_ckpt.tgz"
+  return 0
+}
+
 train() {
   local name=$1 secs=$2; shift 2
   local run=runs/$name
-  [ -f ".in/$name.tgz" ] && [ ! -d "$run" ] && tar xzf ".in/$name.tgz"  # an earlier call's run, to --resume
+  unpack "$name" "$run"  # an earlier call's run, to --resume
   local log=$OUT/train_$name.log t0=$SECONDS
   : >"$log"
   # SECS ARGS...: train.py for at most SECS s, its output also in the run's log
   timed() { local s=$1; shift; timeout -s TERM -k 60 "$s" python3 train.py "$@" 2>&1 | tee -a "$log"; return "${PIPESTATUS[0]}"; }
   if [ -f "$run/config.yaml" ] && [[ " $* " != *" --resume "* ]]; then  # carried: on from its checkpoint
-    timed "$secs" --resume "$run"; tar czf "$OUT/$name.tgz" "$run"; return
+    timed "$secs" --resume "$run"; pack "$name" "$run"; return
   fi
   timed "$secs" --output "$run" "$@"
   local rc=$? took=$((SECONDS - t0)) left=$((secs - SECONDS + t0))  # (a function's PIPESTATUS is its own: returned)
@@ -101,7 +122,7 @@ train() {
     rm -rf "$run"
     timed "$left" --output "$run" "$@" --set env.sim.impl=jax
   fi
-  tar czf "$OUT/$name.tgz" "$run"
+  pack "$name" "$run"
 }
 
 # SECS and what must follow it (RESERVE s: a report, the tarball, the collect call) fitted into the session's
@@ -144,10 +165,10 @@ run_mode() {
       study() { timeout -s TERM -k 60 $(($1 + 300)) python3 benchmarks/seeds.py --time-limit "$@" \
         2>&1 | tee -a "$OUT/train_$name.log"; return "${PIPESTATUS[0]}"; }
       # an earlier session's study (carried as .in/NAME.tgz) goes on from its checkpoint, as it started
-      [ -f ".in/$name.tgz" ] && [ ! -d "runs/$name" ] && tar xzf ".in/$name.tgz"
+      unpack "$name" "runs/$name"
       if [ -f "runs/$name/study.json" ]; then
         study "$secs" --resume "runs/$name"
-        tar czf "$OUT/$name.tgz" "runs/$name"; return
+        pack "$name" "runs/$name"; return
       fi
       study "$secs" --output "runs/$name" "$@"
       local rc=$? left=$((secs - SECONDS + t0))
@@ -155,7 +176,7 @@ run_mode() {
         echo "seeds $name: exit $rc; again with env.sim.impl=jax for ${left}s" | tee -a "$OUT/train_$name.log"
         rm -rf "runs/$name"; study "$left" --output "runs/$name" "$@" --set env.sim.impl=jax
       fi
-      tar czf "$OUT/$name.tgz" "runs/$name" ;;
+      pack "$name" "runs/$name" ;;
     trainbg)
       # several runs on one GPU: no preallocation, or the second one finds no memory
       XLA_PYTHON_CLIENT_PREALLOCATE=false train "$@" &
@@ -184,7 +205,7 @@ run_mode() {
         # this session's runs (a train log) that have no archive yet
         for log in $GS/train_*.log; do
           [ -f "$log" ] || continue; n=${log#"$GS"/train_}; n=${n%.log}
-          [ -f "$GS/$n.tgz" ] || tar czf "$OUT/${n}_partial.tgz" "runs/$n"
+          [ -f "$GS/$n.tgz" ] || pack "${n}_partial" "runs/$n"
         done
       fi
       # at most 8 files come back: the logs in one archive, each run in its own

@@ -134,3 +134,42 @@ def test_a_train_line_retries_on_impl_jax_after_an_early_failure_and_resumes_a_c
     (tmp_path / "runs" / "r" / "study.json").write_text("{}")
     assert session(0, "--config", "paper", "--seeds", "0", mode="seeds") == [
         "benchmarks/seeds.py --time-limit 600 --resume runs/r"]  # fmt: skip
+
+
+def test_a_run_too_large_to_come_back_whole_comes_back_without_its_checkpoints_and_resumes_from_both(tmp_path):
+    """pack: over the limit a file may come back with (PACK_LIMIT here, 15 MiB on the device), the checkpoints go
+    to NAME_ckpt.tgz; carried back as .in/, both are unpacked and the study resumes."""
+    import os
+    import shutil
+    import subprocess
+    import tarfile
+
+    bin_dir, out = tmp_path / "bin", tmp_path / "out"
+    bin_dir.mkdir()
+    out.mkdir()
+    # a stand-in for benchmarks/seeds.py: a study with its plan, a result and 2 MB of checkpoint
+    (bin_dir / "python3").write_text('#!/bin/bash\n[ -f runs/s/checkpoints/1/state ] && echo had it >> "$CALLS"\n'
+                                     'echo "$*" >> "$CALLS"\nmkdir -p runs/s/checkpoints/1\n'
+                                     'echo {} > runs/s/study.json; echo row > runs/s/seeds.json\n'
+                                     'head -c 2000000 /dev/urandom > runs/s/checkpoints/1/state\n')  # fmt: skip
+    (bin_dir / "python3").chmod(0o755)
+    calls = tmp_path / "calls.txt"
+    env = {"PATH": f"{bin_dir}:/usr/bin:/bin", "OUT": str(out), "CALLS": str(calls), "PACK_LIMIT": "1000000"}
+
+    def seeds():
+        subprocess.run(["bash", str(ROOT / "scripts" / "gpu_session.sh"), "seeds", "s", "600", "--config", "paper"],
+                       cwd=tmp_path, env={**os.environ, **env}, capture_output=True, text=True, timeout=60,
+                       check=True)  # fmt: skip
+
+    seeds()
+    names = lambda p: sorted(m.name for m in tarfile.open(p).getmembers() if m.isfile())  # noqa: E731
+    assert names(out / "s.tgz") == ["runs/s/seeds.json", "runs/s/study.json"]
+    assert names(out / "s_ckpt.tgz") == ["runs/s/checkpoints/1/state"]
+    # the next session: both carried back in .in/, the study resumes from its checkpoint
+    shutil.rmtree(tmp_path / "runs")
+    (tmp_path / ".in").mkdir()
+    for f in ("s.tgz", "s_ckpt.tgz"):
+        shutil.move(out / f, tmp_path / ".in" / f)
+    calls.unlink()
+    seeds()
+    assert calls.read_text().splitlines() == ["had it", "benchmarks/seeds.py --time-limit 600 --resume runs/s"]
