@@ -51,11 +51,9 @@ def culled(study: Path, names: list[str]) -> tuple[dict, float]:
     import cull_replay
 
     from mjx_biped.config import PopulationConfig
-    from mjx_biped.culling import CullRule
     from mjx_biped.culling import replay as replay_rule
 
-    p = PopulationConfig()
-    rule = CullRule(p.cull_at, p.cull_margin, 1, p.cull_on)
+    rule = PopulationConfig().rule()
     data, target, _ = cull_replay.curves(study)
     scored = {m: [(s, rule.score(a, pr)) for s, a, pr in data[m]] for m in names}
     got = replay_rule(scored, target, rule)

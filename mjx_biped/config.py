@@ -23,6 +23,7 @@ import yaml
 
 from mjx_biped.config_rules import ConfigError, check_rules, field
 from mjx_biped.config_rules import require as _require
+from mjx_biped.culling import CullRule
 from mjx_biped.perturb import MAX_DELAY
 from mjx_biped.scenario import START_CLEARANCE
 
@@ -508,9 +509,15 @@ class PopulationConfig:
     cull_margin: float = field(0.3, gt=0, le=1)  # how far below the leader's score a member may fall
     cull_on: Literal["progress", "both"] = "progress"  # the score: mean progress share, or its mean with success
 
+    def rule(self) -> CullRule | None:
+        """The culling rule these fields make (None: cull nobody); the rule checks its own values."""
+        return CullRule(self.cull_at, self.cull_margin, 1, self.cull_on) if self.cull_at else None
+
     def validate(self) -> None:
-        _require(list(self.cull_at) == sorted(set(self.cull_at)) and all(0 < a < 1 for a in self.cull_at),
-                 "cull_at", f"shares of the budget in (0, 1), increasing, got {list(self.cull_at)}")  # fmt: skip
+        try:
+            self.rule()
+        except ConfigError as e:  # named as the rule's flags; here they are this section's fields
+            raise ConfigError(e.field.removeprefix("--").replace("-", "_"), e.message) from None
 
 
 @dataclasses.dataclass(frozen=True)

@@ -23,7 +23,6 @@ from pathlib import Path
 
 from mjx_biped import atomic, provenance, run_lock, seeds, study_state
 from mjx_biped.config import Config, ConfigError, dump_config, load_config
-from mjx_biped.culling import CullRule
 from mjx_biped.training import TrainResult
 
 STUDY = "population"  # the study's directory in the run directory
@@ -93,11 +92,10 @@ class PopulationRun:
                 raise ConfigError("--resume", "a population resumes as it started: no --set or flag may change it")
             study = seeds.resume_seeds(study_dir, verbose=self.verbose)
         else:
-            p = self.cfg.population
             self.out.mkdir(parents=True, exist_ok=True)
             atomic.write_text(self.out / "config.yaml", dump_config(self.cfg))
-            cull = CullRule(p.cull_at, p.cull_margin, 1, p.cull_on) if p.cull_at else None
-            study = seeds.train_seeds(self.cfg, member_seeds(self.cfg), study_dir, verbose=self.verbose, cull=cull)
+            study = seeds.train_seeds(self.cfg, member_seeds(self.cfg), study_dir, verbose=self.verbose,
+                                      cull=self.cfg.population.rule())  # fmt: skip
         return self._keep(study)
 
     def _keep(self, study: seeds.SeedStudy) -> TrainResult:

@@ -120,8 +120,7 @@ class StudyLoop:
 
     def _restored(self):
         target = jax.device_get(self.b.init(jnp.stack([jax.random.PRNGKey(m.seed) for m in self.b.members])))
-        host_ts, _ = study_state.restore(self.out, target, self.say)
-        return host_ts
+        return study_state.restore(self.out, target, self.say)
 
     def _save(self, mngr) -> None:
         if self.host_ts is not None and self.steps != self.saved_at:

@@ -23,7 +23,7 @@ import numpy as np
 
 from mjx_biped import atomic, run_dir
 from mjx_biped import checkpoint as ckpt
-from mjx_biped.config import Config, ConfigError, load_config
+from mjx_biped.config import Config, ConfigError, dump_config, load_config
 from mjx_biped.culling import CullRule
 from mjx_biped.ppo_iteration import TrainState
 
@@ -42,8 +42,6 @@ class Plan:
 
 
 def write_plan(out: Path, plan: Plan) -> None:
-    from mjx_biped.config import dump_config
-
     atomic.write_text(out / "config.yaml", dump_config(plan.config))
     cull = dataclasses.asdict(plan.cull) if plan.cull is not None else None
     recipes = [[name, [list(kv) for kv in pairs]] for name, pairs in plan.recipes]
@@ -80,8 +78,7 @@ def book_of(out: Path) -> dict:
     return run_dir.newest_meta(Path(out) / CHECKPOINTS)["book"]
 
 
-def restore(out: Path, target: TrainState, log) -> tuple[TrainState, dict]:
-    """(stacked state shaped like ``target``, bookkeeping) of the newest intact checkpoint."""
+def restore(out: Path, target: TrainState, log) -> TrainState:
+    """The stacked state, shaped like ``target``, of the newest intact checkpoint (its book: :func:`book_of`)."""
     ckdir = Path(out) / CHECKPOINTS
-    ts, meta = run_dir.restore_newest_intact(ckdir, target, Path(out) / run_dir.DAMAGED, log)
-    return ts, meta["book"]
+    return run_dir.restore_newest_intact(ckdir, target, Path(out) / run_dir.DAMAGED, log)[0]
