@@ -73,23 +73,6 @@ def _cli_overrides(args) -> list:
     return ov
 
 
-def _lock_run(output: Path, resume: bool):
-    """The run directory's lock (one writer: a second stops here, before JAX is imported), then, for a new run,
-    the check that it holds no other (under the lock: one that ended meanwhile counts)."""
-    from mjx_biped import run_lock
-
-    if not resume:
-        run_lock.check_new_run_dir(output)  # before the directory is made: a bad --output leaves nothing
-    lock = run_lock.acquire(output, "--resume" if resume else "--output")
-    try:
-        if not resume:
-            run_lock.check_new_run_dir(output)
-    except ConfigError:
-        lock.release(remove_new=True)
-        raise
-    return lock
-
-
 def _load(args) -> tuple:
     """(config, run directory, resume?, lock) from the flags: the config checked for training, the run locked."""
     if args.resume is not None:
@@ -103,7 +86,9 @@ def _load(args) -> tuple:
         cfg = load_config(args.config, _cli_overrides(args))
         output, resume = args.output or Path("runs") / cfg.name, False
     check_trainable(cfg)
-    return cfg, output, resume, _lock_run(output, resume)
+    from mjx_biped import run_lock  # no JAX: the lock comes before it is imported
+
+    return cfg, output, resume, run_lock.for_run(output, resume)
 
 
 def _join(args) -> bool:

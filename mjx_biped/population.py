@@ -71,11 +71,8 @@ class PopulationRun:
         if output is None:
             raise ConfigError("population.members", "a population writes a run directory: give --output")
         self.cfg, self.out, self.resume, self.verbose, self.export = cfg, Path(output), resume, verbose, export
-        if lock is None:  # train.py takes the lock before JAX is imported; the library's train() here
-            if not resume:
-                run_lock.check_new_run_dir(self.out)
-            lock = run_lock.acquire(self.out, "--resume" if resume else "--output")
-        self._lock = lock  # the run directory's, let go at the end
+        # the run directory's, let go at the end (train.py takes it before JAX is imported; the library's train here)
+        self._lock = lock if lock is not None else run_lock.for_run(self.out, resume)
 
     def run(self) -> TrainResult:
         try:

@@ -88,3 +88,18 @@ def check_new_run_dir(output: Path) -> None:
     parent = next((p for p in (output, *output.parents) if p.exists()), Path("."))
     if not parent.is_dir() or not os.access(parent, os.W_OK):
         raise ConfigError("--output", f"{output} cannot be created: {parent} is not a writable directory")
+
+
+def for_run(output: Path, resume: bool) -> RunLock:
+    """The run directory's lock (one writer: a second stops here), then, for a new run, the check that it holds
+    no other (again under the lock: one that ended meanwhile counts)."""
+    if not resume:
+        check_new_run_dir(output)  # before the directory is made: a bad --output leaves nothing
+    lock = acquire(output, "--resume" if resume else "--output")
+    try:
+        if not resume:
+            check_new_run_dir(output)
+    except ConfigError:
+        lock.release(remove_new=True)
+        raise
+    return lock
