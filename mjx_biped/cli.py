@@ -7,7 +7,7 @@ import os
 import sys
 from pathlib import Path
 
-from mjx_biped.cli_common import OneLineParser, closed_stdout_ends_quietly
+from mjx_biped.cli_common import OneLineParser, closed_stdout_ends_quietly, whole_count
 from mjx_biped.config import ConfigError, check_trainable, load_config
 
 EPILOG = """inputs:
@@ -46,7 +46,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--config", default="paper", help="config name in configs/ or a YAML path (default: paper)")
     p.add_argument("--num-envs", type=int, help="parallel environments (train.num_envs)")
-    p.add_argument("--num-timesteps", type=int, help="total env steps (train.num_timesteps)")
+    p.add_argument("--num-timesteps", type=whole_count, help="total env steps (train.num_timesteps)")
     p.add_argument("--seed", type=int, help="random seed (train.seed)")
     p.add_argument("--output", type=Path, help="run directory for checkpoints, logs and plots (default: runs/CONFIG)")
     p.add_argument("--resume", type=Path, metavar="DIR", help="continue the run in DIR from its latest checkpoint")

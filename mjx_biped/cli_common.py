@@ -16,6 +16,22 @@ class OneLineParser(argparse.ArgumentParser):
         self.exit(2, f"error: {message} (see {self.prog} --help)\n")
 
 
+def whole_count(text: str) -> int:
+    """An argparse type for counts such as env steps: an integer written plainly or as ``130e6`` (what the seed
+    studies take), refused when it is not whole."""
+    try:
+        return int(text)
+    except ValueError:
+        pass
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not value.is_integer():
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number")
+    return int(value)
+
+
 def closed_stdout_ends_quietly(main: Callable[..., int]) -> Callable[..., int]:
     """A reader that stops early (``| head``) ends the command with 141, as it would a Unix tool, not a traceback."""
 

@@ -1,3 +1,4 @@
+import argparse
 import subprocess
 import sys
 from pathlib import Path
@@ -138,6 +139,7 @@ def test_curriculum_is_validated_stage_by_stage():
         (["--config", "does_not_exist"], "no config named"),
         (["--set", "nokey"], "override must look like"),
         (["--num-timesteps", "-5"], "train.num_timesteps"),
+        (["--num-timesteps", "1.25"], "not a whole number"),
     ],
 )
 def test_cli_errors_are_one_line(args, needle, tmp_path):
@@ -148,6 +150,15 @@ def test_cli_errors_are_one_line(args, needle, tmp_path):
     assert r.returncode == 2, r.stderr
     lines = [line for line in r.stderr.strip().splitlines() if line.strip()]
     assert len(lines) == 1 and lines[0].startswith("error:") and needle in lines[0], r.stderr
+
+
+def test_counts_take_scientific_notation():
+    from mjx_biped.cli_common import whole_count
+
+    assert whole_count("130e6") == 130_000_000 and whole_count("4096") == 4096 and whole_count("-5") == -5
+    for bad in ("1.25", "lots", "1e-3"):
+        with pytest.raises(argparse.ArgumentTypeError):
+            whole_count(bad)
 
 
 def test_cli_help_documents_flags():
