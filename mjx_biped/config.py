@@ -355,6 +355,9 @@ class EnvConfig:
     obs_mode: Literal["paper", "relative", "guided"] = "paper"
     # the guided observation's way values as planned (1) or zeros (0: a population member without the input)
     way_input: float = field(1.0, **_SHARE)
+    # guided mode: the destination the policy is shown is the point this far (m) along the shortest way, the
+    # destination itself within that distance of it (0: the destination always): a walker under the planner
+    way_carrot: float = field(0.0, **_NONNEG)
     # uniform noise on the initial joint angles (rad) and base yaw (rad)
     init_joint_noise: float = field(0.02, **_NONNEG)
     init_yaw_noise: float = field(0.0, **_NONNEG)
@@ -370,6 +373,11 @@ class EnvConfig:
             self.reward.way_distance == 0 or self.obs_mode == "guided",
             "reward.way_distance",
             f"measures the distance along the shortest way, which only obs_mode guided plans (got {self.obs_mode!r})",
+        )
+        _require(
+            self.way_carrot == 0 or self.obs_mode == "guided",
+            "way_carrot",
+            f"shows a point along the shortest way, which only obs_mode guided plans (got {self.obs_mode!r})",
         )
 
 
@@ -438,7 +446,7 @@ class TrainConfig:
 # Env fields a curriculum may move during a run: traced inputs of the env (EnvState.task), so a new
 # value needs no recompile. Everything else (physics, observation, slot count) is static.
 TASK_FIELDS = (
-    "init_joint_noise", "init_yaw_noise", "way_input",
+    "init_joint_noise", "init_yaw_noise", "way_input", "way_carrot",
     *[f"reward.{f.name}" for f in dataclasses.fields(RewardConfig)],
     *[f"scenario.{n}" for n in (
         "obstacle_count", "obstacle_radius", "paper_jitter", "goal_along", "goal_side", "goal_distance",

@@ -243,11 +243,12 @@ class BipedEnv:
         )
 
     def plan_way(self, sc: scenario_lib.Scenario, qpos: jax.Array, obs: jax.Array, task: Task):
-        """(plan, obs) of an episode reset with ``plan_way=False``: its shortest way planned, and the way values
+        """(plan, obs) of an episode reset with ``plan_way=False``: its shortest way planned, and the task values
         of its current observation ``obs`` from that plan (without their observation noise, for this one step)."""
         way = shortest_path.plan(sc, xp=jnp)
-        values = observation.way_values(sc, qpos[0:2], observation.heading(qpos[3:7], jnp), way, task["way_input"], jnp)
-        return way, obs.at[-observation.WAY_SIZE :].set(values.astype(obs.dtype))
+        values = observation.guided_task(sc, qpos[0:2], observation.heading(qpos[3:7], jnp), way, task["way_input"],
+                                         task["way_carrot"], jnp)  # fmt: skip
+        return way, obs.at[-values.shape[0] :].set(values.astype(obs.dtype))
 
     def _start_data(self, sc: scenario_lib.Scenario, k_q: jax.Array, k_yaw: jax.Array, task: Task) -> mjx.Data:
         """The physics state an episode starts from: the half-sitting pose with joint noise at the scenario's
@@ -415,12 +416,13 @@ class BipedEnv:
     def observe(self, data: mjx.Data, phase: jax.Array, sc: scenario_lib.Scenario,
                 way: shortest_path.Plan | None = None, task: Task | None = None) -> jax.Array:  # fmt: skip
         """The policy observation of physics state ``data`` at clock ``phase`` in scenario ``sc`` (guided mode:
-        with the episode's plan ``way`` and ``task``'s way_input)."""
+        with the episode's plan ``way`` and ``task``'s way_input and way_carrot)."""
         info = self.model_info
         clock_obs = clock_observation(phase, self.clock.period, jnp)
-        way_input = self.config.way_input if task is None else task["way_input"]
+        cfg = self.config
+        guide = (cfg.way_input, cfg.way_carrot) if task is None else (task["way_input"], task["way_carrot"])
         obs = observation.build_observation(self.config.obs_mode, data.qpos, data.qvel, clock_obs, sc,
-                                            info.leg_qpos_adr, info.leg_qvel_adr, jnp, way, way_input)  # fmt: skip
+                                            info.leg_qpos_adr, info.leg_qvel_adr, jnp, way, *guide)  # fmt: skip
         return obs.astype(jnp.float32)
 
 

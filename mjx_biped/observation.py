@@ -13,7 +13,10 @@ N x (dx, dy, radius, active), destination (dx, dy) and start (dx, dy).
 Guided mode is relative mode and then the shortest way round the obstacles
 (:mod:`mjx_biped.shortest_path`, planned at the episode's start): its first
 leg's unit direction in the heading frame and its length (m), times
-``way_input`` (0: the same layout, the way left out).
+``way_input`` (0: the same layout, the way left out). With ``way_carrot``
+L > 0 the destination it shows is the planner's point L m along that way
+(the destination itself within L of it): the policy walks to a place in
+sight round the obstacles, the planner chooses the way.
 
 The base pose in paper mode is our addition: the paper lists only the
 obstacle and destination coordinates, which are constants on a fixed layout,
@@ -81,17 +84,16 @@ def robot_state(qpos, qvel, leg_qpos_adr, leg_qvel_adr, xp=np):
     )
 
 
-def task_observation(mode: str, scenario, base_xy, base_yaw, xp=np, plan=None, way_input=1.0):
+def task_observation(mode: str, scenario, base_xy, base_yaw, xp=np, plan=None, way_input=1.0, way_carrot=0.0):
     """Obstacle and destination references in world (paper) or heading (relative, guided) frame; guided mode
-    reads the episode's ``plan`` (:func:`mjx_biped.shortest_path.plan`)."""
+    reads the episode's ``plan`` (:func:`mjx_biped.shortest_path.plan`), see :func:`guided_task`."""
     active = scenario.obstacle_active
     if mode == "paper":
         obs = xp.where(active[:, None], scenario.obstacles_xy, 0.0)
         pose = xp.stack([base_xy[0], base_xy[1], xp.sin(base_yaw), xp.cos(base_yaw)])
         return xp.concatenate([obs.reshape(-1), scenario.goal_xy, pose])
     if mode == "guided":
-        way = way_values(scenario, base_xy, base_yaw, plan, way_input, xp)
-        return xp.concatenate([task_observation("relative", scenario, base_xy, base_yaw, xp), way])
+        return guided_task(scenario, base_xy, base_yaw, plan, way_input, way_carrot, xp)
     if mode != "relative":
         raise ValueError(f"unknown observation mode {mode!r} (known: {OBS_MODES})")
     rel = to_heading_frame(scenario.obstacles_xy - base_xy, base_yaw, xp)
@@ -104,24 +106,35 @@ def task_observation(mode: str, scenario, base_xy, base_yaw, xp=np, plan=None, w
     return xp.concatenate([per.reshape(-1), goal, start])
 
 
-def way_values(scenario, base_xy, base_yaw, plan, way_input=1.0, xp=np):
-    """Guided mode's last :data:`WAY_SIZE` values: the shortest way's first leg (unit, heading frame) and its
-    length, from the episode's ``plan`` (the straight line where it gives none), times ``way_input``."""
+def guided_task(scenario, base_xy, base_yaw, plan, way_input=1.0, way_carrot=0.0, xp=np):
+    """Guided mode's task values: relative mode's, with the destination shown as the planner's point ``way_carrot``
+    m along the shortest way (:func:`mjx_biped.shortest_path.carrot`; 0: the destination itself), then the way's
+    first leg (unit, heading frame) and its length from the episode's ``plan`` (the straight line where it gives
+    none), times ``way_input``."""
     if plan is None:
         raise ValueError("obs_mode 'guided' needs the episode's plan of the shortest way (shortest_path.plan)")
     length, direction = shortest_path.guide(base_xy, scenario, plan, xp=xp)
-    return xp.concatenate([to_heading_frame(direction, base_yaw, xp), length[None]]) * way_input
+    point = shortest_path.carrot(base_xy, scenario.goal_xy, length, direction, way_carrot, xp)
+    shown = scenario._replace(goal_xy=point)
+    way = xp.concatenate([to_heading_frame(direction, base_yaw, xp), length[None]]) * way_input
+    return xp.concatenate([task_observation("relative", shown, base_xy, base_yaw, xp), way])
+
+
+def way_values(scenario, base_xy, base_yaw, plan, way_input=1.0, xp=np):
+    """Guided mode's last :data:`WAY_SIZE` values (:func:`guided_task`)."""
+    return guided_task(scenario, base_xy, base_yaw, plan, way_input, 0.0, xp)[-WAY_SIZE:]
 
 
 def build_observation(mode, qpos, qvel, clock_obs, scenario, leg_qpos_adr, leg_qvel_adr, xp=np, plan=None,
-                      way_input=1.0):  # fmt: skip
-    """The full policy observation vector (``plan``, ``way_input``: guided mode's, see :func:`task_observation`)."""
+                      way_input=1.0, way_carrot=0.0):  # fmt: skip
+    """The full policy observation vector (``plan``, ``way_input``, ``way_carrot``: guided mode's, see
+    :func:`guided_task`)."""
     base_xy = qpos[0:2]
     yaw = heading(qpos[3:7], xp)
     return xp.concatenate(
         [
             robot_state(qpos, qvel, leg_qpos_adr, leg_qvel_adr, xp),
             clock_obs,
-            task_observation(mode, scenario, base_xy, yaw, xp, plan, way_input),
+            task_observation(mode, scenario, base_xy, yaw, xp, plan, way_input, way_carrot),
         ]
     )

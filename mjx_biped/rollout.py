@@ -171,7 +171,8 @@ class MujocoRunner:
         clock_obs = clock_observation(phase, self.period)
         cfg = self.cfg
         return observation.build_observation(cfg.obs_mode, d.qpos, d.qvel, clock_obs, sc, info.leg_qpos_adr,
-                                             info.leg_qvel_adr, plan=self.way, way_input=cfg.way_input)  # fmt: skip
+                                             info.leg_qvel_adr, plan=self.way, way_input=cfg.way_input,
+                                             way_carrot=cfg.way_carrot)  # fmt: skip
 
     def touches(self) -> tuple[np.bool_, np.bool_]:
         """(self-collision, obstacle contact) after the last step (the model holds the episode's radii)."""

@@ -158,6 +158,15 @@ def guide(p, scenario, the_plan: Plan, inflate: float = INFLATE, xp=np):
     return xp.where(found, length, straight), xp.where(found, direction, line)
 
 
+def carrot(p, goal_xy, length, direction, lookahead, xp=np):
+    """The destination a policy under the planner is shown: the point ``lookahead`` m from ``p`` along the way's
+    first leg (``length`` and ``direction`` from :func:`guide`), or the destination itself where the way is no longer
+    than that or ``lookahead`` is 0. Past a corner the point moves on to the next leg as the base does, so each step
+    the policy walks to a place in sight, round the obstacles, wherever the destination is."""
+    ahead = p + direction * xp.minimum(length, lookahead)
+    return xp.where((lookahead > 0) & (length > lookahead), ahead, goal_xy)
+
+
 def blank(num_obstacles: int, k: int = CORNERS, xp=np, dtype=np.float32) -> Plan:
     """A plan not made yet: no usable node, so :func:`guide` gives the straight line (:func:`ready` is False)."""
     m = num_obstacles * k + 1

@@ -158,3 +158,40 @@ def test_the_distance_progress_is_paid_on_is_the_way_round_a_blocking_obstacle(g
     for share in (0.0, 0.5, 1.0):
         want = (1 - share) * straight + share * along
         assert float(course(state, share)) == pytest.approx(want, abs=1e-4), share
+
+
+@pytest.mark.timeout(600)
+def test_way_carrot_shows_the_planners_point_as_the_destination_env_rollout_and_numpy_alike(guided):
+    """env.way_carrot (traced): the env's destination values at reset and after the batch plans a late start
+    (plan_way) are NumPy's carrot (shortest_path.carrot) in the heading frame; the C-MuJoCo rollout observes the
+    same; everything else in the observation is as without it; it needs obs_mode guided."""
+    from mjx_biped.rollout import MujocoRunner
+
+    env, _, reset, _ = guided
+    task = jax.tree.map(lambda x: jnp.broadcast_to(x, (N,) + x.shape), env.default_task())
+    task["way_carrot"] = jnp.full((N,), 1.0)
+    state = reset(jax.random.split(jax.random.PRNGKey(0), N), task)
+    plain = reset(jax.random.split(jax.random.PRNGKey(0), N))
+    goal = slice(-observation.WAY_SIZE - 4, -observation.WAY_SIZE - 2)  # relative mode's destination (dx, dy)
+    moved = 0
+    for i in range(N):
+        sc, qpos = _host(state, i)
+        ref = observation.guided_task(sc, qpos[0:2], observation.heading(qpos[3:7]), shortest_path.plan(sc), 1.0, 1.0)
+        np.testing.assert_allclose(np.asarray(state.obs[i, -ref.shape[0] :]), ref, atol=2e-4, err_msg=f"env {i}")
+        moved += not np.allclose(np.asarray(state.obs[i, goal]), np.asarray(plain.obs[i, goal]), atol=1e-3)
+    assert moved >= N // 2, "most destinations lie more than 1 m away"
+    rest = np.r_[0 : state.obs.shape[1] + goal.start, state.obs.shape[1] + goal.stop : state.obs.shape[1]]
+    np.testing.assert_array_equal(np.asarray(state.obs[:, rest]), np.asarray(plain.obs[:, rest]))
+    one = jax.tree.map(lambda x: x[0], task)
+    sc0, q0 = jax.tree.map(lambda x: x[0], state.scenario), state.pipeline_state.qpos[0]
+    _, obs = jax.jit(env.plan_way)(sc0, q0, jnp.zeros_like(state.obs[0]), one)
+    np.testing.assert_allclose(np.asarray(obs[goal]), np.asarray(state.obs[0, goal]), atol=2e-4)
+    cfg = dataclasses.replace(load_config("navigate", ["env.obs_mode=guided"]).env, way_carrot=1.0)
+    runner = MujocoRunner(cfg, None)
+    host, qpos = _host(state, 0)
+    phase = runner.reset(host, np.random.default_rng(0))
+    ref = observation.guided_task(host, runner.data.qpos[0:2], observation.heading(runner.data.qpos[3:7]),
+                                  shortest_path.plan(host), 1.0, 1.0)  # fmt: skip
+    np.testing.assert_allclose(runner.observe(phase, host)[-ref.shape[0] :], ref, atol=1e-9)
+    with pytest.raises(ConfigError, match=r"env\.way_carrot.*obs_mode guided"):
+        load_config("navigate", ["env.way_carrot=1.0"])

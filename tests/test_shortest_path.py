@@ -173,3 +173,21 @@ def test_guide_falls_back_on_the_straight_line_where_the_plan_gives_no_way():
     planned = sp.guide(np.zeros(2), sc, sp.plan(sc))  # with a plan, the way round
     assert planned[0] == sp.way(np.zeros(2), sc, sp.plan(sc))[0] and planned[0] > 3.05
     assert sp.guide(sc.goal_xy, sc, sp.plan(sc))[0] == pytest.approx(0.0, abs=1e-6)  # at the destination
+
+
+def test_the_carrot_is_a_point_in_sight_along_the_way_and_the_destination_near_it():
+    """shortest_path.carrot: L m along the first leg where the way is longer than L (round an obstacle: off the
+    blocked line, and clear of the grown obstacle), the destination itself within L of it or with L = 0."""
+    sc = layout([[1.5, 0.0]], (3.0, 0.0), radius=0.3)
+    pl = sp.plan(sc)
+    p = np.zeros(2)
+    length, direction = sp.guide(p, sc, pl)
+    point = sp.carrot(p, sc.goal_xy, length, direction, 1.0)
+    assert np.linalg.norm(point - p) == pytest.approx(1.0, abs=1e-6) and abs(point[1]) > 0.15
+    assert sp.clear(p, point, *sp._grown(sc, sp.INFLATE))  # the robot sees it
+    np.testing.assert_array_equal(sp.carrot(p, sc.goal_xy, length, direction, 0.0), sc.goal_xy)
+    near = np.array([2.5, 0.1])  # past the obstacle, 0.51 m from the destination
+    np.testing.assert_array_equal(sp.carrot(near, sc.goal_xy, *sp.guide(near, sc, pl), 1.0), sc.goal_xy)
+    open_floor = layout([[9.0, 9.0]], (4.0, 3.0))  # open floor: on the straight line
+    point = sp.carrot(p, open_floor.goal_xy, *sp.guide(p, open_floor, sp.plan(open_floor)), 2.0)
+    np.testing.assert_allclose(point, [1.6, 1.2], atol=1e-6)
