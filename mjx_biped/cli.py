@@ -147,6 +147,10 @@ def main(argv: list[str] | None = None) -> int:
         distributed.leave()
         return 2
 
+    if args.coordinator is None:  # a job's processes keep one CPU device each
+        from mjx_biped import cpu_devices
+
+        cpu_devices.apply(cfg.train.cpu_devices)
     from mjx_biped import compile_cache
 
     _, where = compile_cache.enable()  # before the first compile: a resume or a rerun loads its programs

@@ -430,6 +430,9 @@ class TrainConfig:
     # of the paper config (a call of 2 M env steps takes 15-20 min there) loses at most one call
     checkpoint_every_s: float = field(600.0, ge=0, why="(0: by steps only)")
     keep_checkpoints: int = field(3, **_AT_LEAST_1)
+    # on a CPU: the XLA devices the env batch and the update split over (0: 4 on 8 cores or more, else 1;
+    # mjx_biped.cpu_devices); an accelerator's devices are what they are
+    cpu_devices: int = field(0, **_NONNEG)
     # training iterations fused into one compiled call (fewer host round trips)
     iterations_per_call: int = field(0, **_NONNEG)  # 0: chosen from log_every_steps
     # with iterations_per_call 0: a call after the first (one iteration) runs about this long at most, so that
