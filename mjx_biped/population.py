@@ -23,7 +23,7 @@ from pathlib import Path
 
 from mjx_biped import atomic, provenance, run_lock, seeds, study_state
 from mjx_biped.config import Config, ConfigError, dump_config, load_config
-from mjx_biped.training import TrainResult
+from mjx_biped.training import TrainResult, cpu_time_warning
 
 STUDY = "population"  # the study's directory in the run directory
 
@@ -89,11 +89,23 @@ class PopulationRun:
                 raise ConfigError("--resume", "a population resumes as it started: no --set or flag may change it")
             study = seeds.resume_seeds(study_dir, verbose=self.verbose)
         else:
+            self._warn_cpu_time()
             self.out.mkdir(parents=True, exist_ok=True)
             atomic.write_text(self.out / "config.yaml", dump_config(self.cfg))
             study = seeds.train_seeds(self.cfg, member_seeds(self.cfg), study_dir, verbose=self.verbose,
                                       cull=self.cfg.population.rule())  # fmt: skip
         return self._keep(study)
+
+    def _warn_cpu_time(self) -> None:
+        import jax
+
+        from mjx_biped.physics import resolve_impl
+
+        t = self.cfg.train
+        warning = cpu_time_warning(t.num_timesteps, t.num_envs, resolve_impl(self.cfg.env.sim), jax.default_backend(),
+                                   self.cfg.population.members)  # fmt: skip
+        if warning and self.verbose:
+            print(warning, flush=True)
 
     def _keep(self, study: seeds.SeedStudy) -> TrainResult:
         """The chosen member's policy, log and summary at the top of the run directory."""

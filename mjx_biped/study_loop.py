@@ -142,6 +142,8 @@ class StudyLoop:
         rep, env_state = self.b.carry_on(self.host_ts, 1000 + done) if resumed else self.b.start()
         eval_key = jax.random.PRNGKey(t.seed + 7919)
         stop, calls = StopFlag(enabled=True), 0
+        if done < total_iters:
+            self.say("compiling the members' training step and running its first call ...")
         try:
             while done < total_iters:
                 n = min(lay.iterations_per_call, total_iters - done)

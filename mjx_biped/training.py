@@ -56,6 +56,21 @@ from mjx_biped.signals import StopFlag, call_watching
 CPU_SPS = {"jax": 1_600, "c": 4_700}
 
 
+def cpu_time_warning(env_steps: int, num_envs: int, impl: str, platform: str, members: int = 1) -> str | None:
+    """The line a long run on a CPU starts with (from the measured 2-core rate, :data:`CPU_SPS`), or None: a run of
+    under about 50 minutes there, or one on an accelerator. ``members``: a population's, each of ``env_steps``."""
+    sps = CPU_SPS.get(impl, CPU_SPS["jax"])
+    todo = env_steps * members
+    if platform != "cpu" or todo <= 50 * sps * 60:
+        return None
+    each = f"{members} members x " if members > 1 else ""
+    return (
+        f"warning: {each}{fmt_steps(env_steps)} env steps with {num_envs:,} envs on a CPU take about "
+        f"{todo / sps / 3600:.0f} h (about {sps:,} env steps/s on 2 cores, impl={impl}); for a quick run use "
+        "--config smoke"
+    )
+
+
 @dataclasses.dataclass
 class TrainResult:
     config: Config
@@ -406,12 +421,10 @@ class Trainer:
         if target - rs.start_step != max(t.num_timesteps - rs.start_step, 0):
             self._log(f"train.num_timesteps {t.num_timesteps:,} rounds up to whole iterations: {target:,} env steps "
                       f"({plural(rs.total_iters, 'iteration')} of {lay.steps_per_iteration:,})")  # fmt: skip
-        todo = rs.total_iters * lay.steps_per_iteration
-        sps = CPU_SPS.get(self.env.impl, CPU_SPS["jax"])
-        if self.devices[0].platform == "cpu" and todo > 50 * sps * 60:
-            self._log(f"warning: {fmt_steps(todo)} env steps with {t.num_envs:,} envs on a CPU take about "
-                      f"{todo / sps / 3600:.0f} h (about {sps:,} env steps/s on 2 cores, impl={self.env.impl}); "
-                      "for a quick run use --config smoke")  # fmt: skip
+        warning = cpu_time_warning(rs.total_iters * lay.steps_per_iteration, t.num_envs, self.env.impl,
+                                   self.devices[0].platform)  # fmt: skip
+        if warning:
+            self._log(warning)
         if self.curriculum.active:
             self._log(f"curriculum: {self.curriculum.describe()} (from {self.curriculum.stage_start:,} env steps)")
 

@@ -35,6 +35,8 @@ ROOT = Path(__file__).resolve().parent.parent
 # MJX's jax impl for the trainer's runs: their programs go to the session's compilation cache, so that a
 # resume or a second run loads them (impl=c's steps call the host, and JAX caches no such program)
 JAX = ["--set", "env.sim.impl=jax"]
+# the paper layout with the destination where the paper puts it (configs/paper.yaml moves it every episode)
+FIXED_DEST = ["env.scenario.goal_along=[0,0]", "env.scenario.goal_side=0", "env.scenario.keep_clear=0"]
 TINY = [  # 2500 env steps round up to 4 whole iterations of 640: the smoke run also shows the rounding
     "--set", "train.num_timesteps=2500", "--set", "train.log_every_steps=640",
     "--set", "train.checkpoint_every_steps=1280", "--set", "env.episode_length=40", *JAX,

@@ -4,6 +4,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from conftest import FIXED_DEST
 
 from mjx_biped import ConfigError, load_config
 from mjx_biped.config import Config, config_from_dict, config_to_dict, dump_config, parse_override
@@ -22,7 +23,7 @@ def test_paper_config_matches_spec():
     assert cfg.env.reward.obstacle_weight == -0.2
     assert cfg.env.reward.start_weight == -0.5
     assert cfg.ppo.policy_hidden == (256, 256) and cfg.ppo.activation == "relu"
-    assert cfg.train.num_timesteps == 96_000_000
+    assert cfg.train.num_timesteps == 130_000_000 and cfg.population.members == 4  # the paper's 96 M, and more
 
 
 @pytest.mark.parametrize("name", sorted(p.stem for p in (ROOT / "configs").glob("*.yaml")))
@@ -253,13 +254,13 @@ def test_a_config_extends_its_base_and_is_named_for_its_own_file(tmp_path, monke
 def test_a_jitter_that_can_cover_the_destination_is_refused_for_training_only():
     from mjx_biped.config import check_trainable
 
-    check_trainable(load_config("paper", ["env.scenario.paper_jitter=0.3"]))  # 0.2 m from it at worst: fine
+    check_trainable(load_config("paper", [*FIXED_DEST, "env.scenario.paper_jitter=0.3"]))  # 0.2 m from it at worst
     with pytest.raises(ConfigError, match=r"env.scenario.paper_jitter: \+-0.5 m can put obstacle 2 \(2.3, 0.5\) on the "
                                           r"destination"):  # fmt: skip
-        check_trainable(load_config("paper", ["env.scenario.paper_jitter=0.5"]))
+        check_trainable(load_config("paper", [*FIXED_DEST, "env.scenario.paper_jitter=0.5"]))
     staged = {"stages": [{"name": "a", "max_steps": 10}, {"name": "b", "set": {"scenario.paper_jitter": 1.6}}]}
     with pytest.raises(ConfigError, match=r"curriculum.stages\[1\].set.scenario.paper_jitter: .* on the destination"):
-        check_trainable(config_from_dict(dict(config_to_dict(load_config("paper")), curriculum=staged)))
+        check_trainable(config_from_dict(dict(config_to_dict(load_config("paper", FIXED_DEST)), curriculum=staged)))
     # a policy's stored config from before the rule (paper_jitter_252M trained at +-0.5 m) still loads
     assert load_config("paper", ["env.scenario.paper_jitter=0.5"]).env.scenario.paper_jitter == 0.5
 
@@ -281,7 +282,7 @@ def test_a_destination_move_that_puts_it_on_the_start_an_obstacle_or_out_of_reac
     ]  # fmt: skip
     for sets, match in cases:
         with pytest.raises(ConfigError, match=match):
-            check_trainable(load_config("paper", sets))
+            check_trainable(load_config("paper", [*FIXED_DEST, *sets]))
     # a shorter episode reaches less far: 8 s at 0.5 m/s
     with pytest.raises(ConfigError, match="goal_along: .* 4.85 m from the start, beyond the 4.00 m a 8 s episode"):
         check_trainable(load_config("paper", [*ok, "env.episode_length=320"]))

@@ -4,7 +4,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from conftest import check_touch_detection
+from conftest import FIXED_DEST, check_touch_detection
 
 from mjx_biped import episode, observation
 from mjx_biped import scenario as scenario_lib
@@ -283,7 +283,7 @@ def test_keep_clear_pushes_jittered_obstacles_off_the_destination_and_the_start(
     from mjx_biped import load_config
     from mjx_biped.config import check_trainable
 
-    cfg = load_config("paper", ["env.scenario.paper_jitter=0.5", "env.scenario.keep_clear=0.3"])
+    cfg = load_config("paper", [*FIXED_DEST, "env.scenario.paper_jitter=0.5", "env.scenario.keep_clear=0.3"])
     check_trainable(cfg)  # refused without keep_clear (tests/test_config.py)
     sc_cfg = cfg.env.scenario
     paper = scenario_lib.paper_scenario(sc_cfg)
@@ -350,7 +350,8 @@ def test_jittered_paper_layouts_are_drawn_alike_in_the_env_and_in_numpy():
     from mjx_biped import load_config
     from mjx_biped.evaluate import evaluation_layouts
 
-    cfg = load_config("paper", ["env.scenario.paper_jitter=0.1", "env.scenario.start_heading_deg=30"]).env.scenario
+    cfg = load_config("paper", ["env.scenario.paper_jitter=0.1", "env.scenario.start_heading_deg=30",
+                                *FIXED_DEST]).env.scenario  # fmt: skip
     paper = scenario_lib.paper_scenario(cfg)
     rng = np.random.default_rng(3)
     u_o, u_g, u_h = rng.random(paper.obstacles_xy.shape), rng.random(2), rng.random()

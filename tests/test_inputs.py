@@ -166,7 +166,8 @@ def test_step_counts_round_to_whole_iterations_and_json_has_no_nan(smoke_run, tm
 
 
 def test_gpu_sized_config_on_a_cpu_says_so_first(tmp_path):
-    """The paper config on a CPU: an estimate from the measured CPU rate and the smoke config, before the compile."""
+    """The paper config on a CPU (a population of 4): an estimate from the measured CPU rate and the smoke config,
+    before the compile."""
     import signal
     import time
 
@@ -186,5 +187,6 @@ def test_gpu_sized_config_on_a_cpu_says_so_first(tmp_path):
         if proc.poll() is None:
             proc.kill()
     text = "".join(lines)
-    assert "warning: 96.01M env steps with 2,048 envs on a CPU take about" in text and "--config smoke" in text
+    assert "warning: 4 members x 130.00M env steps with 2,048 envs on a CPU take about" in text, text
+    assert "--config smoke" in text
     assert text.index("warning:") < text.index("compiling")

@@ -30,7 +30,8 @@ def test_the_kept_member_is_the_best_evaluated_of_those_not_culled():
     assert choose({"x": {}, "y": {}}, {}) == "x"  # never evaluated: the first
     cfg = load_config("paper", [("train.seed", 8), ("population.members", 4)])
     assert member_seeds(cfg) == [8, 1008, 2008, 3008]
-    assert member_seeds(load_config("paper")) == [0]  # one member: the plain run's seed
+    assert member_seeds(load_config("paper", [("population.members", 1)])) == [0]  # one member: the run's seed
+    assert member_seeds(load_config("paper")) == [0, 1000, 2000, 3000]  # the one command trains 4
 
 
 @pytest.mark.timeout(900)

@@ -153,7 +153,8 @@ def test_a_destination_without_a_way_is_refused_in_files_and_configs(tmp_path):
         load_scenario_file(path, 8)
     ring = str([[round(x, 3), round(y, 3)] for x, y in RING]).replace(" ", "")
     cfg = load_config("paper", [f"env.scenario.paper_obstacles={ring}", "env.scenario.max_obstacles=8",
-                                "env.scenario.paper_jitter=0"])  # fmt: skip
+                                "env.scenario.paper_jitter=0", "env.scenario.goal_along=[0,0]",
+                                "env.scenario.goal_side=0"])  # fmt: skip
     with pytest.raises(ConfigError, match=r"env.scenario: layout 0 of the 200 it draws leaves no way to the "
                                           r"destination \[3.0, 0.0\] for a robot 0.4 m wide"):  # fmt: skip
         check_trainable(cfg)
