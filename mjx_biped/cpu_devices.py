@@ -8,7 +8,8 @@ other. Measured on the GPU host's 16 cores, paper config, impl=c, 2048 envs (RES
 
 JAX fixes the count when it first makes its CPU backend: :func:`apply` must run before anything touches a device.
 An ``XLA_FLAGS`` that forces a count (``--xla_force_host_platform_device_count``) is the user's and wins; an
-accelerator's devices are not affected (the CPU backend is not the one training runs on there).
+accelerator's devices are not affected (the CPU backend is not the one training runs on there). ``train.py`` applies
+it; the library's ``mjx_biped.train`` leaves JAX's devices as its caller made them.
 """
 
 from __future__ import annotations
