@@ -104,6 +104,9 @@ def _train(args):
     if args.num_timesteps is not None:
         ov.append(("train.num_timesteps", int(args.num_timesteps)))
     cfg = load_config(args.config, ov)
+    if cfg.population.members > 1:  # configs/paper.yaml's: train.py's, a study's members are its seeds x recipes
+        print(f"note: {cfg.name}'s population.members {cfg.population.members} is train.py's; here each seed x recipe "
+              "is one member, trained alone", flush=True)  # fmt: skip
     recipe_list = [parse_recipe(r) for r in args.recipe] or None
     cull = CullRule(tuple(args.cull_at), args.cull_margin, args.cull_keep, args.cull_on) if args.cull_at else None
     return train_seeds(cfg, args.seeds or [0, 1, 2], args.output, args.time_limit, recipe_list=recipe_list, cull=cull)
