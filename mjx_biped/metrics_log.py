@@ -30,6 +30,11 @@ def plural(n: int, word: str) -> str:
     return f"{n:,} {word}{'' if n == 1 else 's'}"
 
 
+def finite_or_none(x) -> float | None:
+    """``x`` as a float, or None where it is None, NaN or infinite (what JSON files and summaries hold)."""
+    return float(x) if x is not None and math.isfinite(float(x)) else None
+
+
 def fmt_steps(n: float) -> str:
     for unit, div in (("G", 1e9), ("M", 1e6), ("k", 1e3)):
         if abs(n) >= div:

@@ -120,11 +120,6 @@ def guided_task(scenario, base_xy, base_yaw, plan, way_input=1.0, way_carrot=0.0
     return xp.concatenate([task_observation("relative", shown, base_xy, base_yaw, xp), way])
 
 
-def way_values(scenario, base_xy, base_yaw, plan, way_input=1.0, xp=np):
-    """Guided mode's last :data:`WAY_SIZE` values (:func:`guided_task`)."""
-    return guided_task(scenario, base_xy, base_yaw, plan, way_input, 0.0, xp)[-WAY_SIZE:]
-
-
 def build_observation(mode, qpos, qvel, clock_obs, scenario, leg_qpos_adr, leg_qvel_adr, xp=np, plan=None,
                       way_input=1.0, way_carrot=0.0):  # fmt: skip
     """The full policy observation vector (``plan``, ``way_input``, ``way_carrot``: guided mode's, see

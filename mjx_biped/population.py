@@ -23,6 +23,7 @@ from pathlib import Path
 
 from mjx_biped import atomic, provenance, run_lock, seeds, study_state
 from mjx_biped.config import Config, ConfigError, dump_config, load_config
+from mjx_biped.metrics_log import finite_or_none
 from mjx_biped.training import TrainResult, cpu_time_warning
 
 STUDY = "population"  # the study's directory in the run directory
@@ -147,4 +148,5 @@ class PopulationRun:
 
 
 def _or_none(x):
-    return None if x is None or x != x else round(float(x), 4)
+    x = finite_or_none(x)
+    return None if x is None else round(x, 4)

@@ -19,7 +19,7 @@ from mjx_biped import atomic, faults, ppo_iteration, provenance, recipes, study_
 from mjx_biped.config import Config
 from mjx_biped.culling import CullRule, checkpoint_due, lagging, points_passed
 from mjx_biped.curriculum import Curriculum
-from mjx_biped.metrics_log import MetricsLog, Stopwatch, eval_columns, fmt_steps, record_marks
+from mjx_biped.metrics_log import MetricsLog, Stopwatch, eval_columns, finite_or_none, fmt_steps, record_marks
 from mjx_biped.signals import StopFlag, call_watching
 
 
@@ -101,8 +101,8 @@ class StudyLoop:
         book = {k: getattr(self, k) for k in self.BOOK}
         book["active"] = [self.members[i].name for i in self.active]
         for key in ("final", "evaluated"):
-            book[key] = [{k: _finite_or_none(v) for k, v in row.items()} for row in getattr(self, key)]
-        return {**book, "first_call_s": _finite_or_none(self.first_call_s), "wall_time_s": self.clock()}
+            book[key] = [{k: finite_or_none(v) for k, v in row.items()} for row in getattr(self, key)]
+        return {**book, "first_call_s": finite_or_none(self.first_call_s), "wall_time_s": self.clock()}
 
     def resume(self, book: dict) -> None:
         """The loop as the checkpoint left it, with its members' training states (on the host)."""
@@ -273,7 +273,7 @@ class StudyLoop:
         summary.update(provenance.record(), config=cfg.name, num_envs_per_seed=cfg.train.num_envs,
                        recipes={m.recipe: recipes.describe(m) for m in self.members},
                        saved_share=saved / max(1, self.target * len(self.members)))  # fmt: skip
-        atomic.write_text(self.out / "seeds.json", json.dumps(summary, indent=2, default=_finite_or_none))
+        atomic.write_text(self.out / "seeds.json", json.dumps(summary, indent=2, default=finite_or_none))
         if self.steps:
             success_curves({n: self.out / n / "metrics.csv" for n in names}, self.out / "seeds.png",
                            title=f"{cfg.name}: {cfg.train.num_envs:,} envs per member")  # fmt: skip
@@ -291,8 +291,3 @@ class StudyLoop:
             return {}
         return {self.members[i].name: ppo_iteration.params_of(_seed_tree(self.host_ts, k))
                 for k, i in enumerate(self.active)}  # fmt: skip
-
-
-def _finite_or_none(x):
-    x = float(x)
-    return x if math.isfinite(x) else None

@@ -48,7 +48,15 @@ from mjx_biped.call_size import CallSizer
 from mjx_biped.config import Config, ConfigError, config_to_dict, dump_config
 from mjx_biped.curriculum import Curriculum
 from mjx_biped.env import BipedEnv
-from mjx_biped.metrics_log import MetricsLog, Stopwatch, eval_columns, fmt_steps, plural, record_marks
+from mjx_biped.metrics_log import (
+    MetricsLog,
+    Stopwatch,
+    eval_columns,
+    finite_or_none,
+    fmt_steps,
+    plural,
+    record_marks,
+)
 from mjx_biped.ppo_iteration import AXIS, TrainState, init_train_state, make_networks, make_optimizer, params_of
 from mjx_biped.signals import StopFlag, call_watching
 
@@ -540,8 +548,8 @@ class Trainer:
             "env_steps": result.env_steps,
             "wall_time_s": result.wall_time_s,
             "run_wall_time_s": run_wall,
-            "time_to_first_step_s": _finite(result.time_to_first_step_s),
-            "compile_estimate_s": _finite(rs.call_times[0] - per_iter * rs.call_iters[0]) if per_iter else None,
+            "time_to_first_step_s": finite_or_none(result.time_to_first_step_s),
+            "compile_estimate_s": finite_or_none(rs.call_times[0] - per_iter * rs.call_iters[0]) if per_iter else None,
             "steady_sps": lay.steps_per_iteration / per_iter if per_iter else None,
             "impl": self.env.impl,
             "num_devices": lay.num_devices,
@@ -663,7 +671,3 @@ def _replica_spread(tree) -> float:
         copies = [np.asarray(s.data) for s in leaf.addressable_shards]
         spread = max([spread, *(float(np.max(np.abs(c - copies[0]), initial=0.0)) for c in copies[1:])])
     return spread
-
-
-def _finite(x):
-    return float(x) if x is not None and math.isfinite(x) else None

@@ -37,7 +37,7 @@ def _np(tree, i=None):
 def _way_numpy(env, sc, qpos, way_input=1.0):
     """The way values the C-MuJoCo rollout computes: NumPy's plan and guide from the base pose."""
     yaw = observation.heading(qpos[3:7])
-    return observation.way_values(sc, qpos[0:2], yaw, shortest_path.plan(sc), way_input)
+    return observation.guided_task(sc, qpos[0:2], yaw, shortest_path.plan(sc), way_input)[-observation.WAY_SIZE :]
 
 
 def _host(state, i):
